@@ -1,0 +1,148 @@
+"""Camera and model transforms (float64 numpy, column vectors: clip = P @ V @ M @ p).
+
+Conventions, fixed once for the GPU path and the CPU reference alike:
+- right-handed world, y up; the camera looks down -z of its view space;
+- WebGPU clip space: x, y in [-1, 1] (y up), depth z in [0, 1];
+- image row 0 is the top of the picture (NDC y = +1);
+- the scene is re-centred: the model's bounding-box centre is the world origin, so the
+  float32 data sent to the GPU never carries a large offset;
+- model rotation ``(rx, ry, rz)`` in degrees is applied about x first, then y, then z.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import BadInputError
+
+
+def rotation_matrix(rx: float = 0.0, ry: float = 0.0, rz: float = 0.0) -> np.ndarray:
+    """3x3 rotation: Rz @ Ry @ Rx, angles in degrees."""
+    ax, ay, az = np.radians([rx, ry, rz])
+    cx, sx, cy, sy, cz, sz = np.cos(ax), np.sin(ax), np.cos(ay), np.sin(ay), np.cos(az), np.sin(az)
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
+    """4x4 view matrix. A degenerate up vector (parallel to the view direction) is replaced
+    by the world axis least aligned with the view direction."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    f = target - eye
+    fl = np.linalg.norm(f)
+    if not np.isfinite(fl) or fl == 0.0:
+        raise BadInputError("camera eye and target coincide", position="camera")
+    f = f / fl
+    s = np.cross(f, up)
+    if np.linalg.norm(s) < 1e-9 * max(np.linalg.norm(up), 1e-300):
+        axis = np.eye(3)[np.argmin(np.abs(f))]
+        s = np.cross(f, axis)
+    s = s / np.linalg.norm(s)
+    u = np.cross(s, f)
+    V = np.eye(4)
+    V[0, :3], V[1, :3], V[2, :3] = s, u, -f
+    V[:3, 3] = -V[:3, :3] @ eye
+    return V
+
+
+def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """WebGPU perspective projection (depth 0 at near, 1 at far)."""
+    f = 1.0 / np.tan(np.radians(fovy_deg) / 2.0)
+    P = np.zeros((4, 4))
+    P[0, 0] = f / aspect
+    P[1, 1] = f
+    P[2, 2] = far / (near - far)
+    P[2, 3] = near * far / (near - far)
+    P[3, 2] = -1.0
+    return P
+
+
+def orthographic(half_w: float, half_h: float, near: float, far: float) -> np.ndarray:
+    """WebGPU orthographic projection of the view box [-hw, hw] x [-hh, hh] x [-far, -near]."""
+    P = np.eye(4)
+    P[0, 0] = 1.0 / half_w
+    P[1, 1] = 1.0 / half_h
+    P[2, 2] = 1.0 / (near - far)
+    P[2, 3] = near / (near - far)
+    return P
+
+
+@dataclass
+class Camera:
+    """A camera framing a sphere of ``radius`` around the origin.
+
+    ``zoom`` > 1 moves closer (perspective) or narrows the view (ortho)."""
+
+    radius: float = 1.0
+    projection: str = "perspective"  # or "ortho"
+    fovy: float = 40.0
+    zoom: float = 1.0
+    margin: float = 1.05
+    aspect: float = 1.0
+
+    def __post_init__(self):
+        if self.projection not in ("perspective", "ortho"):
+            raise BadInputError(f"projection must be 'perspective' or 'ortho', not {self.projection!r}")
+        if not (np.isfinite(self.radius) and self.radius > 0):
+            raise BadInputError(f"camera radius must be positive and finite, got {self.radius}")
+        if not (np.isfinite(self.zoom) and self.zoom > 0):
+            raise BadInputError(f"zoom must be positive and finite, got {self.zoom}")
+        if not (0.1 <= self.fovy <= 170.0):
+            raise BadInputError(f"field of view must be in [0.1, 170] degrees, got {self.fovy}")
+
+    @property
+    def distance(self) -> float:
+        """Eye distance from the origin along +z."""
+        if self.projection == "ortho":
+            return 3.0 * self.radius * self.margin
+        d = self.radius * self.margin / np.sin(np.radians(self.fovy) / 2.0)
+        return max(d / self.zoom, self.radius * 1.001)
+
+    @property
+    def eye(self) -> np.ndarray:
+        return np.array([0.0, 0.0, self.distance])
+
+    def view(self) -> np.ndarray:
+        return look_at(self.eye, (0.0, 0.0, 0.0))
+
+    def near_far(self) -> tuple[float, float]:
+        d, r = self.distance, self.radius
+        far = d + 1.5 * r
+        near = max(d - 1.5 * r, far * 1e-4)
+        return near, far
+
+    def proj(self) -> np.ndarray:
+        near, far = self.near_far()
+        if self.projection == "ortho":
+            hh = self.radius * self.margin / self.zoom
+            return orthographic(hh * self.aspect, hh, near, far)
+        return perspective(self.fovy, self.aspect, near, far)
+
+    def view_proj(self) -> np.ndarray:
+        return self.proj() @ self.view()
+
+    def ray(self, ndc_x: np.ndarray, ndc_y: np.ndarray):
+        """World-space rays (origins, unit directions) through NDC points: used by the CPU
+        reference so both paths share one camera definition."""
+        ndc_x, ndc_y = np.broadcast_arrays(np.asarray(ndc_x, float), np.asarray(ndc_y, float))
+        inv = np.linalg.inv(self.view_proj())
+        pts = np.stack([ndc_x, ndc_y, np.zeros_like(ndc_x), np.ones_like(ndc_x)], -1)
+        far = pts.copy()
+        far[..., 2] = 1.0
+        a = pts @ inv.T
+        b = far @ inv.T
+        a = a[..., :3] / a[..., 3:]
+        b = b[..., :3] / b[..., 3:]
+        d = b - a
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        return a, d
+
+
+def pixel_ndc(width: int, height: int):
+    """NDC coordinates of pixel centres, shape (H, W); row 0 is the top."""
+    x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
+    y = 1.0 - (np.arange(height) + 0.5) / height * 2.0
+    return np.meshgrid(x, y)

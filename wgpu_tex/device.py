@@ -1,0 +1,105 @@
+"""Adapter and device selection: one shared device per process.
+
+Order of preference: the adapter named by ``WGPU_TEX_ADAPTER`` (a case-insensitive
+substring of the adapter's name, e.g. ``llvmpipe``) when set; otherwise a discrete GPU, an
+integrated GPU, a virtual GPU, then a CPU adapter (Mesa lavapipe), preferring
+Vulkan/Metal/D3D12 over OpenGL. No adapter at all raises :class:`GPUError` with what to
+install.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+from .errors import GPUError
+
+ADAPTER_ENV = "WGPU_TEX_ADAPTER"
+
+_TYPE_RANK = {"DiscreteGPU": 0, "IntegratedGPU": 1, "VirtualGPU": 2, "CPU": 3}
+_BACKEND_RANK = {"Vulkan": 0, "Metal": 0, "D3D12": 0, "OpenGL": 1}
+
+# Features we use when the adapter has them.
+OPTIONAL_FEATURES = ("timestamp-query", "float32-filterable")
+
+
+@dataclass
+class GPU:
+    """The selected adapter and its device."""
+
+    adapter: object
+    device: object
+    name: str
+    backend: str
+    adapter_type: str
+    description: str
+
+    @property
+    def is_lavapipe(self) -> bool:
+        return "llvmpipe" in self.name.lower() or "lavapipe" in self.name.lower()
+
+    @property
+    def features(self) -> set:
+        return set(self.device.features)
+
+    def summary(self) -> str:
+        return f"{self.name} ({self.adapter_type}, {self.backend}; {self.description})"
+
+
+_gpu: GPU | None = None
+
+
+def _quiet_mesa():
+    # Mesa warns when XDG_RUNTIME_DIR is unset; give it a private folder.
+    if not os.environ.get("XDG_RUNTIME_DIR"):
+        d = os.path.join(tempfile.gettempdir(), f"wgpu_tex-xdg-{os.getuid()}")
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = d
+
+
+def _rank(info) -> tuple:
+    return (_TYPE_RANK.get(info.get("adapter_type", ""), 4),
+            _BACKEND_RANK.get(info.get("backend_type", ""), 2))
+
+
+def list_adapters() -> list:
+    _quiet_mesa()
+    import wgpu
+    try:
+        return list(wgpu.gpu.enumerate_adapters_sync())
+    except Exception as exc:  # no driver at all, or a broken loader
+        raise GPUError(f"could not enumerate GPU adapters: {exc}") from None
+
+
+def choose_adapter(adapters: list, wanted: str | None = None):
+    """Pick an adapter from ``adapters`` (pure function of their info, testable)."""
+    if not adapters:
+        raise GPUError(
+            "no GPU adapter found: install a Vulkan driver (on Debian, for the software "
+            "renderer: apt-get install mesa-vulkan-drivers libvulkan1)")
+    if wanted:
+        hits = [a for a in adapters if wanted.lower() in a.info.get("device", "").lower()]
+        if not hits:
+            names = "; ".join(a.info.get("device", "?") + " via " + a.info.get("backend_type", "?")
+                              for a in adapters)
+            raise GPUError(f"{ADAPTER_ENV}={wanted!r} matches no adapter; available: {names}")
+        adapters = hits
+    return sorted(adapters, key=lambda a: _rank(a.info))[0]
+
+
+def get_gpu() -> GPU:
+    """The process-wide GPU (created on first use)."""
+    global _gpu
+    if _gpu is not None:
+        return _gpu
+    adapter = choose_adapter(list_adapters(), os.environ.get(ADAPTER_ENV) or None)
+    features = [f for f in OPTIONAL_FEATURES if f in adapter.features]
+    try:
+        device = adapter.request_device_sync(required_features=features)
+    except Exception as exc:
+        raise GPUError(f"could not create a device on {adapter.info.get('device')}: {exc}") from None
+    info = adapter.info
+    _gpu = GPU(adapter=adapter, device=device, name=info.get("device", "?"),
+               backend=info.get("backend_type", "?"), adapter_type=info.get("adapter_type", "?"),
+               description=info.get("description", ""))
+    return _gpu

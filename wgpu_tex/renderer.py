@@ -1,0 +1,491 @@
+"""The renderer: turns a scene into a compiled graph and the graph into encoded GPU work.
+
+This module and ``textures.upload``/``device`` are the only places that call wgpu. It owns
+the caches that make repeated frames cheap: pipelines (keyed by what defines them),
+shader modules, samplers, uploaded textures (by texture version), per-object buffers and
+bind groups, and the offscreen target. Per frame it skips what did not change: no texture
+upload, torus regeneration, uniform write or bind-group rebuild unless its inputs changed.
+``counters`` records the work done so tests and benchmarks can read it.
+"""
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import geometry, techniques
+from .camera import Camera, rotation_matrix
+from .defaults import default_texture
+from .device import get_gpu
+from .errors import BadInputError, GPUError
+from .graph import Pass, Plan, compile_graph
+from .scene import Scene, SceneObject
+from .textures import Texture, upload
+
+COLOR_FORMAT = "rgba8unorm"
+DEPTH_FORMAT = "depth32float"
+_ATTR_FORMAT = {"position": ("float32x3", 12), "normal": ("float32x3", 12), "uv": ("float32x2", 8)}
+
+
+def wgsl_dir() -> Path:
+    """The folder holding the WGSL files: inside the package in a wheel, the top-level
+    ``wgsl/`` in a source checkout or editable install."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "wgsl", here.parent / "wgsl"):
+        if (cand / "common.wgsl").is_file():
+            return cand
+    raise GPUError(f"WGSL shaders not found next to {here} (looked in wgsl/ and ../wgsl/)")
+
+
+def shader_source(name: str, with_common: bool = True) -> tuple[str, int]:
+    """WGSL source of ``name`` (common.wgsl prepended), and the number of lines prepended."""
+    d = wgsl_dir()
+    src = (d / name).read_text()
+    if not with_common:
+        return src, 0
+    common = (d / "common.wgsl").read_text()
+    if not common.endswith("\n"):
+        common += "\n"
+    return common + src, common.count("\n")
+
+
+@dataclass
+class ObjectState:
+    """GPU state of one scene object, kept across frames."""
+
+    geometry_key: tuple | None = None
+    buffers: dict = field(default_factory=dict)   # attribute name / "index" -> GPUBuffer
+    index_count: int = 0
+    radius: float = 1.0
+    carve: np.ndarray = field(default_factory=lambda: np.zeros(4, np.float32))
+    uniform: object = None
+    uniform_bytes: bytes = b""
+    bind_group: object = None
+
+
+@dataclass
+class TextureState:
+    version: int
+    texture: object
+    bind_group: object
+    sampler_key: tuple
+
+
+class Renderer:
+    """Renders :class:`Scene` objects offscreen (``render``) or into a given view."""
+
+    def __init__(self, gpu=None):
+        self.gpu = gpu or get_gpu()
+        self.device = self.gpu.device
+        self.counters = collections.Counter()
+        self._shaders: dict[tuple, object] = {}
+        self._pipelines: dict[tuple, object] = {}
+        self._samplers: dict[tuple, object] = {}
+        self._textures: dict[int, TextureState] = {}
+        self._objects: dict[int, ObjectState] = {}
+        self._prepared: dict[int, tuple] = {}
+        self._target_key = None
+        self._target: dict = {}
+        self._frame_buffer = None
+        self._frame_bytes = b""
+        self._frame_bind_group = None
+        self._layouts = self._make_layouts()
+        self.last_plan: Plan | None = None
+
+    # -- layouts, shaders, pipelines ----------------------------------------------
+    def _make_layouts(self) -> dict:
+        import wgpu
+        S = wgpu.ShaderStage
+        dev = self.device
+        uniform = {"type": "uniform"}
+        frame = dev.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
+        obj = dev.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
+        tex = {}
+        for dim in ("2d", "3d"):
+            tex[dim] = dev.create_bind_group_layout(entries=[
+                {"binding": 0, "visibility": S.FRAGMENT, "buffer": uniform},
+                {"binding": 1, "visibility": S.FRAGMENT,
+                 "texture": {"sample_type": "float", "view_dimension": dim}},
+                {"binding": 2, "visibility": S.FRAGMENT, "sampler": {"type": "filtering"}}])
+        pl = {dim: dev.create_pipeline_layout(bind_group_layouts=[frame, tex[dim], obj])
+              for dim in ("2d", "3d")}
+        return {"frame": frame, "object": obj, "texture": tex, "pipeline": pl}
+
+    def shader_module(self, name: str, with_common: bool = True):
+        key = (name, with_common)
+        if key not in self._shaders:
+            src, offset = shader_source(name, with_common)
+            try:
+                self._shaders[key] = self.device.create_shader_module(label=name, code=src)
+            except Exception as exc:  # naga's message names the line in the joined source
+                note = (f" (line numbers count common.wgsl's {offset} lines first)"
+                        if offset else "")
+                raise GPUError(f"WGSL {name} failed to compile{note}:\n{exc}") from None
+            self.counters["shader_modules"] += 1
+        return self._shaders[key]
+
+    def pipeline(self, tech: techniques.Technique, msaa: int, constants: dict,
+                 color_format: str = COLOR_FORMAT):
+        key = (tech.name, msaa, tuple(sorted(constants.items())), color_format)
+        if key in self._pipelines:
+            return self._pipelines[key]
+        module = self.shader_module(tech.shader)
+        buffers = []
+        for loc, attr in enumerate(tech.attributes):
+            fmt, stride = _ATTR_FORMAT[attr]
+            buffers.append({"array_stride": stride, "step_mode": "vertex",
+                            "attributes": [{"format": fmt, "offset": 0, "shader_location": loc}]})
+        vertex = {"module": module, "entry_point": "vs_main", "buffers": buffers}
+        fragment = {"module": module, "entry_point": "fs_main",
+                    "targets": [{"format": color_format}]}
+        if constants:
+            vertex["constants"] = dict(constants)
+            fragment["constants"] = dict(constants)
+        try:
+            pipe = self.device.create_render_pipeline(
+                label=f"{tech.name} pipeline",
+                layout=self._layouts["pipeline"][tech.texture_dimension],
+                vertex=vertex,
+                primitive={"topology": "triangle-list", "cull_mode": "none", "front_face": "ccw"},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                               "depth_compare": "less"},
+                multisample={"count": msaa},
+                fragment=fragment)
+        except Exception as exc:
+            raise GPUError(f"could not build the {tech.name} pipeline: {exc}") from None
+        self._pipelines[key] = pipe
+        self.counters["pipelines_created"] += 1
+        self.counters[f"pipelines_created.{tech.name}"] += 1
+        return pipe
+
+    def compute_pipeline(self, shader: str):
+        key = ("compute", shader)
+        if key not in self._pipelines:
+            module = self.shader_module(shader, with_common=False)
+            self._pipelines[key] = self.device.create_compute_pipeline(
+                label=shader, layout="auto", compute={"module": module, "entry_point": "cs_main"})
+            self.counters["pipelines_created"] += 1
+            self.counters[f"pipelines_created.{shader}"] += 1
+        return self._pipelines[key]
+
+    def sampler(self, tex: Texture):
+        key = tex.sampler_key()
+        if key not in self._samplers:
+            self._samplers[key] = self.device.create_sampler(**tex.sampler_descriptor())
+        return self._samplers[key]
+
+    # -- resources ------------------------------------------------------------------
+    def _buffer(self, data: np.ndarray, usage):
+        import wgpu
+        data = np.ascontiguousarray(data)
+        buf = self.device.create_buffer_with_data(data=data, usage=usage | wgpu.BufferUsage.COPY_DST)
+        self.counters["bytes_uploaded"] += data.nbytes
+        return buf
+
+    def texture_state(self, tex: Texture) -> TextureState:
+        """Upload ``tex`` if it is new or changed; rebuild its bind group only then."""
+        import wgpu
+        st = self._textures.get(id(tex))
+        if st is not None and st.version == tex.version and st.sampler_key == tex.sampler_key():
+            return st
+        if st is None or st.version != tex.version:
+            gtex, nbytes = upload(self.device, tex, dict(self.device.limits))
+            self.counters["bytes_uploaded"] += nbytes
+            self.counters["texture_uploads"] += 1
+        else:
+            gtex = st.texture
+        scale, offset = tex.coord_transform()
+        params = np.zeros(8, np.float32)
+        params[:3], params[4:7] = scale, offset
+        pbuf = self._buffer(params, wgpu.BufferUsage.UNIFORM)
+        bg = self.device.create_bind_group(
+            layout=self._layouts["texture"][tex.dimension],
+            entries=[{"binding": 0, "resource": {"buffer": pbuf}},
+                     {"binding": 1, "resource": gtex.create_view()},
+                     {"binding": 2, "resource": self.sampler(tex)}])
+        self.counters["bind_groups_created"] += 1
+        st = TextureState(tex.version, gtex, bg, tex.sampler_key())
+        # keep the texture object alive as long as its state is cached (id() reuse)
+        st.owner = tex
+        self._textures[id(tex)] = st
+        return st
+
+    def _mesh_geometry(self, obj: SceneObject, st: ObjectState):
+        import wgpu
+        key = ("mesh", id(obj.mesh))
+        if st.geometry_key == key:
+            return
+        prep = geometry.prepare_mesh(obj.mesh)
+        V = wgpu.BufferUsage.VERTEX
+        st.buffers = {"position": self._buffer(prep.positions_rel, V),
+                      "normal": self._buffer(prep.normals, V),
+                      "index": self._buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
+        if prep.uvs is not None:
+            st.buffers["uv"] = self._buffer(prep.uvs, V)
+        st.index_count = prep.triangles.size
+        st.radius = float(prep.radius)
+        st.carve = np.array([*prep.carve_offset, prep.carve_scale], np.float32)
+        st.geometry_key = key
+        st.owner = obj.mesh
+
+    def _generated_geometry(self, obj: SceneObject, st: ObjectState, tech) -> bool:
+        """Run the technique's compute stage when its parameters changed; True if it ran."""
+        import wgpu
+        from .techniques import torus as torus_mod
+        plan = torus_mod.compute_plan(obj.params, self.device.limits)
+        if st.geometry_key == ("compute", plan.key):
+            return False
+        B = wgpu.BufferUsage
+        sizes = {"position": plan.vertex_count * 12, "normal": plan.vertex_count * 12,
+                 "uv": plan.vertex_count * 8, "index": plan.index_count * 4}
+        usage = {"position": B.VERTEX, "normal": B.VERTEX, "uv": B.VERTEX, "index": B.INDEX}
+        st.buffers = {k: self.device.create_buffer(size=sizes[k], usage=usage[k] | B.STORAGE | B.COPY_SRC)
+                      for k in sizes}
+        params = self._buffer(plan.uniform, B.UNIFORM)
+        pipe = self.compute_pipeline(tech.compute.shader)
+        bg = self.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
+            {"binding": 0, "resource": {"buffer": params}},
+            {"binding": 1, "resource": {"buffer": st.buffers["position"]}},
+            {"binding": 2, "resource": {"buffer": st.buffers["normal"]}},
+            {"binding": 3, "resource": {"buffer": st.buffers["uv"]}},
+            {"binding": 4, "resource": {"buffer": st.buffers["index"]}}])
+        enc = self.device.create_command_encoder()
+        cp = enc.begin_compute_pass()
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, bg)
+        cp.dispatch_workgroups(*plan.workgroups)
+        cp.end()
+        self.device.queue.submit([enc.finish()])
+        self.counters["compute_passes"] += 1
+        self.counters["passes_encoded"] += 1
+        st.index_count = plan.index_count
+        st.radius = plan.radius
+        st.carve = np.array([*plan.carve_offset, plan.carve_scale], np.float32)
+        st.geometry_key = ("compute", plan.key)
+        return True
+
+    def object_state(self, obj: SceneObject) -> ObjectState:
+        st = self._objects.get(id(obj))
+        if st is None:
+            st = ObjectState()
+            st.owner = obj
+            self._objects[id(obj)] = st
+        return st
+
+    def _object_uniform(self, obj: SceneObject, st: ObjectState):
+        import wgpu
+        R = rotation_matrix(*obj.rotation)
+        model = np.eye(4)
+        model[:3, :3] = R
+        model[:3, 3] = obj.offset
+        nmat = np.eye(4)
+        nmat[:3, :3] = R
+        data = np.concatenate([model.T.ravel(), nmat.T.ravel(), st.carve,
+                               np.asarray(obj.params.get("shader_params", (0, 0, 0, 0)), float)])
+        data = data.astype(np.float32).tobytes()
+        if st.uniform is None:
+            st.uniform = self.device.create_buffer(
+                size=len(data), usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            st.bind_group = self.device.create_bind_group(
+                layout=self._layouts["object"], entries=[{"binding": 0, "resource": {"buffer": st.uniform}}])
+            self.counters["bind_groups_created"] += 1
+        if data != st.uniform_bytes:
+            self.device.queue.write_buffer(st.uniform, 0, data)
+            st.uniform_bytes = data
+            self.counters["uniform_writes"] += 1
+            self.counters["bytes_uploaded"] += len(data)
+
+    def camera_for(self, scene: Scene, radius: float) -> Camera:
+        w, h = scene.size
+        return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
+                      zoom=scene.zoom, aspect=w / h)
+
+    def _frame_uniform(self, cam: Camera, scene: Scene):
+        import wgpu
+        light = scene.light
+        vp = cam.view_proj()
+        fwd = -cam.view()[2, :3]
+        data = np.concatenate([
+            vp.T.ravel(),
+            [*cam.eye, 1.0 if cam.projection == "perspective" else 0.0],
+            [*fwd, 0.0],
+            [*light.unit_direction(), 1.0 if light.enabled else 0.0],
+            [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()
+        if self._frame_buffer is None:
+            self._frame_buffer = self.device.create_buffer(
+                size=len(data), usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            self._frame_bind_group = self.device.create_bind_group(
+                layout=self._layouts["frame"], entries=[{"binding": 0, "resource": {"buffer": self._frame_buffer}}])
+            self.counters["bind_groups_created"] += 1
+        if data != self._frame_bytes:
+            self.device.queue.write_buffer(self._frame_buffer, 0, data)
+            self._frame_bytes = data
+            self.counters["uniform_writes"] += 1
+            self.counters["bytes_uploaded"] += len(data)
+
+    def _offscreen_target(self, size, msaa):
+        import wgpu
+        key = (tuple(size), msaa)
+        if self._target_key == key:
+            return self._target
+        w, h = size
+        lim = self.device.limits.get("max-texture-dimension-2d", 8192)
+        if max(w, h) > lim:
+            raise BadInputError(f"image size {w}x{h} is over this device's limit of {lim} pixels per side")
+        U = wgpu.TextureUsage
+        color = self.device.create_texture(size=(w, h, 1), format=COLOR_FORMAT,
+                                           usage=U.RENDER_ATTACHMENT | U.COPY_SRC)
+        t = {"color": color, "color_view": color.create_view()}
+        if msaa > 1:
+            ms = self.device.create_texture(size=(w, h, 1), format=COLOR_FORMAT, sample_count=msaa,
+                                            usage=U.RENDER_ATTACHMENT)
+            t["msaa_view"] = ms.create_view()
+            t["msaa"] = ms
+        depth = self.device.create_texture(size=(w, h, 1), format=DEPTH_FORMAT, sample_count=msaa,
+                                           usage=U.RENDER_ATTACHMENT)
+        t["depth"] = depth
+        t["depth_view"] = depth.create_view()
+        row = (4 * w + 255) // 256 * 256
+        t["row_bytes"] = row
+        t["readback"] = self.device.create_buffer(size=row * h,
+                                                  usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+        self._target, self._target_key = t, key
+        return t
+
+    # -- the graph --------------------------------------------------------------------
+    @staticmethod
+    def build_graph(scene: Scene, readback: bool = True) -> list[Pass]:
+        """The passes a frame of ``scene`` could run (before culling)."""
+        passes: list[Pass] = []
+        for name in ("marble", "hills", "brick"):
+            passes.append(Pass(f"make:{name}", "upload", writes=(f"default:{name}",),
+                               params={"resource": name}))
+        target = "color_msaa" if scene.msaa > 1 else "color"
+        first = True
+        for i, obj in enumerate(scene.objects):
+            tech = techniques.get(obj.technique)
+            tex_res = f"texture:{i}" if obj.texture is not None else f"default:{tech.default_texture}"
+            if obj.texture is not None:
+                passes.append(Pass(f"upload:texture:{i}", "upload", writes=(tex_res,),
+                                   technique=tech.name, needed=obj.visible, params={"object": i}))
+            geo = f"geometry:{i}"
+            if tech.compute is not None:
+                passes.append(Pass(f"generate:{i}:{tech.name}", "compute", writes=(geo,),
+                                   technique=tech.name, needed=obj.visible, params={"object": i}))
+            else:
+                passes.append(Pass(f"upload:mesh:{i}", "upload", writes=(geo,),
+                                   technique=tech.name, needed=obj.visible, params={"object": i}))
+            reads = (geo, tex_res) + (() if first or not obj.visible else (target,))
+            passes.append(Pass(f"draw:{i}:{tech.name}", "draw", reads=reads, writes=(target,),
+                               technique=tech.name, needed=obj.visible, params={"object": i}))
+            if obj.visible:
+                first = False
+        if first:  # nothing visible: a clear pass still produces the image
+            passes.append(Pass("clear", "draw", writes=(target,)))
+        if scene.msaa > 1:
+            passes.append(Pass("resolve", "resolve", reads=("color_msaa",), writes=("color",)))
+        if readback:
+            passes.append(Pass("readback", "readback", reads=("color",), writes=("image",)))
+        return passes
+
+    def plan(self, scene: Scene, readback: bool = True) -> Plan:
+        return compile_graph(self.build_graph(scene, readback), ("image",) if readback else ("color",))
+
+    # -- a frame ------------------------------------------------------------------------
+    def _texture_for(self, scene: Scene, i: int) -> Texture:
+        obj = scene.objects[i]
+        if obj.texture is not None:
+            return obj.texture
+        return default_texture(techniques.get(obj.technique).default_texture)
+
+    def render(self, scene: Scene) -> np.ndarray:
+        """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top."""
+        t = self._offscreen_target(scene.size, scene.msaa)
+        if scene.msaa > 1:
+            color, resolve = t["msaa_view"], t["color_view"]
+        else:
+            color, resolve = t["color_view"], None
+        plan = self.plan(scene, readback=True)
+        enc = self.encode(scene, plan, color, resolve, t["depth_view"], COLOR_FORMAT)
+        w, h = scene.size
+        enc.copy_texture_to_buffer(
+            {"texture": t["color"], "mip_level": 0, "origin": (0, 0, 0)},
+            {"buffer": t["readback"], "offset": 0, "bytes_per_row": t["row_bytes"], "rows_per_image": h},
+            (w, h, 1))
+        self.device.queue.submit([enc.finish()])
+        buf = t["readback"]
+        buf.map_sync(1)  # MapMode.READ
+        raw = np.frombuffer(buf.read_mapped(), np.uint8).reshape(h, t["row_bytes"])
+        img = raw[:, :4 * w].reshape(h, w, 4).copy()
+        buf.unmap()
+        self.counters["frames"] += 1
+        return img
+
+    def encode(self, scene: Scene, plan: Plan, color_view, resolve_view, depth_view, color_format):
+        """Run the plan's uploads and compute stages, and record its draws into one render
+        pass on a new command encoder (returned, not submitted)."""
+        self.last_plan = plan
+        draws = []
+        radius = 1e-30
+        for p in plan.order:
+            i = p.params.get("object")
+            if p.kind == "upload" and i is not None and p.name.startswith("upload:mesh"):
+                obj = scene.objects[i]
+                if obj.mesh is None:
+                    raise BadInputError(f"object {i} ({obj.technique}) has no mesh")
+                self._mesh_geometry(obj, self.object_state(obj))
+            elif p.kind == "upload" and p.name.startswith("upload:texture"):
+                self.texture_state(scene.objects[i].texture)
+            elif p.kind == "upload" and p.name.startswith("make:"):
+                self.texture_state(default_texture(p.params["resource"]))
+            elif p.kind == "compute":
+                obj = scene.objects[i]
+                self._generated_geometry(obj, self.object_state(obj), techniques.get(obj.technique))
+            elif p.kind == "draw" and i is not None:
+                obj = scene.objects[i]
+                st = self.object_state(obj)
+                radius = max(radius, st.radius + float(np.linalg.norm(obj.offset)))
+                draws.append((obj, st))
+        cam = self.camera_for(scene, radius if draws else 1.0)
+        self._frame_uniform(cam, scene)
+        enc = self.device.create_command_encoder()
+        attach = {"view": color_view, "resolve_target": resolve_view,
+                  "clear_value": (*scene.background, 1.0), "load_op": "clear", "store_op": "store"}
+        rp = enc.begin_render_pass(
+            color_attachments=[attach],
+            depth_stencil_attachment={"view": depth_view, "depth_clear_value": 1.0,
+                                      "depth_load_op": "clear", "depth_store_op": "discard"})
+        self.counters["passes_encoded"] += 1
+        rp.set_bind_group(0, self._frame_bind_group)
+        for obj, st in draws:
+            tech = techniques.get(obj.technique)
+            self._object_uniform(obj, st)
+            tex = self.texture_state(obj.texture or default_texture(tech.default_texture))
+            constants = tech.constants_for(obj.params)
+            rp.set_pipeline(self.pipeline(tech, scene.msaa, constants, color_format))
+            rp.set_bind_group(1, tex.bind_group)
+            rp.set_bind_group(2, st.bind_group)
+            for loc, attr in enumerate(tech.attributes):
+                if attr not in st.buffers:
+                    raise BadInputError(f"the {tech.name} technique needs per-vertex {attr}s, "
+                                        f"which object {obj.technique} lacks")
+                rp.set_vertex_buffer(loc, st.buffers[attr])
+            rp.set_index_buffer(st.buffers["index"], "uint32")
+            rp.draw_indexed(st.index_count)
+            self.counters["draws"] += 1
+        rp.end()
+        return enc
+
+
+_default_renderer: Renderer | None = None
+
+
+def default_renderer() -> Renderer:
+    global _default_renderer
+    if _default_renderer is None:
+        _default_renderer = Renderer()
+    return _default_renderer
