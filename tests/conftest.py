@@ -1,13 +1,37 @@
-"""Shared pytest fixtures."""
+"""Shared pytest fixtures: the course data folder, the GPU renderer (asserting lavapipe in
+CI), and small helpers."""
+import os
 from pathlib import Path
 
 import pytest
 
+SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
 
 @pytest.fixture
 def shared_data() -> Path:
-    """The course data folder ../shared/data next to the repository; skips if missing."""
-    path = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-    if not path.is_dir():
+    """The course data folder ../shared/data next to the repository; skips if missing
+    (in CI it must be there, so there it fails instead)."""
+    if not SHARED_DATA.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"CI: course data folder {SHARED_DATA} is missing")
         pytest.skip("../shared/data not present")
-    return path
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def gpu():
+    """The selected GPU. In CI (CI set) it must be Mesa lavapipe on Vulkan: GPU tests are
+    never silently skipped or run on some other adapter there."""
+    from wgpu_tex.device import get_gpu
+    g = get_gpu()
+    if os.environ.get("CI"):
+        assert g.is_lavapipe, f"CI must run on lavapipe, got {g.summary()}"
+        assert g.backend == "Vulkan", f"CI must run on Vulkan, got {g.summary()}"
+    return g
+
+
+@pytest.fixture(scope="session")
+def renderer(gpu):
+    from wgpu_tex.renderer import Renderer
+    return Renderer(gpu)

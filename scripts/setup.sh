@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Installs what is missing for wgpu_tex on Debian/Ubuntu: a Vulkan driver (Mesa lavapipe,
+# the software renderer) when none is present, the window-test tools when asked, and a
+# virtual environment in .venv with the package (editable) and its dependencies.
+# Usage: scripts/setup.sh [--with-window-tools]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+log() { printf '[setup] %s\n' "$*"; }
+
+as_root() {
+  if [ "$(id -u)" = 0 ]; then "$@"
+  elif command -v sudo >/dev/null 2>&1; then sudo "$@"
+  else log "need root to run: $*  (install it by hand, then rerun)"; exit 1; fi
+}
+
+APT_UPDATED=0
+apt_install() {
+  if ! command -v apt-get >/dev/null 2>&1; then
+    log "apt-get not found: please install these yourself: $*"; exit 1
+  fi
+  if [ "$APT_UPDATED" = 0 ]; then
+    log "apt-get update"; as_root apt-get update -qq; APT_UPDATED=1
+  fi
+  log "apt-get install $*"
+  DEBIAN_FRONTEND=noninteractive as_root apt-get install -y -qq --no-install-recommends "$@" >/dev/null
+}
+
+have_vulkan_driver() {
+  ldconfig -p 2>/dev/null | grep -q 'libvulkan\.so\.1' || return 1
+  ls /usr/share/vulkan/icd.d/*.json /etc/vulkan/icd.d/*.json >/dev/null 2>&1
+}
+
+need=()
+have_vulkan_driver || need+=(mesa-vulkan-drivers libvulkan1)
+if [ "${1:-}" = "--with-window-tools" ]; then
+  command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
+  command -v xdotool >/dev/null 2>&1 || need+=(xdotool)
+  ldconfig -p 2>/dev/null | grep -q 'libX11\.so\.6' || need+=(libx11-6)
+fi
+PY=${PYTHON:-python3}
+command -v "$PY" >/dev/null 2>&1 || need+=(python3 python3-venv python3-pip)
+if [ ${#need[@]} -gt 0 ]; then apt_install "${need[@]}"; fi
+
+if [ ! -x .venv/bin/python ]; then
+  log "creating .venv"
+  if ! "$PY" -m venv .venv 2>/dev/null; then
+    rm -rf .venv
+    apt_install python3-venv
+    "$PY" -m venv .venv
+  fi
+fi
+
+stamp=.venv/.wgpu_tex-installed
+want="$(cat pyproject.toml | sha1sum | cut -d' ' -f1)"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  log "installing the package and its dependencies into .venv"
+  .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
+  .venv/bin/python -m pip install -q -e ".[test]"
+  echo "$want" > "$stamp"
+fi
+log "ready: $(.venv/bin/python -c 'import wgpu; print("wgpu", wgpu.__version__)')"

@@ -1,0 +1,62 @@
+"""The command line: renders what the API renders, explains plans, and fails bad input
+with one line and a non-zero status (no traceback)."""
+import subprocess
+import sys
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from wgpu_tex import cli, render
+
+pytestmark = pytest.mark.gpu
+
+
+def test_help_explains_every_render_option(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["render", "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for opt in ("--model", "--volume", "--volume-size", "--size", "--rotate", "--projection",
+                "--wrap", "--filter", "--no-light", "--background", "--envmap", "--lookup",
+                "--radii", "--segments", "--tiles", "--explain"):
+        assert opt in out
+
+
+def test_render_carve_matches_api(tmp_path, capsys, renderer):
+    out = tmp_path / "c.png"
+    assert cli.main(["render", "carve", "--size", "64x48", "--rotate", "10,20,0", "--msaa", "1",
+                     "--explain", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "draw:0:carve" in text and "make:hills: no requested output" in text
+    img = iio.imread(out)
+    ref = render("carve", size=(64, 48), rotate=(10, 20, 0), msaa=1)
+    assert img.shape == (48, 64, 4) and np.array_equal(img, ref)
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["render", "carve", "--model", "/nonexistent/model.t"], "/nonexistent/model.t"),
+    (["render", "carve", "--volume", "/nonexistent.rgb"], "/nonexistent.rgb"),
+    (["render", "carve", "--background", "2,0,0"], "background"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, needle):
+    code = cli.main(args + ["-o", str(tmp_path / "x.png")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_malformed_mesh_from_a_real_process(tmp_path):
+    bad = tmp_path / "bad.t"
+    bad.write_text("2 3\n0 1 2\n0 1 7\n0 0 0\n1 0 0\n0 1 0\n")
+    p = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", "carve", "--model", str(bad),
+                        "-o", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr
+    assert str(bad) in p.stderr and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_make_volume_writes_raw_marble(tmp_path):
+    out = tmp_path / "m.rgb"
+    assert cli.main(["make-volume", "--size", "8", "4", "2", "-o", str(out)]) == 0
+    assert out.stat().st_size == 3 * 8 * 4 * 2

@@ -1,0 +1,240 @@
+"""Image files: own PPM/PGM parser and writer (P6 P5 P3 P2), everything else via imageio.
+
+Arrays are uint8 (H, W, 3) or (H, W, 4) with row 0 = the first row stored in the file =
+the TOP of the image (no vertical flip here; whoever uploads to a texture decides)."""
+from __future__ import annotations
+
+import os
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BadInputError
+
+PNM_SUFFIXES = (".ppm", ".pgm", ".pnm")
+_WS = b" \t\n\r\x0b\x0c"
+_DIGITS = re.compile(rb"[0-9]+")
+_CHANNELS = {b"P6": 3, b"P5": 1, b"P3": 3, b"P2": 1}
+
+
+def _show(tok: bytes) -> str:
+    """A token for an error message: at most 40 characters, undecodable bytes escaped."""
+    return tok[:40].decode("ascii", "backslashreplace")
+
+
+def _require_file(path: Path) -> None:
+    if not path.exists():
+        raise BadInputError("no such file", path)
+    if not path.is_file():
+        raise BadInputError("not a regular file", path)
+
+
+def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, int, int]:
+    """Skip whitespace and '#' comments, read one decimal token: (value, start, end)."""
+    n = len(data)
+    while pos < n:
+        if data[pos] in _WS:
+            pos += 1
+        elif data[pos] == ord("#"):
+            end = data.find(b"\n", pos)
+            pos = n if end < 0 else end + 1
+        else:
+            break
+    if pos >= n:
+        raise BadInputError(f"missing {what} (end of file in the header)", path, f"byte {pos}")
+    start = pos
+    while pos < n and data[pos] not in _WS and data[pos] != ord("#"):
+        pos += 1
+    tok = data[start:pos]
+    if tok.startswith(b"-") and _DIGITS.fullmatch(tok[1:]):
+        raise BadInputError(f"{what} {tok.decode()} is negative", path, f"byte {start}")
+    if not _DIGITS.fullmatch(tok):
+        raise BadInputError(f"{what} '{_show(tok)}' is not a decimal integer", path,
+                            f"byte {start}")
+    if len(tok) > 18:
+        raise BadInputError(f"{what} {_show(tok)}... is absurdly large", path,
+                            f"byte {start}")
+    return int(tok), start, pos
+
+
+def _scale(values: np.ndarray, maxval: int) -> np.ndarray:
+    if maxval == 255:
+        return values.astype(np.uint8)
+    v = values.astype(np.int64)
+    return ((v * 510 + maxval) // (2 * maxval)).astype(np.uint8)  # round half up
+
+
+def read_ppm(path) -> np.ndarray:
+    """Read a PPM/PGM file (P6, P5, P3, P2; maxval 1..65535, 16-bit big-endian) as uint8
+    (H, W, 3), grey expanded to RGB, scaled to 0..255. Row 0 is the top of the image.
+    Bytes after the raster are ignored."""
+    path = Path(path)
+    _require_file(path)
+    data = path.read_bytes()
+    magic = data[:2]
+    if magic not in _CHANNELS:
+        raise BadInputError(f"bad magic {magic!r}: expected one of P6 P5 P3 P2", path,
+                            "byte 0")
+    channels = _CHANNELS[magic]
+    if len(data) > 2 and data[2] not in _WS and data[2] != ord("#"):
+        raise BadInputError(f"bad magic {data[:3]!r}: no whitespace after {magic.decode()}",
+                            path, "byte 0")
+    width, start, pos = _header_token(path, data, 2, "width")
+    if width == 0:
+        raise BadInputError("width is zero", path, f"byte {start}")
+    height, start, pos = _header_token(path, data, pos, "height")
+    if height == 0:
+        raise BadInputError("height is zero", path, f"byte {start}")
+    maxval, start, pos = _header_token(path, data, pos, "maxval")
+    if not 1 <= maxval <= 65535:
+        raise BadInputError(f"maxval {maxval} outside 1..65535", path, f"byte {start}")
+    if pos >= len(data) or data[pos] not in _WS:
+        raise BadInputError("expected one whitespace byte after maxval", path, f"byte {pos}")
+    pos += 1
+    n_samples = width * height * channels  # Python int: compared before any allocation
+    if magic in (b"P6", b"P5"):
+        values = _binary_raster(path, data, pos, n_samples, maxval)
+    else:
+        values = _ascii_raster(path, data, pos, n_samples, maxval)
+    img = _scale(values, maxval).reshape(height, width, channels)
+    if channels == 1:
+        img = np.repeat(img, 3, axis=2)
+    return img
+
+
+def _binary_raster(path, data, pos, n_samples, maxval) -> np.ndarray:
+    width = 1 if maxval < 256 else 2
+    expected = n_samples * width
+    available = len(data) - pos
+    if available < expected:
+        raise BadInputError(f"truncated raster: expected {expected} bytes, {available} "
+                            "available", path, f"byte {pos}")
+    dtype = np.uint8 if width == 1 else np.dtype(">u2")
+    values = np.frombuffer(data, dtype=dtype, count=n_samples, offset=pos)
+    if maxval not in (255, 65535):
+        over = values > maxval
+        if over.any():
+            k = int(np.argmax(over))
+            raise BadInputError(f"sample {values[k]} exceeds maxval {maxval}", path,
+                                f"byte {pos + k * width}")
+    return values
+
+
+def _ascii_raster(path, data, pos, n_samples, maxval) -> np.ndarray:
+    rest = data[pos:]
+    if 2 * n_samples - 1 > len(rest):  # each sample: a digit, and separators between
+        raise BadInputError(f"truncated raster: {n_samples} samples cannot fit in "
+                            f"{len(rest)} bytes", path, f"byte {pos}")
+    tokens = rest.split(maxsplit=n_samples)[:n_samples]
+    if len(tokens) < n_samples:
+        raise BadInputError(f"truncated raster: expected {n_samples} samples, found "
+                            f"{len(tokens)}", path, f"byte {len(data)}")
+    values = None
+    if all(_DIGITS.fullmatch(t) for t in tokens) and all(len(t) <= 6 for t in tokens):
+        values = np.array(tokens, dtype=bytes).astype(np.int64)
+        if not (values > maxval).any():
+            return values
+    offsets = _token_offsets(rest)
+    for k, tok in enumerate(tokens):
+        where = f"byte {pos + next(offsets)}"
+        if not _DIGITS.fullmatch(tok):
+            raise BadInputError(f"sample '{_show(tok)}' is not a decimal integer", path, where)
+        if len(tok) > 6 or int(tok) > maxval:
+            raise BadInputError(f"sample {_show(tok)} exceeds maxval {maxval}", path,
+                                where)
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _token_offsets(data: bytes):
+    return (m.start() for m in re.finditer(rb"\S+", data))
+
+
+def write_ppm(path, rgb, binary: bool = True) -> None:
+    """Write uint8 (H, W, 3) (alpha of (H, W, 4) dropped; (H, W) grey expanded) as P6, or
+    P3 when binary=False, maxval 255. Row 0 is written first (the top)."""
+    path = Path(path)
+    arr = _as_rgb(rgb)
+    h, w = arr.shape[:2]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if binary:
+        path.write_bytes(b"P6\n%d %d\n255\n" % (w, h) + arr.tobytes())
+        return
+    flat = arr.reshape(-1).tolist()
+    lines = [" ".join(map(str, flat[i:i + 15])) for i in range(0, len(flat), 15)]
+    path.write_text(f"P3\n{w} {h}\n255\n" + "\n".join(lines) + "\n", encoding="ascii")
+
+
+def _as_rgb(rgb) -> np.ndarray:
+    arr = np.asarray(rgb)
+    if arr.dtype != np.uint8:
+        raise BadInputError(f"expected a uint8 image, got dtype {arr.dtype}")
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[2] not in (1, 3, 4) or 0 in arr.shape:
+        raise BadInputError(f"expected an (H, W, 3) image, got shape {arr.shape}")
+    if arr.shape[2] == 1:
+        arr = np.repeat(arr, 3, axis=2)
+    return np.ascontiguousarray(arr[:, :, :3])
+
+
+def _to_uint8(img: np.ndarray, path: Path) -> np.ndarray:
+    if img.dtype == np.bool_:
+        img = img.astype(np.uint8) * 255
+    elif img.dtype == np.uint16:
+        img = ((img.astype(np.uint32) * 510 + 65535) // 131070).astype(np.uint8)
+    elif img.dtype.kind == "f":
+        img = np.rint(np.clip(np.nan_to_num(img), 0.0, 1.0) * 255).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        info = np.iinfo(img.dtype)
+        if info.min < 0 or info.max > 2**32:
+            raise BadInputError(f"unsupported pixel type {img.dtype}", path)
+        img = (np.clip(img, 0, info.max).astype(np.float64) * 255 / info.max).round()
+        img = img.astype(np.uint8)
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.ndim != 3 or img.shape[2] not in (1, 2, 3, 4):
+        raise BadInputError(f"unsupported image shape {img.shape}", path)
+    if img.shape[2] in (1, 2):  # grey (+ alpha) -> RGB (+ alpha)
+        img = np.concatenate([np.repeat(img[:, :, :1], 3, axis=2), img[:, :, 1:]], axis=2)
+    return np.ascontiguousarray(img)
+
+
+def load_image(path) -> np.ndarray:
+    """Load an image as uint8 (H, W, 3) or (H, W, 4), row 0 = top. PPM/PGM/PNM through
+    read_ppm, others through imageio (first frame of multi-frame files)."""
+    path = Path(path)
+    _require_file(path)
+    if path.suffix.lower() in PNM_SUFFIXES:
+        return read_ppm(path)
+    import imageio.v3 as iio
+
+    try:
+        with warnings.catch_warnings():  # imageio's plugin probing warns about itself
+            warnings.simplefilter("ignore", DeprecationWarning)
+            try:
+                img = iio.imread(os.fspath(path), index=0)
+            except TypeError:  # a plugin without frame indexing
+                img = iio.imread(os.fspath(path))
+    except Exception as exc:  # imageio/pillow raise many types on bad files
+        raise BadInputError(f"cannot read image: {type(exc).__name__}: {exc}", path) from exc
+    return _to_uint8(np.asarray(img), path)
+
+
+def save_image(path, arr) -> None:
+    """Save uint8 (H, W, 3|4): .ppm/.pnm via write_ppm (alpha dropped), else imageio."""
+    path = Path(path)
+    if path.suffix.lower() in (".ppm", ".pnm"):
+        write_ppm(path, arr)
+        return
+    import imageio.v3 as iio
+
+    img = np.asarray(arr)
+    if img.dtype != np.uint8:
+        raise BadInputError(f"expected a uint8 image, got dtype {img.dtype}", path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        iio.imwrite(os.fspath(path), img)
+    except Exception as exc:
+        raise BadInputError(f"cannot write image: {type(exc).__name__}: {exc}", path) from exc

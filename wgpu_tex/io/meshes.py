@@ -1,0 +1,288 @@
+"""Mesh files: the course's ``.t`` token format (own vectorised parser/writer) and the
+common formats (.obj .ply .stl .off .glb .gltf) through trimesh, all as `Mesh`."""
+from __future__ import annotations
+
+import os
+import re
+from itertools import islice
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BadInputError
+from ..mesh import Mesh
+
+TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+LOAD_SUFFIXES = (".t",) + TRIMESH_SUFFIXES
+SAVE_SUFFIXES = (".t", ".obj", ".ply", ".stl", ".off")
+
+MAX_TOKEN = 64  # characters: longer than any sensible number
+CHUNK = 1 << 16  # tokens converted per numpy call
+_TOKEN = re.compile(rb"\S+")
+_INT = re.compile(rb"[+-]?[0-9]+")
+
+
+def _show(tok: bytes) -> str:
+    """A token for an error message: at most 40 characters, undecodable bytes escaped."""
+    return tok[:40].decode("ascii", "backslashreplace")
+
+
+def _require_file(path: Path) -> None:
+    if not path.exists():
+        raise BadInputError("no such file", path)
+    if not path.is_file():
+        raise BadInputError("not a regular file", path)
+
+
+def _where(data: bytes, token_index: int) -> str:
+    """'token N, line L' (both 1-based) for the token at 0-based `token_index`."""
+    match = next(islice(_TOKEN.finditer(data), token_index, None), None)
+    if match is None:
+        return f"token {token_index + 1}, end of file"
+    line = data.count(b"\n", 0, match.start()) + 1
+    return f"token {token_index + 1}, line {line}"
+
+
+def _check_text(path: Path, data: bytes) -> None:
+    """The .t format is plain ASCII: reject control bytes, non-ASCII and '_' (which the
+    number parsers would otherwise silently accept as a digit separator)."""
+    raw = np.frombuffer(data, dtype=np.uint8)
+    bad = (raw < 9) | ((raw > 13) & (raw < 32)) | (raw > 126) | (raw == ord("_"))
+    if bad.any():
+        off = int(np.argmax(bad))
+        line = data.count(b"\n", 0, off) + 1
+        raise BadInputError(f"unexpected byte 0x{raw[off]:02x} in a text file", path,
+                            f"byte {off}, line {line}")
+
+
+def _count(path: Path, data: bytes, tokens: list, i: int, what: str) -> int:
+    if len(tokens) <= i:
+        raise BadInputError(f"missing {what} count", path, _where(data, i))
+    tok = tokens[i]
+    if not _INT.fullmatch(tok):
+        raise BadInputError(f"{what} count '{_show(tok)}' is not an integer", path,
+                            _where(data, i))
+    if len(tok) > 19:
+        raise BadInputError(f"{what} count {_show(tok)}... is absurdly large", path,
+                            _where(data, i))
+    value = int(tok)
+    if value < 0:
+        raise BadInputError(f"{what} count {value} is negative", path, _where(data, i))
+    return value
+
+
+def _convert(tokens: list, dtype) -> np.ndarray:
+    """Parse byte tokens to `dtype` chunk by chunk (temporary arrays stay small)."""
+    out = np.empty(len(tokens), dtype=dtype)
+    for start in range(0, len(tokens), CHUNK):
+        out[start:start + CHUNK] = np.array(tokens[start:start + CHUNK], dtype=bytes).astype(
+            dtype)
+    return out
+
+
+def _bad_index_token(tokens: list) -> int:
+    for k, tok in enumerate(tokens):
+        if not _INT.fullmatch(tok) or len(tok) > 18:
+            return k
+    return 0
+
+
+def read_t(path) -> Mesh:
+    """Read a ``.t`` file: tokens ``T V``, T triangles ``a b c`` (0-based), V vertices
+    ``x y z``. Raises BadInputError (file, token and line) on any malformed content."""
+    path = Path(path)
+    _require_file(path)
+    data = path.read_bytes()
+    _check_text(path, data)
+    tokens = data.split()
+    if not tokens:
+        raise BadInputError("empty file (expected 'T V' counts)", path)
+    n_tri = _count(path, data, tokens, 0, "triangle")
+    n_vert = _count(path, data, tokens, 1, "vertex")
+    need = 2 + 3 * n_tri + 3 * n_vert  # Python ints: no overflow, nothing allocated yet
+    if need > len(tokens):
+        raise BadInputError(
+            f"counts T={n_tri} V={n_vert} need {need} tokens but the file holds only "
+            f"{len(tokens)}", path, _where(data, len(tokens)))
+    if need < len(tokens):
+        extra = len(tokens) - need
+        raise BadInputError(f"{extra} extra token(s) after the {n_vert} vertices", path,
+                            _where(data, need))
+    longest = max(map(len, tokens))
+    if longest > MAX_TOKEN:  # also bounds the fixed-width byte arrays used for parsing
+        k = next(k for k, t in enumerate(tokens) if len(t) == longest)
+        raise BadInputError(f"token of {longest} characters is too long for a number", path,
+                            _where(data, k))
+    idx_tokens = tokens[2:2 + 3 * n_tri]
+    try:
+        tris = _convert(idx_tokens, np.int64)
+    except (ValueError, OverflowError):
+        k = _bad_index_token(idx_tokens)
+        what = "is out of range" if _INT.fullmatch(idx_tokens[k]) else "is not an integer"
+        raise BadInputError(f"triangle {k // 3}: index '{_show(idx_tokens[k])}' {what}", path,
+                            _where(data, 2 + k)) from None
+    bad = (tris < 0) | (tris >= n_vert)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise BadInputError(f"triangle {k // 3}: index {tris[k]} out of range [0, {n_vert})",
+                            path, _where(data, 2 + k))
+    coord_tokens = tokens[2 + 3 * n_tri:]
+    try:
+        pos = _convert(coord_tokens, np.float64)
+    except ValueError:
+        pos = None
+    if pos is None:
+        k = next((k for k, t in enumerate(coord_tokens) if not _is_float(t)), 0)
+        raise BadInputError(f"vertex {k // 3}: coordinate '{_show(coord_tokens[k])}' is not a "
+                            "number", path, _where(data, 2 + 3 * n_tri + k))
+    finite = np.isfinite(pos)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        raise BadInputError(f"vertex {k // 3}: coordinate '{_show(coord_tokens[k])}' is not "
+                            "finite", path, _where(data, 2 + 3 * n_tri + k))
+    return Mesh(pos.reshape(-1, 3), tris.reshape(-1, 3), name=path.stem)
+
+
+def _is_float(tok: bytes) -> bool:
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True
+
+
+def write_t(path, mesh: Mesh) -> None:
+    """Write `mesh` as a ``.t`` file (shortest round-trip float representation)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tris = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1, 3)
+    pos = np.asarray(mesh.positions, dtype=np.float64).reshape(-1, 3)
+    lines = [f"{len(tris)} {len(pos)}"]
+    lines += [f"{a} {b} {c}" for a, b, c in tris.tolist()]
+    lines += [f"{x!r} {y!r} {z!r}" for x, y, z in pos.tolist()]
+    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+
+
+def _validate(path: Path, mesh: Mesh) -> Mesh:
+    if mesh.n_triangles == 0:
+        raise BadInputError("the mesh has no triangles", path)
+    if not np.isfinite(mesh.positions).all():
+        v = int(np.argmin(np.isfinite(mesh.positions).all(axis=1)))
+        raise BadInputError(f"vertex {v} has a non-finite coordinate", path)
+    bad = (mesh.triangles < 0) | (mesh.triangles >= mesh.n_vertices)
+    if bad.any():
+        t = int(np.argmax(bad.any(axis=1)))
+        raise BadInputError(f"triangle {t} has an index out of range [0, {mesh.n_vertices})",
+                            path)
+    return mesh
+
+
+def _part_arrays(matrix: np.ndarray, geom):
+    """(positions, faces, normals|None, uvs|None) of one scene geometry, transformed."""
+    verts = np.asarray(geom.vertices, dtype=np.float64)
+    faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
+    normals = None
+    if "vertex_normals" in geom._cache:  # only normals the file supplied, not computed ones
+        normals = np.asarray(geom.vertex_normals, dtype=np.float64)
+    uvs = getattr(geom.visual, "uv", None)
+    raw = geom.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
+    if raw is not None:  # trimesh's PLY reader drops normals and reorders per-vertex uvs
+        normals = _ply_fields(raw, ("nx", "ny", "nz"), len(verts))
+        for names in (("s", "t"), ("u", "v"), ("texture_u", "texture_v")):
+            uvs = _ply_fields(raw, names, len(verts))
+            if uvs is not None:
+                break
+    if uvs is not None and np.shape(uvs) != (len(verts), 2):
+        uvs = None
+    matrix = np.asarray(matrix, dtype=np.float64)
+    if not np.allclose(matrix, np.eye(4)):
+        verts = verts @ matrix[:3, :3].T + matrix[:3, 3]
+        if normals is not None:
+            with np.errstate(all="ignore"):
+                normals = normals @ np.linalg.inv(matrix[:3, :3])
+                normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return verts, faces, normals, uvs
+
+
+def _load_trimesh(path: Path) -> Mesh:
+    import trimesh
+
+    # keep the file's vertex order: trimesh otherwise splits/drops vertices around uvs
+    kwargs = {".obj": {"maintain_order": True}, ".ply": {"fix_texture": False}}.get(
+        path.suffix.lower(), {})
+    try:  # a scene, not force="mesh": trimesh's own concatenation drops loaded normals
+        scene = trimesh.load(os.fspath(path), force="scene", process=False, **kwargs)
+        parts = []
+        for node in scene.graph.nodes_geometry:
+            matrix, name = scene.graph[node]
+            geom = scene.geometry.get(name)
+            if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
+                parts.append(_part_arrays(matrix, geom))
+    except Exception as exc:  # trimesh raises many unrelated types on bad files
+        raise BadInputError(f"cannot read mesh: {type(exc).__name__}: {exc}", path) from exc
+    if not parts:
+        raise BadInputError("the mesh has no triangles", path)
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts])
+    positions = np.concatenate([p[0] for p in parts])
+    faces = np.concatenate([p[1] + off for p, off in zip(parts, offsets)])
+    normals = uvs = None
+    if all(p[2] is not None for p in parts):
+        normals = np.concatenate([p[2] for p in parts])
+    if all(p[3] is not None for p in parts):
+        uvs = np.concatenate([p[3] for p in parts])
+    mesh = Mesh(positions, faces, normals=normals, uvs=uvs, name=path.stem)
+    return _validate(path, mesh)
+
+
+def _ply_fields(raw, names, n_vertices):
+    """Stack per-vertex PLY properties `names` (structured array or dict) or None."""
+    try:
+        cols = [np.asarray(raw[name], dtype=np.float64).reshape(-1) for name in names]
+    except (KeyError, ValueError, IndexError, TypeError):
+        return None
+    if any(len(c) != n_vertices for c in cols):
+        return None
+    return np.stack(cols, axis=1)
+
+
+def load_mesh(path) -> Mesh:
+    """Load a mesh by suffix (.t or a trimesh format); Mesh.name is the file stem."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in LOAD_SUFFIXES:
+        raise BadInputError(f"unknown mesh suffix {path.suffix!r}; supported: "
+                            + " ".join(LOAD_SUFFIXES), path)
+    _require_file(path)
+    if suffix == ".t":
+        return _validate(path, read_t(path))
+    return _load_trimesh(path)
+
+
+def save_mesh(path, mesh: Mesh) -> None:
+    """Save by suffix: .t via write_t; .ply .obj .stl .off via trimesh (vertex order kept,
+    normals and uvs included when present)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in SAVE_SUFFIXES:
+        raise BadInputError(f"cannot save mesh as {path.suffix!r}; supported: "
+                            + " ".join(SAVE_SUFFIXES), path)
+    if suffix == ".t":
+        write_t(path, mesh)
+        return
+    import trimesh
+
+    kwargs = {}
+    if mesh.normals is not None:
+        kwargs["vertex_normals"] = mesh.normals
+    if mesh.uvs is not None:
+        kwargs["visual"] = trimesh.visual.TextureVisuals(uv=mesh.uvs)
+    tm = trimesh.Trimesh(mesh.positions, mesh.triangles, process=False, **kwargs)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".obj":  # own write: trimesh would reference a material file it never writes
+        text = trimesh.exchange.obj.export_obj(
+            tm, include_normals=mesh.normals is not None, include_texture=mesh.uvs is not None,
+            write_texture=False, digits=12)
+        lines = [ln for ln in text.splitlines() if not ln.startswith(("mtllib ", "usemtl "))]
+        path.write_text("\n".join(lines) + "\n", encoding="ascii")
+        return
+    tm.export(os.fspath(path))

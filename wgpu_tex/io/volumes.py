@@ -1,0 +1,70 @@
+"""Raw RGB volumes (the course's headerless ``marble.rgb`` layout): uint8 (Z, Y, X, 3),
+x fastest, then y, then z; voxel (i, j, k) starts at byte 3 * (i + X * (j + Y * k))."""
+from __future__ import annotations
+
+import numbers
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BadInputError
+
+DEFAULT_SIZE = (128, 128, 128)
+
+
+def _cube_side(n_bytes: int) -> int | None:
+    """n when n_bytes == 3 * n**3 for a positive integer n, else None."""
+    if n_bytes <= 0 or n_bytes % 3:
+        return None
+    voxels = n_bytes // 3
+    guess = round(voxels ** (1.0 / 3.0))
+    for n in (guess - 1, guess, guess + 1):
+        if n > 0 and n ** 3 == voxels:
+            return n
+    return None
+
+
+def _check_size(size, path) -> tuple[int, int, int]:
+    if isinstance(size, (str, bytes)) or not hasattr(size, "__len__") or len(size) != 3:
+        raise BadInputError(f"volume size must be (X, Y, Z), got {size!r}", path)
+    out = []
+    for s in size:
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or s <= 0:
+            raise BadInputError(f"volume size must be positive integers, got {size!r}", path)
+        out.append(int(s))
+    return tuple(out)
+
+
+def load_volume(path, size=None) -> np.ndarray:
+    """Read a raw RGB volume as uint8 (Z, Y, X, 3). `size` is (X, Y, Z); when None a cube
+    is inferred from the file size (3 * n**3 bytes), falling back to 128**3."""
+    path = Path(path)
+    if not path.exists():
+        raise BadInputError("no such file", path)
+    if not path.is_file():
+        raise BadInputError("not a regular file", path)
+    actual = path.stat().st_size
+    if size is None:
+        n = _cube_side(actual)
+        size = (n, n, n) if n else DEFAULT_SIZE
+    nx, ny, nz = _check_size(size, path)
+    expected = 3 * nx * ny * nz
+    if actual != expected:
+        raise BadInputError(f"raw RGB volume {nx}x{ny}x{nz} needs {expected} bytes, the "
+                            f"file has {actual}", path)
+    with open(path, "rb") as f:
+        vol = np.fromfile(f, dtype=np.uint8, count=expected)
+    if vol.size != expected:  # the file changed under us
+        raise BadInputError(f"expected {expected} bytes, read {vol.size}", path)
+    return vol.reshape(nz, ny, nx, 3)
+
+
+def save_volume(path, vol) -> None:
+    """Write uint8 (Z, Y, X, 3) (alpha of 4 channels dropped) as raw bytes."""
+    path = Path(path)
+    arr = np.asarray(vol)
+    if arr.dtype != np.uint8 or arr.ndim != 4 or arr.shape[3] not in (3, 4):
+        raise BadInputError(f"expected a uint8 (Z, Y, X, 3) volume, got {arr.dtype} "
+                            f"{arr.shape}", path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.ascontiguousarray(arr[..., :3]).tofile(path)
