@@ -94,6 +94,10 @@ def make_object(technique: str, model=None, texture=None, *, volume_size=None,
             tex.set_filter(filter)
         if wrap or border_color:
             tex.set_wrap(wrap or tex.wrap, border_color)
+    if technique == "torus":  # tiles default from the texture's aspect; validate early
+        from .techniques import torus
+        params.setdefault("tiles", torus.default_tiles_for(params, tex))
+        torus.radii(params), torus.segments(params), torus.tiles(params)
     return SceneObject(technique, mesh=mesh, texture=tex, rotation=tuple(rotate),
                        offset=tuple(offset), params=params)
 
@@ -119,3 +123,25 @@ def render(technique: str, model=None, texture=None, *, size=512, projection="pe
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
                        light=light, background=background, msaa=msaa)
     return (renderer or default_renderer()).render(scene)
+
+
+def object_radius(obj: SceneObject) -> float:
+    """The framing radius of ``obj`` before its scale (the renderer's definition: the
+    bounding box's half diagonal for meshes, R + r for the torus)."""
+    if obj.mesh is not None:
+        from .geometry import bounding_box
+        lo, hi = bounding_box(obj.mesh)
+        r = 0.5 * float(np.linalg.norm(hi - lo))
+        return r if r > 0 else 1.0
+    from .techniques import torus
+    R, r = torus.radii(obj.params)
+    return R + r
+
+
+def layout_row(objects, spacing: float = 2.1) -> list:
+    """Scale every object to unit radius and place them side by side along x, centred."""
+    n = len(objects)
+    for k, obj in enumerate(objects):
+        obj.scale = 1.0 / object_radius(obj)
+        obj.offset = ((k - (n - 1) / 2.0) * spacing, 0.0, 0.0)
+    return list(objects)

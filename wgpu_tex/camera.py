@@ -72,7 +72,8 @@ def orthographic(half_w: float, half_h: float, near: float, far: float) -> np.nd
 
 @dataclass
 class Camera:
-    """A camera framing a sphere of ``radius`` around the origin.
+    """A camera framing a sphere of ``radius`` around the origin (near and far planes
+    enclose it); ``frame`` (default: the radius) is the half-height the view must show.
 
     ``zoom`` > 1 moves closer (perspective) or narrows the view (ortho)."""
 
@@ -82,6 +83,7 @@ class Camera:
     zoom: float = 1.0
     margin: float = 1.05
     aspect: float = 1.0
+    frame: float | None = None   # half-height to fit in view (default: radius)
 
     def __post_init__(self):
         if self.projection not in ("perspective", "ortho"):
@@ -94,11 +96,15 @@ class Camera:
             raise BadInputError(f"field of view must be in [0.1, 170] degrees, got {self.fovy}")
 
     @property
+    def frame_radius(self) -> float:
+        return self.radius if self.frame is None else self.frame
+
+    @property
     def distance(self) -> float:
         """Eye distance from the origin along +z."""
         if self.projection == "ortho":
             return 3.0 * self.radius * self.margin
-        d = self.radius * self.margin / np.sin(np.radians(self.fovy) / 2.0)
+        d = self.frame_radius * self.margin / np.sin(np.radians(self.fovy) / 2.0)
         return max(d / self.zoom, self.radius * 1.001)
 
     @property
@@ -117,7 +123,7 @@ class Camera:
     def proj(self) -> np.ndarray:
         near, far = self.near_far()
         if self.projection == "ortho":
-            hh = self.radius * self.margin / self.zoom
+            hh = self.frame_radius * self.margin / self.zoom
             return orthographic(hh * self.aspect, hh, near, far)
         return perspective(self.fovy, self.aspect, near, far)
 

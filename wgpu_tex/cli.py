@@ -108,6 +108,31 @@ def cmd_render(args):
     _save(args.output, img)
 
 
+def _parse_item(item: str):
+    """TECHNIQUE[:MODEL_OR_TEXTURE] -> (technique, path or None)."""
+    tech, _, path = item.partition(":")
+    if tech not in TECHNIQUES:
+        raise BadInputError(f"scene item {item!r}: technique must be one of {', '.join(TECHNIQUES)}")
+    return tech, path or None
+
+
+def cmd_scene(args):
+    from .api import layout_row, make_object
+    from .renderer import default_renderer
+    objects = []
+    for item in args.items:
+        tech, path = _parse_item(item)
+        model = path if tech != "torus" else None
+        tex = path if tech == "torus" else None
+        objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
+    scene = _scene(args, layout_row(objects))
+    r = default_renderer()
+    img = r.render(scene)
+    if args.explain:
+        print(r.last_plan.explain())
+    _save(args.output, img)
+
+
 def cmd_demo(args):
     from .api import make_object, make_scene
     from .renderer import default_renderer
@@ -163,6 +188,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_technique_options(r)
     _add_common(r)
     r.set_defaults(func=cmd_render)
+
+    sc = sub.add_parser(
+        "scene", help="render several objects side by side in one image",
+        description="Render several objects in one image, side by side, each scaled to the "
+                    "same size. ITEM is TECHNIQUE[:PATH]: a model for carve and mirror, a "
+                    "texture for torus, e.g. carve:bunny.t mirror:teapot.obj torus.")
+    sc.add_argument("items", nargs="+", metavar="ITEM")
+    sc.add_argument("-o", "--output", required=True)
+    sc.add_argument("--lookup", choices=("normal", "reflect"), default=None,
+                    help="mirror lookup (default reflect)")
+    _add_common(sc)
+    sc.set_defaults(func=cmd_scene, size=(1024, 400))
 
     d = sub.add_parser("demo", help="render every technique from built-in resources into out/")
     d.add_argument("--out", default="out", help="output folder (default out/)")

@@ -268,6 +268,18 @@ class Renderer:
         st.geometry_key = ("compute", plan.key)
         return True
 
+    def generate_geometry(self, obj: SceneObject) -> ObjectState:
+        """Run ``obj``'s compute stage into fresh buffers, not cached (export, tests)."""
+        st = ObjectState()
+        self._generated_geometry(obj, st, techniques.get(obj.technique))
+        return st
+
+    def read_buffer(self, buf, dtype=np.uint8) -> np.ndarray:
+        """A copy of a GPU buffer (created with COPY_SRC) as a flat ``dtype`` array."""
+        data = self.device.queue.read_buffer(buf)
+        self.counters["bytes_read_back"] += buf.size
+        return np.frombuffer(data, dtype=dtype).copy()
+
     def object_state(self, obj: SceneObject) -> ObjectState:
         st = self._objects.get(id(obj))
         if st is None:
@@ -280,7 +292,7 @@ class Renderer:
         import wgpu
         R = rotation_matrix(*obj.rotation)
         model = np.eye(4)
-        model[:3, :3] = R
+        model[:3, :3] = R * float(obj.scale)
         model[:3, 3] = obj.offset
         nmat = np.eye(4)
         nmat[:3, :3] = R
@@ -299,10 +311,13 @@ class Renderer:
             self.counters["uniform_writes"] += 1
             self.counters["bytes_uploaded"] += len(data)
 
-    def camera_for(self, scene: Scene, radius: float) -> Camera:
+    def camera_for(self, scene: Scene, radius: float, extent=None) -> Camera:
+        """The camera for ``scene``: encloses a sphere of ``radius``; fits ``extent``
+        (half-width, half-height of what is drawn; default: the sphere) in the view."""
         w, h = scene.size
+        ex, ey = extent if extent is not None else (radius, radius)
         return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
-                      zoom=scene.zoom, aspect=w / h)
+                      zoom=scene.zoom, aspect=w / h, frame=max(ey, ex * h / w))
 
     def _frame_uniform(self, cam: Camera, scene: Scene):
         import wgpu
@@ -430,7 +445,7 @@ class Renderer:
         pass on a new command encoder (returned, not submitted)."""
         self.last_plan = plan
         draws = []
-        radius = 1e-30
+        radius, ext = 1e-30, np.zeros(2)
         for p in plan.order:
             i = p.params.get("object")
             if p.kind == "upload" and i is not None and p.name.startswith("upload:mesh"):
@@ -448,9 +463,11 @@ class Renderer:
             elif p.kind == "draw" and i is not None:
                 obj = scene.objects[i]
                 st = self.object_state(obj)
-                radius = max(radius, st.radius + float(np.linalg.norm(obj.offset)))
+                r = st.radius * float(obj.scale)
+                radius = max(radius, r + float(np.linalg.norm(obj.offset)))
+                ext = np.maximum(ext, np.abs(np.asarray(obj.offset, float)[:2]) + r)
                 draws.append((obj, st))
-        cam = self.camera_for(scene, radius if draws else 1.0)
+        cam = self.camera_for(scene, radius, tuple(ext)) if draws else self.camera_for(scene, 1.0)
         self._frame_uniform(cam, scene)
         enc = self.device.create_command_encoder()
         attach = {"view": color_view, "resolve_target": resolve_view,

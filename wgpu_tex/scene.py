@@ -34,15 +34,21 @@ class Light:
 class SceneObject:
     """One object. ``mesh`` is None for generated geometry (the torus); ``texture`` None
     means the technique's built-in default; ``params`` holds technique options (mirror
-    ``lookup``, torus ``radii``/``segments``/``tiles``)."""
+    ``lookup``, torus ``radii``/``segments``/``tiles``). ``scale`` and ``offset`` place
+    the object (centred on its bounding box) in a scene with several objects."""
 
     technique: str
     mesh: Mesh | None = None
     texture: Texture | None = None
     rotation: tuple = (0.0, 0.0, 0.0)
     offset: tuple = (0.0, 0.0, 0.0)
+    scale: float = 1.0
     params: dict = field(default_factory=dict)
     visible: bool = True
+
+    def __post_init__(self):
+        if not (np.isfinite(self.scale) and self.scale > 0):
+            raise BadInputError(f"object scale must be positive and finite, got {self.scale}")
 
 
 @dataclass(eq=False)
