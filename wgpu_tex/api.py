@@ -13,6 +13,17 @@ from .textures import Texture, Texture2D, Texture3D, texture_from_file, volume_f
 BUILTIN_MODEL = "knot"
 
 
+def resource_path(name: str):
+    """A file from the shipped resources/ folder (inside the package in a wheel, the
+    top-level folder in a source checkout)."""
+    from pathlib import Path
+    here = Path(__file__).resolve().parent
+    for cand in (here / "resources" / name, here.parent / "resources" / name):
+        if cand.is_file():
+            return cand
+    raise BadInputError(f"shipped resource {name!r} not found next to {here}")
+
+
 def builtin_mesh(name: str = BUILTIN_MODEL) -> Mesh:
     """A model the project generates itself (no --model given)."""
     from . import resources
@@ -20,8 +31,11 @@ def builtin_mesh(name: str = BUILTIN_MODEL) -> Mesh:
         pos, tri = resources.torus_knot_mesh()
     elif name == "sphere":
         pos, tri = resources.icosphere(4)
+    elif name == "tetrahedron":
+        from .io import read_t
+        return read_t(resource_path("tetrahedron.t"))
     else:
-        raise BadInputError(f"unknown built-in model {name!r} (knot, sphere)")
+        raise BadInputError(f"unknown built-in model {name!r} (knot, sphere, tetrahedron)")
     return Mesh(pos, tri, name=name)
 
 

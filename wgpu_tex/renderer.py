@@ -6,6 +6,12 @@ shader modules, samplers, uploaded textures (by texture version), per-object buf
 bind groups, and the offscreen target. Per frame it skips what did not change: no texture
 upload, torus regeneration, uniform write or bind-group rebuild unless its inputs changed.
 ``counters`` records the work done so tests and benchmarks can read it.
+
+Benchmark hooks: ``Renderer(timestamps=True)`` writes GPU timestamps at the start and end
+of the render pass (and of a compute pass) and reads them back with the image
+(``last_gpu_ms``, ``last_gpu_passes``); ``Renderer(skip_unchanged=False)`` turns per-frame
+skipping off (every frame re-uploads, recomputes, rewrites and rebinds) for comparison.
+Compiled plans are cached by the scene's structure.
 """
 from __future__ import annotations
 
@@ -73,10 +79,46 @@ class TextureState:
     sampler_key: tuple
 
 
-class Renderer:
-    """Renders :class:`Scene` objects offscreen (``render``) or into a given view."""
+class PassTimer:
+    """GPU timestamps of up to two passes a frame (slot 0: the render pass, slot 1: a
+    compute pass), resolved into one buffer and copied next to the readback image."""
 
-    def __init__(self, gpu=None):
+    SLOTS = ("draw", "compute")
+
+    def __init__(self, device):
+        import wgpu
+        self.query_set = device.create_query_set(type="timestamp", count=2 * len(self.SLOTS))
+        self.resolved = device.create_buffer(size=256 * len(self.SLOTS),
+                                             usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
+        try:  # wgpu-py 0.32 does not wrap wgpuQueueGetTimestampPeriod; ns per tick
+            from wgpu.backends.wgpu_native._api import libf
+            self.period_ns = float(libf.wgpuQueueGetTimestampPeriod(device.queue._internal)) or 1.0
+        except Exception:
+            self.period_ns = 1.0
+
+    def writes(self, slot: int) -> dict:
+        return {"query_set": self.query_set, "beginning_of_pass_write_index": 2 * slot,
+                "end_of_pass_write_index": 2 * slot + 1}
+
+    def resolve(self, enc, slot: int):
+        enc.resolve_query_set(self.query_set, 2 * slot, 2, self.resolved, 256 * slot)
+
+    def copy(self, enc, slot: int, dst, offset: int):
+        enc.copy_buffer_to_buffer(self.resolved, 256 * slot, dst, offset + 16 * slot, 16)
+
+    def read(self, raw, offset: int, slots) -> dict:
+        ticks = np.frombuffer(raw, np.uint64, 2 * len(self.SLOTS), offset).astype(np.float64)
+        return {self.SLOTS[s]: max(ticks[2 * s + 1] - ticks[2 * s], 0.0) * self.period_ns / 1e6
+                for s in slots}
+
+
+class Renderer:
+    """Renders :class:`Scene` objects offscreen (``render``) or into a given view.
+
+    ``timestamps``: time the GPU passes of ``render()`` (when the device has the
+    timestamp-query feature); ``skip_unchanged=False``: redo all per-frame work."""
+
+    def __init__(self, gpu=None, *, timestamps: bool = False, skip_unchanged: bool = True):
         self.gpu = gpu or get_gpu()
         self.device = self.gpu.device
         self.counters = collections.Counter()
@@ -93,6 +135,14 @@ class Renderer:
         self._frame_bind_group = None
         self._layouts = self._make_layouts()
         self.last_plan: Plan | None = None
+        self.last_camera: Camera | None = None
+        self.skip_unchanged = bool(skip_unchanged)
+        self._plans: dict[tuple, Plan] = {}
+        self._timer = (PassTimer(self.device)
+                       if timestamps and "timestamp-query" in self.device.features else None)
+        self._timed_slots: list[int] = []
+        self.last_gpu_ms: float | None = None          # GPU time of the last render()
+        self.last_gpu_passes: dict[str, float] = {}    # per pass, ms
 
     # -- layouts, shaders, pipelines ----------------------------------------------
     def _make_layouts(self) -> dict:
@@ -254,11 +304,14 @@ class Renderer:
             {"binding": 3, "resource": {"buffer": st.buffers["uv"]}},
             {"binding": 4, "resource": {"buffer": st.buffers["index"]}}])
         enc = self.device.create_command_encoder()
-        cp = enc.begin_compute_pass()
+        cp = enc.begin_compute_pass(**({"timestamp_writes": self._timer.writes(1)} if self._timer else {}))
         cp.set_pipeline(pipe)
         cp.set_bind_group(0, bg)
         cp.dispatch_workgroups(*plan.workgroups)
         cp.end()
+        if self._timer:
+            self._timer.resolve(enc, 1)
+            self._timed_slots.append(1)
         self.device.queue.submit([enc.finish()])
         self.counters["compute_passes"] += 1
         self.counters["passes_encoded"] += 1
@@ -366,7 +419,7 @@ class Renderer:
         t["depth_view"] = depth.create_view()
         row = (4 * w + 255) // 256 * 256
         t["row_bytes"] = row
-        t["readback"] = self.device.create_buffer(size=row * h,
+        t["readback"] = self.device.create_buffer(size=row * h + (256 if self._timer else 0),
                                                   usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
         self._target, self._target_key = t, key
         return t
@@ -408,7 +461,34 @@ class Renderer:
         return passes
 
     def plan(self, scene: Scene, readback: bool = True) -> Plan:
-        return compile_graph(self.build_graph(scene, readback), ("image",) if readback else ("color",))
+        """The compiled plan, cached by the graph's passes (a frame whose scene structure
+        did not change reuses it; the passes are cheap to build, compiling less so)."""
+        passes = self.build_graph(scene, readback)
+        try:
+            key = (readback, tuple(passes), tuple(tuple(sorted(p.params.items())) for p in passes))
+            hash(key)
+        except TypeError:  # a pass parameter that cannot be a key: compile every time
+            key = None
+        plan = self._plans.get(key) if self.skip_unchanged and key is not None else None
+        if plan is None:
+            plan = compile_graph(passes, ("image",) if readback else ("color",))
+            if key is not None:
+                self._plans[key] = plan
+            self.counters["plans_compiled"] += 1
+        return plan
+
+    def _forget_frame_state(self):
+        """For ``skip_unchanged=False``: drop the per-frame caches so this frame re-uploads
+        textures and meshes, reruns compute stages, rewrites uniforms and rebuilds bind
+        groups. Pipelines, shader modules and samplers stay (they are build-time state)."""
+        self._textures.clear()
+        for st in self._objects.values():
+            st.geometry_key = None
+            st.uniform = None
+            st.uniform_bytes = b""
+            st.bind_group = None
+        self._frame_buffer = None
+        self._frame_bytes = b""
 
     # -- a frame ------------------------------------------------------------------------
     def _texture_for(self, scene: Scene, i: int) -> Texture:
@@ -424,25 +504,40 @@ class Renderer:
             color, resolve = t["msaa_view"], t["color_view"]
         else:
             color, resolve = t["color_view"], None
+        self._timed_slots = []
         plan = self.plan(scene, readback=True)
-        enc = self.encode(scene, plan, color, resolve, t["depth_view"], COLOR_FORMAT)
+        enc = self.encode(scene, plan, color, resolve, t["depth_view"], COLOR_FORMAT,
+                          timestamps=self._timer is not None)
         w, h = scene.size
         enc.copy_texture_to_buffer(
             {"texture": t["color"], "mip_level": 0, "origin": (0, 0, 0)},
             {"buffer": t["readback"], "offset": 0, "bytes_per_row": t["row_bytes"], "rows_per_image": h},
             (w, h, 1))
+        tail = t["row_bytes"] * h
+        if self._timer:
+            self._timer.resolve(enc, 0)
+            for slot in self._timed_slots:
+                self._timer.copy(enc, slot, t["readback"], tail)
         self.device.queue.submit([enc.finish()])
         buf = t["readback"]
         buf.map_sync(1)  # MapMode.READ
-        raw = np.frombuffer(buf.read_mapped(), np.uint8).reshape(h, t["row_bytes"])
+        mem = buf.read_mapped()
+        raw = np.frombuffer(mem, np.uint8, tail).reshape(h, t["row_bytes"])
         img = raw[:, :4 * w].reshape(h, w, 4).copy()
         buf.unmap()
+        if self._timer:
+            self.last_gpu_passes = self._timer.read(mem, tail, self._timed_slots)
+            self.last_gpu_ms = sum(self.last_gpu_passes.values())
         self.counters["frames"] += 1
         return img
 
-    def encode(self, scene: Scene, plan: Plan, color_view, resolve_view, depth_view, color_format):
+    def encode(self, scene: Scene, plan: Plan, color_view, resolve_view, depth_view, color_format,
+               timestamps: bool = False):
         """Run the plan's uploads and compute stages, and record its draws into one render
-        pass on a new command encoder (returned, not submitted)."""
+        pass on a new command encoder (returned, not submitted). ``timestamps``: the
+        render pass writes slot 0 of the pass timer (``render()`` resolves it)."""
+        if not self.skip_unchanged:
+            self._forget_frame_state()
         self.last_plan = plan
         draws = []
         radius, ext = 1e-30, np.zeros(2)
@@ -469,13 +564,17 @@ class Renderer:
                 draws.append((obj, st))
         cam = self.camera_for(scene, radius, tuple(ext)) if draws else self.camera_for(scene, 1.0)
         self._frame_uniform(cam, scene)
+        self.last_camera = cam
         enc = self.device.create_command_encoder()
         attach = {"view": color_view, "resolve_target": resolve_view,
                   "clear_value": (*scene.background, 1.0), "load_op": "clear", "store_op": "store"}
         rp = enc.begin_render_pass(
             color_attachments=[attach],
             depth_stencil_attachment={"view": depth_view, "depth_clear_value": 1.0,
-                                      "depth_load_op": "clear", "depth_store_op": "discard"})
+                                      "depth_load_op": "clear", "depth_store_op": "discard"},
+            **({"timestamp_writes": self._timer.writes(0)} if timestamps and self._timer else {}))
+        if timestamps and self._timer:
+            self._timed_slots.insert(0, 0)
         self.counters["passes_encoded"] += 1
         rp.set_bind_group(0, self._frame_bind_group)
         for obj, st in draws:

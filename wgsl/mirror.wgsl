@@ -1,0 +1,95 @@
+// mirror: a mirror object lit by a spherical environment map (a photo of a mirror ball),
+// sampled as a plain 2D texture, no cube map. Pure reflection: no Phong.
+//
+// World space is camera-aligned (camera at +z looking toward -z, y up) and fixed to the
+// environment; the model rotates (object.normal_mat). Per fragment the interpolated
+// normal is normalised and turned into a sphere-map coordinate tc in [0,1]^2 (t = 1 at
+// the top of the map), sampled at (tc.x, 1 - tc.y) since image row 0 is the top.
+//   LOOKUP 0, "normal":  tc = ((1 + nx) / 2, (1 + ny) / 2)  (exact for a parallel view)
+//   LOOKUP 1, "reflect": r = u - 2 n (n.u) with u the unit eye ray,
+//                        m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2), tc = r.xy / m + 1/2
+//                        (GL_SPHERE_MAP; exact under perspective, equal to "normal"
+//                        when u = (0, 0, -1))
+// Rim: normals facing away from the viewer and reflections straight back (m -> 0) map to
+// the rim of the disk in the direction of n.xy; tc is pulled inside the disk far enough
+// that no filter tap (bilinear, and the mip level it samples) reads a texel whose centre
+// lies outside the disk. No NaN: every normalisation and division is guarded.
+
+override LOOKUP: u32 = 1u;
+
+@group(1) @binding(0) var<uniform> texp: TexParams;
+@group(1) @binding(1) var envmap: texture_2d<f32>;
+@group(1) @binding(2) var envmap_sampler: sampler;
+
+struct VertexOut {
+    @builtin(position) clip: vec4f,
+    @location(0) normal: vec3f,
+    @location(1) world_pos: vec3f,
+};
+
+@vertex
+fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOut {
+    var out: VertexOut;
+    let world = object.model * vec4f(position, 1.0);
+    out.clip = frame.view_proj * world;
+    out.normal = (object.normal_mat * vec4f(normal, 0.0)).xyz;
+    out.world_pos = world.xyz;
+    return out;
+}
+
+// Unit 2D vector, or (1, 0) when v is (nearly) zero.
+fn safe_dir2(v: vec2f) -> vec2f {
+    let l2 = dot(v, v);
+    return select(vec2f(1.0, 0.0), v * inverseSqrt(max(l2, 1e-30)), l2 > 1e-30);
+}
+
+// Unit eye ray (from the eye toward the surface point).
+fn eye_ray(world_pos: vec3f) -> vec3f {
+    return -to_eye(world_pos);
+}
+
+// Sphere-map coordinate (t up) of the unit normal n seen along the unit ray u.
+fn sphere_map_tc(n: vec3f, u: vec3f) -> vec2f {
+    if (LOOKUP == 0u) {
+        // facing away (nz < 0, interpolation at silhouettes): the rim point toward n.xy
+        let rim = 0.5 + 0.5 * safe_dir2(n.xy);
+        return select(0.5 + 0.5 * n.xy, rim, n.z < 0.0);
+    }
+    // a normal facing away reflects like one on the silhouette: r = u
+    let d = min(dot(n, u), 0.0);
+    let r = u - 2.0 * d * n;
+    let m = 2.0 * sqrt(r.x * r.x + r.y * r.y + (r.z + 1.0) * (r.z + 1.0));
+    // m -> 0: r points straight back at (0, 0, -1), the whole rim; take the side n faces
+    let rim = 0.5 + 0.5 * safe_dir2(n.xy);
+    return select(r.xy / max(m, 1e-6) + 0.5, rim, m < 1e-4);
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4f {
+    let u = eye_ray(in.world_pos);
+    let n = safe_normalize(in.normal, -u);
+    var tc = sphere_map_tc(n, u);
+
+    // texel size of the map (unpadded: border mode pads one texel per side)
+    let dims = vec2f(textureDimensions(envmap, 0));
+    let size = max(dims * texp.scale.xy, vec2f(1.0));
+    let texels = min(size.x, size.y);
+    // keep the bilinear taps at level 0 inside the disk: radius <= 1/2 - 1.5 texels
+    let rmax = max(0.5 - 1.5 / texels, 0.0);
+    let off = tc - 0.5;
+    let rad = length(off);
+    if (rad > rmax) {
+        tc = 0.5 + off * (rmax / rad);
+    }
+
+    let coord = vec2f(tc.x, 1.0 - tc.y) * texp.scale.xy + texp.offset.xy;
+    // level of detail as the hardware would choose it, capped so that the mip level's
+    // footprint (about 2.13 * 2^ceil(lod) texels) still ends inside the disk
+    let gx = dpdx(coord) * dims;
+    let gy = dpdy(coord) * dims;
+    let rho = max(sqrt(max(dot(gx, gx), dot(gy, gy))), 1e-8);
+    let to_rim = (0.5 - min(rad, rmax)) * texels;
+    let lod = clamp(log2(rho), 0.0, max(log2(to_rim / 4.5), 0.0));
+    let c = textureSampleLevel(envmap, envmap_sampler, coord, lod).rgb;
+    return vec4f(c, 1.0);
+}
