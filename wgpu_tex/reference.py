@@ -1,0 +1,461 @@
+"""The CPU ground truth: analytic shapes ray cast in float64 numpy, shaded per pixel with
+the GPU path's formulas, textures sampled with WebGPU's conventions.
+
+It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
+intersection, :class:`Box`), the samplers :func:`sample_2d` / :func:`sample_3d` (texel
+centres at (i + 0.5) / n, nearest or (tri)linear, wraps repeat / clamp / mirror / border),
+the Phong model of ``wgsl/common.wgsl`` and :func:`render_reference`, which renders a
+:class:`~wgpu_tex.scene.Scene`'s first object with k x k supersampling (box filter).
+
+Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.camera.Camera` built
+as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
+equivalent mesh (bounding-box half-diagonal; ``R + r`` for the compute-generated torus);
+the object sits at ``offset`` rotated by ``camera.rotation_matrix(*rotation)`` about its
+centre; image row 0 is the top; texture row 0 (v = 0) is the first row of the data.
+Textures are sampled at mip level 0 only: with supersampling that is the anti-aliased
+truth a mipmapped GPU texture approximates. Error metrics live in :mod:`wgpu_tex.metrics`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from . import techniques
+from .camera import Camera, rotation_matrix
+from .defaults import default_texture
+from .errors import BadInputError
+from .techniques import torus as torus_technique
+
+
+# -- texture sampling (WebGPU conventions) --------------------------------------------
+def _axis_taps(coord, n, filter, wrap):
+    """[(index, weight, inside)] along one axis: 1 tap (nearest) or 2 (linear)."""
+    if filter == "nearest":
+        taps = [(np.floor(coord * n), 1.0)]
+    else:
+        x = coord * n - 0.5
+        i0 = np.floor(x)
+        f = x - i0
+        taps = [(i0, 1.0 - f), (i0 + 1.0, f)]
+    out = []
+    for i, w in taps:
+        i = i.astype(np.int64)
+        inside = np.ones(i.shape, bool)
+        if wrap == "repeat":
+            i = np.mod(i, n)
+        elif wrap == "mirror":
+            m = np.mod(i, 2 * n)
+            i = np.where(m >= n, 2 * n - 1 - m, m)
+        elif wrap in ("clamp", "border"):
+            inside = (i >= 0) & (i < n)
+            i = np.clip(i, 0, n - 1)
+        else:
+            raise BadInputError(f"wrap must be repeat, clamp, mirror or border, not {wrap!r}")
+        out.append((i, w, inside))
+    return out
+
+
+def _sample(tex, coords, filter, wrap, border):
+    tex = np.asarray(tex)
+    tex = tex.astype(np.float64) / 255.0 if tex.dtype == np.uint8 else tex.astype(np.float64)
+    coords = np.asarray(coords, dtype=np.float64)
+    d = coords.shape[-1]
+    if filter not in ("nearest", "linear"):
+        raise BadInputError(f"filter must be nearest or linear, not {filter!r}")
+    # coordinate k addresses data axis d-1-k: (u, v) -> (row, col) = (v, u)
+    axes = [_axis_taps(coords[..., k], tex.shape[d - 1 - k], filter, wrap) for k in range(d)]
+    bc = np.zeros(tex.shape[-1])
+    if border is not None:
+        b = np.asarray(border, dtype=np.float64)
+        bc[:min(len(b), len(bc))] = b[:len(bc)]
+        if len(b) < len(bc):
+            bc[len(b):] = 1.0
+    out = np.zeros(coords.shape[:-1] + (tex.shape[-1],))
+    for combo in np.ndindex(*(len(a) for a in axes)):
+        taps = [axes[k][c] for k, c in enumerate(combo)]
+        w = np.ones(coords.shape[:-1])
+        inside = np.ones(coords.shape[:-1], bool)
+        for _, wk, ik in taps:
+            w = w * wk
+            inside &= ik
+        idx = tuple(taps[k][0] for k in reversed(range(d)))
+        val = tex[idx]
+        if wrap == "border":
+            val = np.where(inside[..., None], val, bc)
+        out += w[..., None] * val
+    return out
+
+
+def sample_2d(img, uv, filter="linear", wrap="repeat", border=None) -> np.ndarray:
+    """Sample a (H, W, C) image (uint8 -> /255, or float) at uv (..., 2); u runs along a row,
+    v down the rows (v = 0 is row 0). Returns float64 (..., C)."""
+    return _sample(img, uv, filter, wrap, border)
+
+
+def sample_3d(vol, uvw, filter="linear", wrap="clamp", border=None) -> np.ndarray:
+    """Sample a (D, H, W, C) volume (x fastest) at uvw (..., 3) -> float64 (..., C)."""
+    return _sample(vol, uvw, filter, wrap, border)
+
+
+def sample_texture(tex, coords) -> np.ndarray:
+    """Sample a :class:`~wgpu_tex.textures.Texture` at level 0 as the GPU does (RGB)."""
+    data = np.asarray(tex.data)[..., :3]
+    border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
+    return _sample(data, coords, tex.filter, tex.wrap, border)
+
+
+# -- analytic shapes -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sphere:
+    radius: float = 1.0
+
+    def bbox(self):
+        a = self.radius
+        return np.full(3, -a), np.full(3, a)
+
+    def crossings(self, o, d):
+        """(t_in, t_out) along unit-direction rays o + t d; both inf where missed."""
+        b = np.einsum("...i,...i", o, d)
+        c = np.einsum("...i,...i", o, o) - self.radius ** 2
+        disc = b * b - c
+        s = np.sqrt(np.maximum(disc, 0.0))
+        miss = disc < 0
+        return np.where(miss, np.inf, -b - s), np.where(miss, np.inf, -b + s)
+
+    def intersect(self, o, d):
+        """Nearest t > 0 along unit-direction rays o + t d (inf where missed)."""
+        t0, t1 = self.crossings(o, d)
+        t = np.where(t0 > 0, t0, t1)
+        return np.where(np.isfinite(t) & (t > 0), t, np.inf)
+
+    def normal(self, p):
+        return p / np.linalg.norm(p, axis=-1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Box:
+    half: tuple = (1.0, 1.0, 1.0)
+
+    def bbox(self):
+        h = np.asarray(self.half, dtype=np.float64)
+        return -h, h.copy()
+
+    def intersect(self, o, d):
+        h = np.asarray(self.half, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / d
+            ta, tb = (-h - o) * inv, (h - o) * inv
+        ta = np.where(np.isnan(ta), -np.inf, ta)
+        tb = np.where(np.isnan(tb), np.inf, tb)
+        tn = np.max(np.minimum(ta, tb), axis=-1)
+        tf = np.min(np.maximum(ta, tb), axis=-1)
+        t = np.where(tn > 0, tn, tf)
+        return np.where((tn <= tf) & (t > 0), t, np.inf)
+
+    def normal(self, p):
+        h = np.asarray(self.half, dtype=np.float64)
+        q = p / h
+        k = np.argmax(np.abs(q), axis=-1)
+        n = np.zeros_like(p)
+        np.put_along_axis(n, k[..., None], np.sign(np.take_along_axis(q, k[..., None], -1)), -1)
+        return n
+
+
+@dataclass(frozen=True)
+class Torus:
+    """P(psi, phi) = ((R + r cos psi) cos phi, (R + r cos psi) sin phi, r sin psi)."""
+
+    R: float = torus_technique.DEFAULT_RADII[0]
+    r: float = torus_technique.DEFAULT_RADII[1]
+
+    def bbox(self):
+        e = self.R + self.r
+        return np.array([-e, -e, -self.r]), np.array([e, e, self.r])
+
+    def quartic(self, o, d):
+        """Coefficients c4..c0 (..., 5) of f(t) = (|p|^2 + R^2 - r^2)^2 - 4 R^2 (x^2 + y^2)
+        along p = o + t d, |d| = 1."""
+        R2 = self.R ** 2
+        b = 2.0 * np.einsum("...i,...i", o, d)
+        c = np.einsum("...i,...i", o, o) + R2 - self.r ** 2
+        dxy = d[..., 0] ** 2 + d[..., 1] ** 2
+        odxy = o[..., 0] * d[..., 0] + o[..., 1] * d[..., 1]
+        oxy = o[..., 0] ** 2 + o[..., 1] ** 2
+        return np.stack([np.ones_like(b), 2 * b, b * b + 2 * c - 4 * R2 * dxy,
+                         2 * b * c - 8 * R2 * odxy, c * c - 4 * R2 * oxy], axis=-1)
+
+    def intersect(self, o, d, method: str = "trace"):
+        """Nearest t > 0 where unit-direction rays o + t d meet the torus (inf: missed).
+
+        The rays are moved to their entry into the bounding sphere and scaled by R + r
+        (roots of order 1). ``method="eigen"``: all real roots of the quartic as
+        companion-matrix eigenvalues, the smallest positive one kept. ``"trace"`` (the
+        default, several times faster): sphere tracing with the exact distance function
+        (it never steps past the first crossing) until within 1e-7, then Newton on the
+        quartic; rays that do not settle (grazing, or starting inside the tube) fall back
+        to the eigenvalues. Either way every root is Newton-polished in float64 and kept
+        only if it lies on the surface to 1e-10 (R + r)."""
+        o = np.asarray(o, dtype=np.float64)
+        d = np.broadcast_to(np.asarray(d, dtype=np.float64), o.shape)
+        shape = o.shape[:-1]
+        o, d = o.reshape(-1, 3), d.reshape(-1, 3)
+        s = self.R + self.r
+        t_near, t_far = Sphere(s * (1 + 1e-9)).crossings(o, d)
+        start = np.maximum(t_near, 0.0)
+        t = np.full(len(o), np.inf)
+        idx = np.nonzero(np.isfinite(t_near) & (t_far > 0))[0]
+        if not idx.size:
+            return t.reshape(shape)
+        unit = Torus(self.R / s, self.r / s)
+        oo, dd = (o[idx] + start[idx, None] * d[idx]) / s, d[idx]
+        span = (t_far[idx] - start[idx]) / s
+        tau = unit._eigen_roots(oo, dd) if method == "eigen" else unit._trace_roots(oo, dd, span)
+        t[idx] = start[idx] + s * tau
+        return t.reshape(shape)
+
+    def _polish(self, oo, dd, tau):
+        """Newton steps on the quartic for candidate roots tau (N, k); inf where a root
+        does not land on the surface."""
+        co = self.quartic(oo, dd)
+        dco = co[:, :4] * np.array([4.0, 3.0, 2.0, 1.0])
+        for _ in range(6):
+            f, df = _polyval(co, tau), _polyval(dco, tau)
+            ok = np.isfinite(tau) & (np.abs(df) > 1e-300)
+            step = np.divide(f, df, out=np.zeros_like(f), where=ok)
+            tau = tau - np.clip(step, -1e-3, 1e-3)
+        p = oo[:, None, :] + np.where(np.isfinite(tau), tau, 0.0)[..., None] * dd[:, None, :]
+        return np.where((self.distance(p) <= 1e-10) & (tau > 0), tau, np.inf)
+
+    def _eigen_roots(self, oo, dd):
+        co = self.quartic(oo, dd)
+        comp = np.zeros((len(oo), 4, 4))
+        comp[:, 0, :] = -co[:, 1:]
+        comp[:, 1, 0] = comp[:, 2, 1] = comp[:, 3, 2] = 1.0
+        roots = np.linalg.eigvals(comp)
+        tau = np.where((np.abs(roots.imag) <= 1e-6) & (roots.real > -1e-6), roots.real, np.inf)
+        return np.min(self._polish(oo, dd, tau), axis=1)
+
+    def _trace_roots(self, oo, dd, span, iterations: int = 100):
+        tau = np.zeros(len(oo))
+        result = np.full(len(oo), np.inf)
+        settled = np.zeros(len(oo), bool)
+        fallback = np.hypot(np.hypot(oo[:, 0], oo[:, 1]) - self.R, oo[:, 2]) < self.r
+        active = np.nonzero(~fallback)[0]
+        for _ in range(iterations):
+            if not active.size:
+                break
+            p = oo[active] + tau[active, None] * dd[active]
+            dist = np.hypot(np.hypot(p[:, 0], p[:, 1]) - self.R, p[:, 2]) - self.r
+            near = dist < 1e-7
+            settled[active[near]] = True
+            tau[active] += np.where(near, 0.0, dist)
+            gone = tau[active] > span[active]
+            active = active[~near & ~gone]
+        fallback[active] = True                                # did not settle in time
+        cand = np.nonzero(settled)[0]
+        if cand.size:
+            got = self._polish(oo[cand], dd[cand], tau[cand, None])[:, 0]
+            moved = np.abs(got - tau[cand]) > 1e-5
+            fallback[cand[~np.isfinite(got) | moved]] = True
+            result[cand] = got
+        back = np.nonzero(fallback)[0]
+        if back.size:
+            result[back] = self._eigen_roots(oo[back], dd[back])
+        return result
+
+    def distance(self, p):
+        """Unsigned distance of points (..., 3) from the torus surface."""
+        rho = np.hypot(p[..., 0], p[..., 1])
+        return np.abs(np.hypot(rho - self.R, p[..., 2]) - self.r)
+
+    def angles(self, p):
+        """(psi, phi) in [0, 2 pi) of points on (or near) the torus."""
+        rho = np.hypot(p[..., 0], p[..., 1])
+        phi = np.mod(np.arctan2(p[..., 1], p[..., 0]), 2 * np.pi)
+        psi = np.mod(np.arctan2(p[..., 2], rho - self.R), 2 * np.pi)
+        return psi, phi
+
+    def normal(self, p):
+        psi, phi = self.angles(p)
+        return np.stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)], -1)
+
+
+def _polyval(coeffs, x):
+    """Horner per row: coeffs (N, k+1) highest first, x (N, m) -> (N, m)."""
+    finite = np.isfinite(x)
+    x = np.where(finite, x, 0.0)
+    out = np.zeros_like(x)
+    for j in range(coeffs.shape[1]):
+        out = out * x + coeffs[:, j:j + 1]
+    return np.where(finite, out, 0.0)
+
+
+def framing_radius(shape, technique: str = "carve") -> float:
+    """The radius the renderer frames for the equivalent GPU object: the bounding-box
+    half-diagonal of a mesh, ``R + r`` for the compute-generated torus."""
+    if technique == "torus" and isinstance(shape, Torus):
+        return shape.R + shape.r
+    lo, hi = shape.bbox()
+    return float(np.linalg.norm(hi - lo)) / 2
+
+
+def camera_for(scene, shape, technique: str, offset=(0.0, 0.0, 0.0)) -> Camera:
+    """The camera ``Renderer.camera_for`` builds for this scene and object."""
+    w, h = scene.size
+    radius = framing_radius(shape, technique) + float(np.linalg.norm(offset))
+    return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
+                  zoom=scene.zoom, aspect=w / h)
+
+
+# -- tracing and shading ---------------------------------------------------------------------
+@dataclass
+class Hits:
+    """Per-ray results (world space unless named _obj); arrays of shape (..., 3) or (...)."""
+
+    hit: np.ndarray
+    t: np.ndarray
+    origin: np.ndarray
+    direction: np.ndarray
+    p: np.ndarray
+    p_obj: np.ndarray
+    n: np.ndarray
+    n_obj: np.ndarray
+
+
+def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.0, 0.0, 0.0)) -> Hits:
+    """Cast the camera rays through NDC points at ``shape`` rotated and placed as the
+    renderer's model matrix does (p_world = R p_obj + offset)."""
+    R = rotation_matrix(*rotation)
+    off = np.asarray(offset, dtype=np.float64)
+    o, d = cam.ray(ndc_x, ndc_y)
+    o_obj, d_obj = (o - off) @ R, d @ R          # R^T applied to row vectors
+    t = shape.intersect(o_obj, d_obj)
+    hit = np.isfinite(t)
+    tt = np.where(hit, t, 0.0)[..., None]
+    p_obj = o_obj + tt * d_obj
+    n_obj = np.where(hit[..., None], shape.normal(np.where(hit[..., None], p_obj, 1.0)), 0.0)
+    return Hits(hit, t, o, d, p_obj @ R.T + off, p_obj, n_obj @ R.T, n_obj)
+
+
+def phong(base, n, p, cam: Camera, light) -> np.ndarray:
+    """``phong()`` of common.wgsl: two-sided Phong of a directional light modulating base."""
+    if not light.enabled:
+        return base
+    if cam.projection == "perspective":
+        v = cam.eye - p
+        v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
+    else:
+        v = np.broadcast_to(cam.view()[2, :3], p.shape)   # -view_dir (view_dir = -V[2])
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    n = np.where(np.einsum("...i,...i", n, v)[..., None] < 0, -n, n)
+    lvec = light.unit_direction()
+    ndl = n @ lvec
+    r = -lvec + 2.0 * ndl[..., None] * n                       # reflect(-l, n)
+    spec = np.where(ndl > 0, np.maximum(np.einsum("...i,...i", r, v), 0.0) ** light.shininess, 0.0)
+    return (base * (light.ambient + light.diffuse * np.maximum(ndl, 0.0))[..., None]
+            + (light.specular * spec)[..., None])
+
+
+def sphere_map_coords(n, u=None, texels: int | None = None) -> np.ndarray:
+    """Sphere-map (s, t), t up, of unit normals n facing the viewer: the normal formula
+    ((1 + nx)/2, (1 + ny)/2) when ``u`` is None, else GL_SPHERE_MAP of the reflected eye
+    ray r = u - 2 n (n.u), tc = r.xy / m + 1/2, m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2).
+    With ``texels`` (the map's size) tc is pulled radially to within 1/2 - 1.5/texels of
+    the centre, as mirror.wgsl does so that no bilinear tap reads outside the disk."""
+    if u is None:
+        tc = np.stack([(1 + n[..., 0]) / 2, (1 + n[..., 1]) / 2], -1)
+    else:
+        r = u - 2.0 * n * np.einsum("...i,...i", n, u)[..., None]
+        m = 2.0 * np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2 + (r[..., 2] + 1) ** 2)
+        m = np.maximum(m, 1e-12)
+        tc = np.stack([r[..., 0] / m + 0.5, r[..., 1] / m + 0.5], -1)
+    if texels:
+        rmax = max(0.5 - 1.5 / texels, 0.0)
+        off = tc - 0.5
+        rad = np.linalg.norm(off, axis=-1, keepdims=True)
+        tc = np.where(rad > rmax, 0.5 + off * rmax / np.maximum(rad, 1e-300), tc)
+    return tc
+
+
+def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None) -> np.ndarray:
+    """Colour (..., 3) in [0, 1] of each hit, as the technique's shader computes it."""
+    params = params or {}
+    if technique == "carve":
+        lo, hi = shape.bbox()
+        tc = (hits.p_obj - lo) / np.max(hi - lo)
+        return np.clip(phong(sample_texture(texture, tc), hits.n, hits.p, cam, light), 0, 1)
+    if technique == "mirror":
+        u = None
+        if params.get("lookup", "reflect") == "reflect":
+            if cam.projection == "perspective":
+                u = hits.p - cam.eye
+                u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+            else:
+                u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
+        st = sphere_map_coords(hits.n, u, texels=min(texture.size[:2]))
+        uv = np.stack([st[..., 0], 1.0 - st[..., 1]], -1)    # image row 0 = top = t 1
+        return np.clip(sample_texture(texture, uv), 0, 1)
+    if technique == "torus":
+        psi, phi = shape.angles(hits.p_obj)
+        tu, tv = torus_technique.tiles(params)
+        uv = np.stack([tu * psi / (2 * np.pi), tv * phi / (2 * np.pi)], -1)
+        return np.clip(phong(sample_texture(texture, uv), hits.n, hits.p, cam, light), 0, 1)
+    raise BadInputError(f"the reference has no technique {technique!r}")
+
+
+@dataclass
+class ReferenceImage:
+    """rgb: float64 (H, W, 3) in [0, 1] over the background; coverage: (H, W) fraction of
+    sub-samples that hit the shape (0 or 1 without supersampling)."""
+
+    rgb: np.ndarray
+    coverage: np.ndarray
+    camera: Camera
+
+    @property
+    def mask(self) -> np.ndarray:
+        return self.coverage >= 1.0
+
+
+def subpixel_ndc(width: int, height: int, a: int, b: int, k: int):
+    """NDC of sub-sample (a, b) of a k x k grid in every pixel, shape (H, W); for k = 1 the
+    pixel centres of ``camera.pixel_ndc``."""
+    x = (np.arange(width) + (a + 0.5) / k) / width * 2.0 - 1.0
+    y = 1.0 - (np.arange(height) + (b + 0.5) / k) / height * 2.0
+    return np.meshgrid(x, y)
+
+
+def render_reference(scene, shape=None, samples: int = 1, texture=None) -> ReferenceImage:
+    """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (for the
+    torus technique None means the object's own radii): samples x samples rays per
+    pixel, box filtered; each sample clipped to [0, 1] as the unorm target does.
+    ``texture`` overrides the object's (default: its texture or the technique's built-in
+    one)."""
+    if not scene.objects:
+        raise BadInputError("the scene has no object to render")
+    obj = scene.objects[0]
+    tech = techniques.get(obj.technique)
+    if shape is None:
+        if obj.technique != "torus":
+            raise BadInputError(f"the reference needs an analytic shape for {obj.technique}")
+        shape = Torus(*torus_technique.radii(obj.params))
+    tex = texture or obj.texture or default_texture(tech.default_texture)
+    k = int(samples)
+    if k < 1:
+        raise BadInputError(f"samples must be >= 1, got {samples}")
+    cam = camera_for(scene, shape, obj.technique, obj.offset)
+    w, h = scene.size
+    bg = np.asarray(scene.background, dtype=np.float64)
+    acc = np.zeros((h, w, 3))
+    cov = np.zeros((h, w))
+    for b in range(k):
+        for a in range(k):
+            hits = trace(shape, cam, *subpixel_ndc(w, h, a, b, k), obj.rotation, obj.offset)
+            col = np.broadcast_to(bg, (h, w, 3)).copy()
+            if hits.hit.any():
+                sub = Hits(*(getattr(hits, f.name)[hits.hit] for f in fields(Hits)))
+                col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params)
+            acc += col
+            cov += hits.hit
+    return ReferenceImage(acc / (k * k), cov / (k * k), cam)
