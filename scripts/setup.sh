@@ -36,7 +36,12 @@ have_vulkan_driver || need+=(mesa-vulkan-drivers libvulkan1)
 if [ "${1:-}" = "--with-window-tools" ]; then
   command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
   command -v xdotool >/dev/null 2>&1 || need+=(xdotool)
-  ldconfig -p 2>/dev/null | grep -q 'libX11\.so\.6' || need+=(libx11-6)
+  # the glfw wheel loads these X libraries
+  for lib in libX11.so.6:libx11-6 libXrandr.so.2:libxrandr2 libXcursor.so.1:libxcursor1 \
+             libXi.so.6:libxi6 libXinerama.so.1:libxinerama1 libXext.so.6:libxext6 \
+             libXxf86vm.so.1:libxxf86vm1; do
+    ldconfig -p 2>/dev/null | grep -q "${lib%%:*}" || need+=("${lib##*:}")
+  done
 fi
 PY=${PYTHON:-python3}
 command -v "$PY" >/dev/null 2>&1 || need+=(python3 python3-venv python3-pip)

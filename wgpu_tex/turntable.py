@@ -1,0 +1,108 @@
+"""``wgpu-tex turntable``: a headless rotation about the y axis, written as a GIF (pillow)
+or an MP4 (imageio-ffmpeg). Between frames only the object's rotation changes, so the
+renderer re-uses its pipelines, buffers, textures and bind groups; each frame costs one
+uniform write, one draw and one readback."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BadInputError
+
+
+def turntable_rotations(base_rotation, frames: int) -> list[tuple[float, float, float]]:
+    """Euler angles (rx, ry, rz) for ``frames`` evenly spaced turns about the world y axis,
+    applied after ``base_rotation`` (the last frame stops one step short of a full turn,
+    so the loop does not repeat a frame)."""
+    from .camera import rotation_matrix
+    from .viewer_state import axis_angle_matrix, euler_xyz_degrees
+    base = rotation_matrix(*base_rotation)
+    return [euler_xyz_degrees(axis_angle_matrix((0, 1, 0), 360.0 * i / frames) @ base)
+            for i in range(frames)]
+
+
+def render_turntable(scene, renderer, frames: int, progress: bool = True) -> list[np.ndarray]:
+    """Render ``frames`` images of ``scene``'s objects turning about y; uint8 RGB each."""
+    if frames < 1:
+        raise BadInputError(f"--frames must be at least 1, got {frames}")
+    from tqdm import tqdm
+    bases = [obj.rotation for obj in scene.objects]
+    per_object = [turntable_rotations(b, frames) for b in bases]
+    images = []
+    try:
+        for i in tqdm(range(frames), desc="turntable", unit="frame", disable=not progress):
+            for obj, rots in zip(scene.objects, per_object):
+                obj.rotation = rots[i]
+            images.append(renderer.render(scene)[..., :3].copy())
+    finally:
+        for obj, b in zip(scene.objects, bases):
+            obj.rotation = b
+    return images
+
+
+GIF = (".gif",)
+VIDEO = (".mp4", ".m4v", ".mov", ".mkv")
+
+
+def check_output(path, seconds: float) -> str:
+    """Validate the output before any rendering; returns 'gif' or 'video'."""
+    suffix = Path(path).suffix.lower()
+    if not seconds > 0:
+        raise BadInputError(f"--seconds must be positive, got {seconds}")
+    if suffix in GIF:
+        return "gif"
+    if suffix in VIDEO:
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise BadInputError(f"writing {suffix} needs imageio-ffmpeg: pip install imageio-ffmpeg "
+                                "(or write a .gif)") from None
+        return "video"
+    raise BadInputError(f"turntable output must end in .gif or .mp4, not {Path(path).name!r}")
+
+
+def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
+    """Write ``images`` as a looping GIF or an MP4 lasting ``seconds``."""
+    import imageio.v3 as iio
+    kind = check_output(path, seconds)
+    path = Path(path)
+    fps = len(images) / seconds
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if kind == "gif":
+        iio.imwrite(path, np.stack(images), plugin="pillow", extension=".gif",
+                    duration=1000.0 / fps, loop=0)
+    else:
+        import imageio.v2 as iio2
+        with iio2.get_writer(path, fps=fps, codec="libx264", quality=8, macro_block_size=8) as w:
+            for img in images:
+                w.append_data(img)
+
+
+def cmd_turntable(args):
+    from .cli import _object, _scene
+    from .renderer import default_renderer
+    check_output(args.output, args.seconds)
+    scene = _scene(args, [_object(args, args.technique)])
+    r = default_renderer()
+    images = render_turntable(scene, r, args.frames, progress=not args.quiet)
+    if args.explain:
+        print(r.last_plan.explain())
+    write_animation(args.output, images, args.seconds)
+    w, h = scene.size
+    print(f"wrote {args.output} ({args.frames} frames, {w}x{h}, {args.seconds:g} s)")
+
+
+def add_commands(sub, add_common, add_technique_options):
+    from .cli import TECHNIQUES
+    t = sub.add_parser("turntable", help="render a rotation about the y axis to a GIF or MP4",
+                       description="Render TECHNIQUE turning once about the vertical axis, headless, "
+                                   "to an animated GIF or (with imageio-ffmpeg) an MP4.")
+    t.add_argument("technique", choices=TECHNIQUES)
+    t.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
+    t.add_argument("--frames", type=int, default=36, help="frames in one turn (default 36)")
+    t.add_argument("--seconds", type=float, default=3.0, help="length of one turn (default 3)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_technique_options(t)
+    add_common(t)
+    t.set_defaults(func=cmd_turntable)

@@ -1,0 +1,268 @@
+"""The viewer's state and its rules, without a window or a GPU: the key map (key -> state
+change), the trackball (pointer drag -> rotation), zoom and animation steps, and how the
+state is written into a :class:`Scene`. ``window.py`` feeds it events and draws the result.
+
+Conventions: the camera looks down -z with y up (camera.py), so view and world axes
+coincide; pointer coordinates are window pixels with y down. The model's rotation is a
+world-space 3x3 matrix; :func:`euler_xyz_degrees` turns it into the ``(rx, ry, rz)`` a
+SceneObject carries (applied about x, then y, then z).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TECHNIQUE_KEYS = {"1": "mirror", "e": "mirror", "2": "carve", "t": "carve", "3": "torus", "d": "torus"}
+WRAP_CYCLE = ("clamp", "repeat", "mirror", "border")
+SPEED_STEP = 1.3        # f / s: animate about 30% faster / slower
+ZOOM_STEP = 1.25        # + / -
+WHEEL_STEP = 1.1        # per wheel notch (100 units of rendercanvas' dy)
+ZOOM_RANGE = (0.05, 50.0)
+DEFAULT_SPEED = 45.0    # degrees per second about the y axis
+
+# (keys, what they do), in the order the help lists them.
+KEY_HELP = (
+    ("1 / e", "environment mapping (mirror)"),
+    ("2 / t", "3D texture (carve)"),
+    ("3 / d", "doughnut (torus)"),
+    ("drag", "trackball rotation"),
+    ("wheel, + / -", "zoom in / out"),
+    ("space", "run / stop the animation (stationary at start)"),
+    ("f / s", "animate faster / slower (x1.3 a step)"),
+    ("w", "cycle the wrap mode: clamp, repeat, mirror, border"),
+    ("n", "filter: linear / nearest"),
+    ("l", "mirror lookup: reflect / normal"),
+    ("i", "lighting on / off"),
+    ("p", "projection: perspective / ortho"),
+    ("r", "reset rotation and zoom"),
+    ("F12", "save a screenshot (to $WGPU_TEX_SCREENSHOT_DIR or the current folder)"),
+    ("? / h", "print this key map"),
+    ("Esc / q", "quit"),
+)
+
+
+def key_help() -> str:
+    width = max(len(k) for k, _ in KEY_HELP)
+    return "\n".join(f"  {k:<{width}}  {what}" for k, what in KEY_HELP)
+
+
+# -- rotation maths ------------------------------------------------------------------
+def axis_angle_matrix(axis, degrees: float) -> np.ndarray:
+    """3x3 rotation by ``degrees`` about ``axis`` (right-handed; Rodrigues)."""
+    a = np.asarray(axis, dtype=np.float64)
+    n = np.linalg.norm(a)
+    if n == 0.0 or degrees == 0.0:
+        return np.eye(3)
+    x, y, z = a / n
+    t = np.radians(degrees)
+    c, s = np.cos(t), np.sin(t)
+    K = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+def euler_xyz_degrees(R: np.ndarray) -> tuple[float, float, float]:
+    """Angles (rx, ry, rz) in degrees with ``camera.rotation_matrix(rx, ry, rz) == R``
+    (R = Rz @ Ry @ Rx). At gimbal lock (ry = +-90) rz is taken as 0."""
+    R = np.asarray(R, dtype=np.float64)
+    sy = float(np.clip(-R[2, 0], -1.0, 1.0))
+    ry = np.arcsin(sy)
+    if np.hypot(R[0, 0], R[1, 0]) > 1e-9:
+        rx = np.arctan2(R[2, 1], R[2, 2])
+        rz = np.arctan2(R[1, 0], R[0, 0])
+    else:  # cos(ry) = 0: only rx -+ rz is determined
+        rz = 0.0
+        rx = np.arctan2(R[0, 1] * sy, R[1, 1])
+    return tuple(float(v) for v in np.degrees([rx, ry, rz]))
+
+
+def orthonormalize(R: np.ndarray) -> np.ndarray:
+    """The rotation nearest to R (keeps many small steps from drifting)."""
+    u, _, vt = np.linalg.svd(R)
+    M = u @ vt
+    if np.linalg.det(M) < 0:
+        u[:, -1] *= -1
+        M = u @ vt
+    return M
+
+
+def arcball_point(x: float, y: float, width: float, height: float) -> np.ndarray:
+    """Unit vector on the trackball for pointer (x, y) (pixels, y down). The ball fills the
+    smaller window side; outside it the point continues on a hyperbolic sheet (Bell's
+    trackball) so a drag never jumps."""
+    s = max(min(width, height), 1.0) / 2.0
+    px = (x - width / 2.0) / s
+    py = (height / 2.0 - y) / s
+    r2 = px * px + py * py
+    pz = np.sqrt(1.0 - r2) if r2 <= 0.5 else 0.5 / np.sqrt(r2)
+    v = np.array([px, py, pz])
+    return v / np.linalg.norm(v)
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector a to unit vector b."""
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis)
+    c = float(np.dot(a, b))
+    if s < 1e-12:
+        return np.eye(3)
+    return axis_angle_matrix(axis, np.degrees(np.arctan2(s, c)))
+
+
+@dataclass
+class Trackball:
+    """A drag in progress: the rotation at its start and the ball point it started on."""
+
+    start_rotation: np.ndarray
+    start_point: np.ndarray
+    size: tuple
+
+    def rotation_at(self, x: float, y: float) -> np.ndarray:
+        p = arcball_point(x, y, *self.size)
+        return orthonormalize(rotation_between(self.start_point, p) @ self.start_rotation)
+
+
+# -- the state ------------------------------------------------------------------------
+@dataclass
+class ViewerState:
+    """Everything the keys and the mouse change. ``wrap``/``filter`` are per technique
+    (each technique keeps its own texture)."""
+
+    technique: str = "carve"
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+    zoom: float = 1.0
+    speed: float = DEFAULT_SPEED
+    running: bool = False
+    wrap: dict = field(default_factory=dict)
+    filter: dict = field(default_factory=dict)
+    lookup: str = "reflect"
+    light: bool = True
+    projection: str = "perspective"
+    drag: Trackball | None = None
+    initial_rotation: np.ndarray | None = None
+    initial_zoom: float | None = None
+
+    def __post_init__(self):
+        self.rotation = np.asarray(self.rotation, dtype=np.float64)
+        if self.initial_rotation is None:
+            self.initial_rotation = self.rotation.copy()
+        if self.initial_zoom is None:
+            self.initial_zoom = self.zoom
+
+    # keys
+    def handle_key(self, key: str, modifiers=()) -> str | None:
+        """Apply ``key`` (a rendercanvas key name). Returns what happened: a state change
+        ('technique', 'zoom', 'speed', 'running', 'wrap', 'filter', 'lookup', 'light',
+        'projection', 'reset'), a request for the window ('help', 'screenshot', 'quit'), or
+        None for a key that does nothing."""
+        if key in ("Escape",):
+            return "quit"
+        if key == "F12":
+            return "screenshot"
+        if key in (" ", "Space", "Spacebar"):
+            self.running = not self.running
+            return "running"
+        if len(key) != 1:
+            return None
+        k = key.lower()
+        shift = "Shift" in modifiers
+        if k in TECHNIQUE_KEYS and not (shift and k.isdigit()):
+            self.technique = TECHNIQUE_KEYS[k]
+            return "technique"
+        if k in ("+", "="):  # glfw reports '+' as Shift with '='
+            return self.zoom_by(ZOOM_STEP)
+        if k in ("-", "_"):
+            return self.zoom_by(1.0 / ZOOM_STEP)
+        if k in ("?", "h") or (k == "/" and shift):
+            return "help"
+        if k == "q":
+            return "quit"
+        if k == "f":
+            self.speed *= SPEED_STEP
+            return "speed"
+        if k == "s":
+            self.speed /= SPEED_STEP
+            return "speed"
+        if k == "w":
+            cur = self.wrap.get(self.technique, "clamp")
+            i = WRAP_CYCLE.index(cur) if cur in WRAP_CYCLE else -1
+            self.wrap[self.technique] = WRAP_CYCLE[(i + 1) % len(WRAP_CYCLE)]
+            return "wrap"
+        if k == "n":
+            cur = self.filter.get(self.technique, "linear")
+            self.filter[self.technique] = "nearest" if cur == "linear" else "linear"
+            return "filter"
+        if k == "l":
+            self.lookup = "normal" if self.lookup == "reflect" else "reflect"
+            return "lookup"
+        if k == "i":
+            self.light = not self.light
+            return "light"
+        if k == "p":
+            self.projection = "ortho" if self.projection == "perspective" else "perspective"
+            return "projection"
+        if k == "r":
+            self.rotation = self.initial_rotation.copy()
+            self.zoom = self.initial_zoom
+            return "reset"
+        return None
+
+    def zoom_by(self, factor: float) -> str:
+        self.zoom = float(np.clip(self.zoom * factor, *ZOOM_RANGE))
+        return "zoom"
+
+    def wheel(self, dy: float) -> str:
+        """rendercanvas wheel ``dy`` (100 per notch, positive = scrolled down = zoom out)."""
+        return self.zoom_by(WHEEL_STEP ** (-dy / 100.0))
+
+    # pointer
+    def begin_drag(self, x: float, y: float, size) -> None:
+        self.drag = Trackball(self.rotation.copy(), arcball_point(x, y, *size), tuple(size))
+
+    def drag_to(self, x: float, y: float) -> bool:
+        if self.drag is None:
+            return False
+        self.rotation = self.drag.rotation_at(x, y)
+        return True
+
+    def end_drag(self, x: float | None = None, y: float | None = None) -> None:
+        if self.drag is not None and x is not None:
+            self.drag_to(x, y)
+        self.drag = None
+
+    # time
+    def advance(self, dt: float) -> bool:
+        """Spin about the world y axis for ``dt`` seconds when running; True if it moved."""
+        if not self.running or dt <= 0:
+            return False
+        self.rotation = orthonormalize(axis_angle_matrix((0, 1, 0), self.speed * dt) @ self.rotation)
+        return True
+
+    def describe(self, what: str) -> str:
+        """One line for a change, e.g. 'zoom 1.25'."""
+        t = self.technique
+        values = {"technique": t, "zoom": f"{self.zoom:.3g}", "speed": f"{self.speed:.3g} deg/s",
+                  "running": "running" if self.running else "stopped",
+                  "wrap": f"{t}: {self.wrap.get(t, '?')}", "filter": f"{t}: {self.filter.get(t, '?')}",
+                  "lookup": self.lookup, "light": "on" if self.light else "off",
+                  "projection": self.projection, "reset": "rotation and zoom"}
+        return f"{what}: {values[what]}" if what in values else what
+
+    # into a scene
+    def apply(self, scene, obj) -> None:
+        """Write the state into ``scene`` (drawing only ``obj``) and ``obj``."""
+        scene.objects = [obj]
+        scene.zoom = self.zoom
+        scene.projection = self.projection
+        scene.light.enabled = self.light
+        obj.rotation = euler_xyz_degrees(self.rotation)
+        if obj.technique == "mirror":
+            obj.params["lookup"] = self.lookup
+        tex = obj.texture
+        if tex is not None:
+            want_wrap = self.wrap.setdefault(obj.technique, tex.wrap)
+            want_filter = self.filter.setdefault(obj.technique, tex.filter)
+            if tex.wrap != want_wrap:
+                tex.set_wrap(want_wrap)
+            if tex.filter != want_filter:
+                tex.set_filter(want_filter)

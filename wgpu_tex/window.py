@@ -1,0 +1,370 @@
+"""The desktop viewer: ``wgpu-tex view`` and ``wgpu-tex course``.
+
+A rendercanvas window (glfw by default, Qt on request) on the GPU ``device.get_gpu()``
+selects, drawn by the same :class:`Renderer` as offscreen renders: the canvas texture is
+the resolve (or colour) target, the MSAA colour and depth textures are ours, sized to the
+canvas and remade on resize. Keys and pointer events go to :mod:`viewer_state`, which owns
+the key map and the trackball; this module only wires events, draws and saves screenshots
+(F12, into ``$WGPU_TEX_SCREENSHOT_DIR`` or the current folder). Window libraries are
+imported inside functions only, so headless use never loads them.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BadInputError, GPUError
+
+SCREENSHOT_ENV = "WGPU_TEX_SCREENSHOT_DIR"
+# Non-sRGB first: values written are the values shown, as in the offscreen PNGs.
+SURFACE_FORMATS = ("bgra8unorm", "rgba8unorm")
+QT_LIBS = ("PySide6", "PyQt6", "PySide2", "PyQt5")
+COURSE_FILES = {"input.t": "model", "envmap.ppm": "envmap", "tilable.ppm": "texture",
+                "marble.rgb": "volume"}
+COURSE_FALLBACK = {"model": "the built-in torus knot (carve) and sphere (mirror)",
+                   "envmap": "the generated hills probe", "texture": "the procedural brick",
+                   "volume": "the procedural marble (128^3)"}
+
+
+def _own_texture(obj):
+    """Give ``obj`` a texture of its own (sharing the default's data) so the viewer's wrap
+    and filter keys never change the process-wide default."""
+    from . import techniques
+    from .defaults import default_texture
+    from .textures import Texture
+    if obj.texture is None:
+        base = default_texture(techniques.get(obj.technique).default_texture)
+        obj.texture = Texture(base.data, filter=base.filter, wrap=base.wrap,
+                              border_color=base.border_color, mipmaps=base.mipmaps, label=base.label)
+    return obj
+
+
+def _canvas_classes(backend: str):
+    if backend == "qt":
+        import importlib
+        for lib in QT_LIBS:  # rendercanvas.qt uses whichever Qt binding is imported first
+            try:
+                importlib.import_module(lib)
+                break
+            except ImportError:
+                continue
+        else:
+            raise BadInputError(f"the Qt backend needs one of {', '.join(QT_LIBS)}: "
+                                "pip install pyside6, or use --backend glfw")
+        from rendercanvas.qt import RenderCanvas, loop
+        return RenderCanvas, loop
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise BadInputError("no display (DISPLAY and WAYLAND_DISPLAY are unset); the viewer needs "
+                            "a desktop, or Xvfb. Headless: use `wgpu-tex render` or `turntable`")
+    try:
+        from rendercanvas.glfw import RenderCanvas, loop
+    except ImportError as exc:
+        raise BadInputError(f"the window needs glfw ({exc}): pip install glfw") from None
+    return RenderCanvas, loop
+
+
+class Viewer:
+    """One window showing one technique at a time (objects are made on first use)."""
+
+    def __init__(self, scene, factories: dict, state, renderer=None, backend="glfw", out=print,
+                 explain=False):
+        from .renderer import Renderer
+        self.scene = scene
+        self.factories = factories
+        self.objects: dict = {}
+        self.state = state
+        self.renderer = renderer or Renderer()
+        self.backend = backend
+        self.out = out
+        self.targets_key = None
+        self.targets: dict = {}
+        self.format = None
+        self.screenshot_pending = 0
+        self.screenshots = 0
+        self.frame_ms = None
+        self.frame_start = None
+        self.last_time = time.perf_counter()
+        self.error: BaseException | None = None
+        self.canvas = None
+        self.explain = explain
+        self.explained: set = set()
+
+    def object(self, technique: str):
+        if technique not in self.objects:
+            self.objects[technique] = _own_texture(self.factories[technique]())
+        return self.objects[technique]
+
+    # -- setup --------------------------------------------------------------------
+    def open(self):
+        RenderCanvas, loop = _canvas_classes(self.backend)
+        w, h = self.scene.size
+        try:
+            self.canvas = RenderCanvas(size=(w, h), title=self.title(), max_fps=60)
+        except Exception as exc:
+            raise GPUError(f"could not open a {self.backend} window: {exc}") from None
+        self.context = self.canvas.get_wgpu_context()
+        self.format = self._configure()
+        c = self.canvas
+        c.add_event_handler(self.on_key, "key_down")
+        c.add_event_handler(self.on_pointer, "pointer_down", "pointer_move", "pointer_up")
+        c.add_event_handler(self.on_wheel, "wheel")
+        c.add_event_handler(lambda ev: c.request_draw(), "resize")
+        c.request_draw(self.draw)
+        return loop
+
+    def _configure(self) -> str:
+        import wgpu
+        dev = self.renderer.device
+        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC
+        preferred = self.context.get_preferred_format(self.renderer.gpu.adapter)
+        tried = []
+        for fmt in (*SURFACE_FORMATS, preferred):
+            for use in (usage, wgpu.TextureUsage.RENDER_ATTACHMENT):
+                try:
+                    self.context.configure(device=dev, format=fmt, usage=use)
+                except Exception as exc:
+                    tried.append(f"{fmt}: {exc}")
+                    continue
+                self.can_screenshot = bool(use & wgpu.TextureUsage.COPY_SRC)
+                return fmt
+        raise GPUError("the window surface accepts none of our formats: " + "; ".join(tried))
+
+    def _targets(self, size):
+        """MSAA colour and depth textures the size of the canvas (remade on resize)."""
+        import wgpu
+        from .renderer import DEPTH_FORMAT
+        key = (tuple(size), self.scene.msaa, self.format)
+        if key == self.targets_key:
+            return self.targets
+        w, h = size
+        dev = self.renderer.device
+        U = wgpu.TextureUsage.RENDER_ATTACHMENT
+        t = {"depth": dev.create_texture(size=(w, h, 1), format=DEPTH_FORMAT,
+                                         sample_count=self.scene.msaa, usage=U)}
+        t["depth_view"] = t["depth"].create_view()
+        if self.scene.msaa > 1:
+            t["msaa"] = dev.create_texture(size=(w, h, 1), format=self.format,
+                                           sample_count=self.scene.msaa, usage=U)
+            t["msaa_view"] = t["msaa"].create_view()
+        self.targets, self.targets_key = t, key
+        self.renderer.counters["window_targets_created"] += 1
+        return t
+
+    # -- events ---------------------------------------------------------------------
+    def on_key(self, ev):
+        what = self.state.handle_key(ev.get("key", ""), ev.get("modifiers", ()))
+        if what is None:
+            return
+        if what == "quit":
+            self.canvas.close()
+            return
+        if what == "help":
+            self.out(self.key_map())
+            return
+        if what == "screenshot":
+            if not self.can_screenshot:
+                self.out("screenshot: this window surface cannot be read back")
+                return
+            self.screenshot_pending += 1
+        else:
+            if what == "running":
+                self.last_time = time.perf_counter()
+            self.out(self.state.describe(what))
+        self.canvas.request_draw()
+
+    def on_pointer(self, ev):
+        t, x, y = ev["event_type"], ev.get("x", 0.0), ev.get("y", 0.0)
+        if t == "pointer_down" and ev.get("button") == 1:
+            self.state.begin_drag(x, y, self.canvas.get_logical_size())
+        elif t == "pointer_move" and self.state.drag is not None:
+            self.state.drag_to(x, y)
+            self.canvas.request_draw()
+        elif t == "pointer_up" and self.state.drag is not None:
+            self.state.end_drag(x, y)
+            self.canvas.request_draw()
+
+    def on_wheel(self, ev):
+        self.state.wheel(ev.get("dy", 0.0))
+        self.canvas.request_draw()
+
+    # -- a frame ------------------------------------------------------------------------
+    def title(self) -> str:
+        ms = "-" if self.frame_ms is None else f"{self.frame_ms:.1f} ms"
+        return f"wgpu-tex: {self.state.technique} | {ms} | {self.renderer.gpu.name}"
+
+    def key_map(self) -> str:
+        from .viewer_state import key_help
+        return "wgpu-tex viewer keys:\n" + key_help()
+
+    def draw(self):
+        if self.error is not None:
+            return
+        try:
+            self._draw()
+        except Exception as exc:  # report once, then close: never a draw-error storm
+            self.error = exc
+            self.canvas.close()
+
+    def _draw(self):
+        t0 = time.perf_counter()
+        self.state.advance(min(t0 - self.last_time, 0.1))
+        self.last_time = t0
+        w, h = self.canvas.get_physical_size()
+        scene = self.scene
+        scene.size = (w, h)
+        self.state.apply(scene, self.object(self.state.technique))
+        tex = self.context.get_current_texture()
+        view = tex.create_view()
+        t = self._targets((w, h))
+        color, resolve = (t["msaa_view"], view) if scene.msaa > 1 else (view, None)
+        r = self.renderer
+        enc = r.encode(scene, r.plan(scene, readback=False), color, resolve, t["depth_view"], self.format)
+        r.device.queue.submit([enc.finish()])
+        # Frame time: the interval between frames while animating (what the user sees),
+        # otherwise this draw's encode + submit time.
+        if self.state.running and self.frame_start is not None and t0 - self.frame_start < 1.0:
+            ms = (t0 - self.frame_start) * 1000.0
+        else:
+            ms = (time.perf_counter() - t0) * 1000.0
+        self.frame_start = t0
+        self.frame_ms = ms if self.frame_ms is None else 0.8 * self.frame_ms + 0.2 * ms
+        r.counters["window_frames"] += 1
+        if self.explain and self.state.technique not in self.explained:
+            self.explained.add(self.state.technique)
+            self.out(r.last_plan.explain())
+        while self.screenshot_pending:
+            self.screenshot_pending -= 1
+            self.save_screenshot(tex, w, h)
+        self.canvas.set_title(self.title())
+        if self.state.running:
+            self.canvas.request_draw()
+
+    def read_frame(self, tex, w, h) -> np.ndarray:
+        """The canvas texture as uint8 RGBA (H, W, 4), row 0 = top."""
+        data = self.renderer.device.queue.read_texture(
+            {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
+            {"offset": 0, "bytes_per_row": 4 * w, "rows_per_image": h}, (w, h, 1))
+        img = np.frombuffer(data, np.uint8).reshape(h, w, 4).copy()
+        if self.format.startswith("bgra"):
+            img[..., [0, 2]] = img[..., [2, 0]]
+        img[..., 3] = 255
+        return img
+
+    def save_screenshot(self, tex, w, h):
+        from .io import save_image
+        folder = Path(os.environ.get(SCREENSHOT_ENV) or ".")
+        self.screenshots += 1
+        path = folder / f"wgpu-tex-{self.screenshots:04d}.png"
+        tmp = folder / f".{path.name}.tmp.png"
+        save_image(tmp, self.read_frame(tex, w, h))
+        os.replace(tmp, path)  # appears whole: a watcher never reads half a file
+        self.out(f"screenshot: {path} ({w}x{h}, {self.state.technique})")
+
+    def run(self) -> None:
+        loop = self.open()
+        self.out(f"wgpu-tex viewer on {self.renderer.gpu.summary()}; press ? for the keys")
+        loop.run()
+        if self.backend == "glfw":
+            from rendercanvas.glfw import poll_glfw_briefly
+            poll_glfw_briefly()
+        if self.error is not None:
+            if isinstance(self.error, (BadInputError, GPUError)):
+                raise self.error
+            raise GPUError(f"drawing failed: {type(self.error).__name__}: {self.error}")
+
+
+# -- commands ---------------------------------------------------------------------------
+def _printer(text: str):
+    print(text, flush=True)
+
+
+def _state_for(args, technique: str):
+    from .camera import rotation_matrix
+    from .viewer_state import ViewerState
+    return ViewerState(technique=technique, rotation=rotation_matrix(*args.rotate), zoom=args.zoom,
+                       speed=args.speed, running=args.run,
+                       lookup=getattr(args, "lookup", None) or "reflect", light=not args.no_light,
+                       projection=args.projection)
+
+
+def _view_scene(args):
+    from .api import make_scene
+    return make_scene([], size=args.size, projection=args.projection, fovy=args.fov, zoom=args.zoom,
+                      light=not args.no_light, background=args.background, msaa=args.msaa)
+
+
+def cmd_view(args):
+    from .cli import TECHNIQUES, _object
+    factories = {t: (lambda t=t: _object(args, t)) for t in TECHNIQUES}
+    Viewer(_view_scene(args), factories, _state_for(args, args.technique),
+           backend=args.backend, out=_printer, explain=args.explain).run()
+
+
+def course_inputs(folder, out=_printer) -> dict:
+    """Paths of the course files present in ``folder`` (None for each missing one, with a
+    line saying what replaces it)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise BadInputError(f"course folder {folder} does not exist")
+    found = {}
+    for name, role in COURSE_FILES.items():
+        path = folder / name
+        if path.is_file():
+            found[role] = str(path)
+            out(f"course: {name}: {path}")
+        else:
+            found[role] = None
+            out(f"course: {name} not found in {folder}; using {COURSE_FALLBACK[role]}")
+    return found
+
+
+def cmd_course(args):
+    from .api import make_object
+    files = course_inputs(args.folder)
+    rot = tuple(args.rotate)
+    factories = {
+        "carve": lambda: make_object("carve", files["model"], files["volume"], rotate=rot),
+        "mirror": lambda: make_object("mirror", files["model"], files["envmap"], rotate=rot),
+        "torus": lambda: make_object("torus", None, files["texture"], rotate=rot),
+    }
+    Viewer(_view_scene(args), factories, _state_for(args, args.technique),
+           backend=args.backend, out=_printer, explain=args.explain).run()
+
+
+def _viewer_options(p):
+    g = p.add_argument_group("viewer options")
+    g.add_argument("--backend", choices=("glfw", "qt"), default="glfw",
+                   help="window library (default glfw; qt needs PySide6 or PyQt6)")
+    g.add_argument("--speed", type=float, default=45.0, help="animation speed, degrees per second (default 45)")
+    g.add_argument("--run", action="store_true", help="start animating (default: stationary)")
+
+
+def add_commands(sub, add_common, add_technique_options):
+    from .cli import TECHNIQUES
+    from .viewer_state import key_help
+    keys = "keys:\n" + key_help()
+    v = sub.add_parser("view", help="open a window with a trackball and the technique menu",
+                       description="Show a technique in a window. Drag to rotate, wheel to zoom.",
+                       epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
+    v.add_argument("technique", nargs="?", choices=TECHNIQUES, default="carve",
+                   help="technique shown first (default carve)")
+    _viewer_options(v)
+    add_technique_options(v)
+    add_common(v)
+    v.set_defaults(func=cmd_view)
+
+    c = sub.add_parser("course", help="the course's program: input.t, envmap.ppm, tilable.ppm, "
+                                      "marble.rgb from a folder, in the viewer",
+                       description="Read input.t, envmap.ppm, tilable.ppm and marble.rgb from FOLDER "
+                                   "(built-in resources replace missing ones) and open the viewer.",
+                       epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("folder", nargs="?", default=".", help="folder with the course files (default: current)")
+    c.add_argument("--technique", choices=TECHNIQUES, default="carve", help="technique shown first")
+    _viewer_options(c)
+    add_common(c)
+    c.set_defaults(func=cmd_course)
