@@ -12,23 +12,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadInputError
+from ._checks import require_file as _require_file, show_token as _show
 
 PNM_SUFFIXES = (".ppm", ".pgm", ".pnm")
 _WS = b" \t\n\r\x0b\x0c"
 _DIGITS = re.compile(rb"[0-9]+")
 _CHANNELS = {b"P6": 3, b"P5": 1, b"P3": 3, b"P2": 1}
-
-
-def _show(tok: bytes) -> str:
-    """A token for an error message: at most 40 characters, undecodable bytes escaped."""
-    return tok[:40].decode("ascii", "backslashreplace")
-
-
-def _require_file(path: Path) -> None:
-    if not path.exists():
-        raise BadInputError("no such file", path)
-    if not path.is_file():
-        raise BadInputError("not a regular file", path)
 
 
 def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, int, int]:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadInputError
+from ._checks import require_file as _require_file, show_token as _show
 from ..mesh import Mesh
 
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -20,18 +21,6 @@ MAX_TOKEN = 64  # characters: longer than any sensible number
 CHUNK = 1 << 16  # tokens converted per numpy call
 _TOKEN = re.compile(rb"\S+")
 _INT = re.compile(rb"[+-]?[0-9]+")
-
-
-def _show(tok: bytes) -> str:
-    """A token for an error message: at most 40 characters, undecodable bytes escaped."""
-    return tok[:40].decode("ascii", "backslashreplace")
-
-
-def _require_file(path: Path) -> None:
-    if not path.exists():
-        raise BadInputError("no such file", path)
-    if not path.is_file():
-        raise BadInputError("not a regular file", path)
 
 
 def _where(data: bytes, token_index: int) -> str:
