@@ -40,6 +40,9 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     if np.linalg.norm(s) < 1e-9 * max(np.linalg.norm(up), 1e-300):
         axis = np.eye(3)[np.argmin(np.abs(f))]
         s = np.cross(f, axis)
+    # an up vector nearly parallel to f leaves s with a rounding error along f that is
+    # large relative to its length: remove it (Gram-Schmidt) before normalising
+    s = s - f * (s @ f)
     s = s / np.linalg.norm(s)
     u = np.cross(s, f)
     V = np.eye(4)

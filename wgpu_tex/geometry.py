@@ -81,6 +81,20 @@ def vertex_normals(positions, triangles) -> np.ndarray:
     return acc.astype(np.float32)
 
 
+def unit_normals(normals) -> np.ndarray:
+    """float32 (V, 3) unit vectors from supplied normals of any length, normalised in
+    float64 after scaling by the largest component (the shaders' float32 dot(n, n)
+    overflows past |n| ~ 1.8e19 and loses tiny ones below ~1e-19). Zero, NaN or Inf
+    normals become (0, 0, 0), which the shaders treat as facing the viewer."""
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    ok = np.isfinite(n).all(axis=1, keepdims=True)
+    n = np.where(ok, n, 0.0)
+    big = np.abs(n).max(axis=1, keepdims=True)
+    n = np.divide(n, big, out=np.zeros_like(n), where=big > 0)
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
+
+
 def signed_volume(positions, triangles) -> float:
     """Sum over triangles of det(a, b, c) / 6 (positive for outward, CCW winding)."""
     p = np.asarray(positions, dtype=np.float64)
@@ -135,8 +149,9 @@ class PreparedMesh:
 
 
 def prepare_mesh(mesh: Mesh) -> PreparedMesh:
-    """Validate, orient outward and centre a mesh. Normals supplied by the mesh are kept
-    (triangles are still oriented); otherwise they come from vertex_normals."""
+    """Validate, orient outward and centre a mesh. Normals supplied by the mesh are kept,
+    made unit length by :func:`unit_normals` (triangles are still oriented); otherwise they
+    come from vertex_normals."""
     if not np.all(np.isfinite(mesh.positions)):
         bad = int(np.argmax(~np.all(np.isfinite(mesh.positions), axis=1)))
         raise BadInputError(f"vertex {bad} has a non-finite position", position=f"vertex {bad}")
@@ -152,7 +167,7 @@ def prepare_mesh(mesh: Mesh) -> PreparedMesh:
     center = (lo + hi) * 0.5
     diag = float(np.linalg.norm(hi - lo))
     offset, scale = carve_transform(lo, hi)
-    normals = mesh.normals if mesh.normals is not None else oriented.normals
+    normals = unit_normals(mesh.normals) if mesh.normals is not None else oriented.normals
     return PreparedMesh(
         center=center, lo=lo, hi=hi, radius=diag / 2 if diag > 0 else 1.0,
         positions_rel=(mesh.positions - center).astype(np.float32),

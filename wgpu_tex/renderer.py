@@ -16,6 +16,8 @@ Compiled plans are cached by the scene's structure.
 from __future__ import annotations
 
 import collections
+import functools
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +33,8 @@ from .scene import Scene, SceneObject
 from .textures import Texture, upload
 
 COLOR_FORMAT = "rgba8unorm"
+FLOAT_FORMAT = "rgba32float"   # render(scene, FLOAT_FORMAT): unclamped output, NaN/Inf visible
+_PIXEL = {COLOR_FORMAT: (4, np.uint8), FLOAT_FORMAT: (16, np.float32)}  # bytes, dtype
 DEPTH_FORMAT = "depth32float"
 _ATTR_FORMAT = {"position": ("float32x3", 12), "normal": ("float32x3", 12), "uv": ("float32x2", 8)}
 
@@ -108,8 +112,27 @@ class PassTimer:
 
     def read(self, raw, offset: int, slots) -> dict:
         ticks = np.frombuffer(raw, np.uint64, 2 * len(self.SLOTS), offset).astype(np.float64)
-        return {self.SLOTS[s]: max(ticks[2 * s + 1] - ticks[2 * s], 0.0) * self.period_ns / 1e6
+        return {self.SLOTS[s]: float(max(ticks[2 * s + 1] - ticks[2 * s], 0.0)) * self.period_ns / 1e6
                 for s in slots}
+
+
+def _gpu_faults(method):
+    """Turn wgpu's errors from a lost device (or GPU memory running out) into GPUError
+    with a one-line message; other wgpu errors are bugs and propagate unchanged."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        import wgpu
+        try:
+            return method(self, *args, **kwargs)
+        except wgpu.GPUError as exc:
+            msg = " ".join(str(exc).split())
+            if isinstance(exc, wgpu.GPUOutOfMemoryError):
+                raise GPUError(f"GPU out of memory: {msg}") from None
+            if "lost" in msg.lower():
+                raise GPUError(f"GPU device lost, no further rendering is possible on it "
+                               f"({msg})") from None
+            raise
+    return wrapper
 
 
 class Renderer:
@@ -125,8 +148,10 @@ class Renderer:
         self._shaders: dict[tuple, object] = {}
         self._pipelines: dict[tuple, object] = {}
         self._samplers: dict[tuple, object] = {}
-        self._textures: dict[int, TextureState] = {}
-        self._objects: dict[int, ObjectState] = {}
+        # keyed weakly by the Texture / SceneObject: a state (and its GPU objects) goes
+        # when its object does, so building new objects every frame does not leak
+        self._textures: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._objects: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         self._prepared: dict[int, tuple] = {}
         self._target_key = None
         self._target: dict = {}
@@ -239,7 +264,7 @@ class Renderer:
     def texture_state(self, tex: Texture) -> TextureState:
         """Upload ``tex`` if it is new or changed; rebuild its bind group only then."""
         import wgpu
-        st = self._textures.get(id(tex))
+        st = self._textures.get(tex)
         if st is not None and st.version == tex.version and st.sampler_key == tex.sampler_key():
             return st
         if st is None or st.version != tex.version:
@@ -259,9 +284,7 @@ class Renderer:
                      {"binding": 2, "resource": self.sampler(tex)}])
         self.counters["bind_groups_created"] += 1
         st = TextureState(tex.version, gtex, bg, tex.sampler_key())
-        # keep the texture object alive as long as its state is cached (id() reuse)
-        st.owner = tex
-        self._textures[id(tex)] = st
+        self._textures[tex] = st
         return st
 
     def _mesh_geometry(self, obj: SceneObject, st: ObjectState):
@@ -321,12 +344,14 @@ class Renderer:
         st.geometry_key = ("compute", plan.key)
         return True
 
+    @_gpu_faults
     def generate_geometry(self, obj: SceneObject) -> ObjectState:
         """Run ``obj``'s compute stage into fresh buffers, not cached (export, tests)."""
         st = ObjectState()
         self._generated_geometry(obj, st, techniques.get(obj.technique))
         return st
 
+    @_gpu_faults
     def read_buffer(self, buf, dtype=np.uint8) -> np.ndarray:
         """A copy of a GPU buffer (created with COPY_SRC) as a flat ``dtype`` array."""
         data = self.device.queue.read_buffer(buf)
@@ -334,11 +359,10 @@ class Renderer:
         return np.frombuffer(data, dtype=dtype).copy()
 
     def object_state(self, obj: SceneObject) -> ObjectState:
-        st = self._objects.get(id(obj))
+        st = self._objects.get(obj)
         if st is None:
             st = ObjectState()
-            st.owner = obj
-            self._objects[id(obj)] = st
+            self._objects[obj] = st
         return st
 
     def _object_uniform(self, obj: SceneObject, st: ObjectState):
@@ -395,9 +419,9 @@ class Renderer:
             self.counters["uniform_writes"] += 1
             self.counters["bytes_uploaded"] += len(data)
 
-    def _offscreen_target(self, size, msaa):
+    def _offscreen_target(self, size, msaa, color_format=COLOR_FORMAT):
         import wgpu
-        key = (tuple(size), msaa)
+        key = (tuple(size), msaa, color_format)
         if self._target_key == key:
             return self._target
         w, h = size
@@ -405,11 +429,11 @@ class Renderer:
         if max(w, h) > lim:
             raise BadInputError(f"image size {w}x{h} is over this device's limit of {lim} pixels per side")
         U = wgpu.TextureUsage
-        color = self.device.create_texture(size=(w, h, 1), format=COLOR_FORMAT,
+        color = self.device.create_texture(size=(w, h, 1), format=color_format,
                                            usage=U.RENDER_ATTACHMENT | U.COPY_SRC)
         t = {"color": color, "color_view": color.create_view()}
         if msaa > 1:
-            ms = self.device.create_texture(size=(w, h, 1), format=COLOR_FORMAT, sample_count=msaa,
+            ms = self.device.create_texture(size=(w, h, 1), format=color_format, sample_count=msaa,
                                             usage=U.RENDER_ATTACHMENT)
             t["msaa_view"] = ms.create_view()
             t["msaa"] = ms
@@ -417,7 +441,7 @@ class Renderer:
                                            usage=U.RENDER_ATTACHMENT)
         t["depth"] = depth
         t["depth_view"] = depth.create_view()
-        row = (4 * w + 255) // 256 * 256
+        row = (_PIXEL[color_format][0] * w + 255) // 256 * 256
         t["row_bytes"] = row
         t["readback"] = self.device.create_buffer(size=row * h + (256 if self._timer else 0),
                                                   usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
@@ -497,16 +521,21 @@ class Renderer:
             return obj.texture
         return default_texture(techniques.get(obj.technique).default_texture)
 
-    def render(self, scene: Scene) -> np.ndarray:
-        """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top."""
-        t = self._offscreen_target(scene.size, scene.msaa)
+    @_gpu_faults
+    def render(self, scene: Scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
+        """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
+        ``color_format=FLOAT_FORMAT`` (msaa 1 only): float32, the shaders' unclamped output."""
+        if color_format not in _PIXEL or (color_format != COLOR_FORMAT and scene.msaa != 1):
+            raise BadInputError(f"render target {color_format!r} with msaa {scene.msaa}: use "
+                                f"{COLOR_FORMAT}, or {FLOAT_FORMAT} with msaa 1")
+        t = self._offscreen_target(scene.size, scene.msaa, color_format)
         if scene.msaa > 1:
             color, resolve = t["msaa_view"], t["color_view"]
         else:
             color, resolve = t["color_view"], None
         self._timed_slots = []
         plan = self.plan(scene, readback=True)
-        enc = self.encode(scene, plan, color, resolve, t["depth_view"], COLOR_FORMAT,
+        enc = self.encode(scene, plan, color, resolve, t["depth_view"], color_format,
                           timestamps=self._timer is not None)
         w, h = scene.size
         enc.copy_texture_to_buffer(
@@ -521,13 +550,15 @@ class Renderer:
         self.device.queue.submit([enc.finish()])
         buf = t["readback"]
         buf.map_sync(1)  # MapMode.READ
-        mem = buf.read_mapped()
+        mem = buf.read_mapped(copy=False)  # a view of the mapping: one copy below
         raw = np.frombuffer(mem, np.uint8, tail).reshape(h, t["row_bytes"])
-        img = raw[:, :4 * w].reshape(h, w, 4).copy()
-        buf.unmap()
+        bpp, dtype = _PIXEL[color_format]
+        img = raw[:, :bpp * w].copy().view(dtype).reshape(h, w, 4)
         if self._timer:
             self.last_gpu_passes = self._timer.read(mem, tail, self._timed_slots)
             self.last_gpu_ms = sum(self.last_gpu_passes.values())
+        del raw  # no array may point into the mapping once it is unmapped
+        buf.unmap()
         self.counters["frames"] += 1
         return img
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadInputError
+from ._checks import require_file
 
 DEFAULT_SIZE = (128, 128, 128)
 
@@ -39,10 +40,7 @@ def load_volume(path, size=None) -> np.ndarray:
     """Read a raw RGB volume as uint8 (Z, Y, X, 3). `size` is (X, Y, Z); when None a cube
     is inferred from the file size (3 * n**3 bytes), falling back to 128**3."""
     path = Path(path)
-    if not path.exists():
-        raise BadInputError("no such file", path)
-    if not path.is_file():
-        raise BadInputError("not a regular file", path)
+    require_file(path)
     actual = path.stat().st_size
     if size is None:
         n = _cube_side(actual)
