@@ -158,8 +158,11 @@ def caged(mesh, R):
 
 def test_technique_constants():
     t = mirror.TECHNIQUE
-    assert t.constants_for({}) == {"LOOKUP": 1}                # reflect is the default
-    assert t.constants_for({"lookup": "normal"}) == {"LOOKUP": 0}
+    default = t.constants_for({})
+    assert default["LOOKUP"] == 1 and default["PER_VERTEX"] == 0  # reflect, per fragment
+    assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS"}
+    assert t.constants_for({"lookup": "normal"})["LOOKUP"] == 0
+    assert t.constants_for({"evaluate": "vertex"})["PER_VERTEX"] == 1
     assert not t.lit and t.texture_dimension == "2d" and t.attributes == ("position", "normal")
     with pytest.raises(BadInputError):
         t.constants_for({"lookup": "cube"})

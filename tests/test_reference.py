@@ -420,12 +420,13 @@ def test_gpu_carve_error_falls_with_tessellation(renderer):
 
 @pytest.mark.gpu
 def test_gpu_carve_default_marble(renderer):
-    # default quality (built-in sphere and marble, MSAA 4): RMS 3.68, max 51 measured. The
-    # 128^3 marble is minified about 2x at this size and the GPU samples one trilinear
-    # tap per pixel; the supersampled reference averages 16.
+    # default quality (built-in sphere, marble with 3D mipmaps, LOD bias -0.75, MSAA 4):
+    # RMS 2.46, max 27 measured (3.68 / 51 without mipmaps). The 128^3 marble is minified
+    # about 2x at this size and the GPU samples one quadrilinear tap per pixel where the
+    # supersampled reference averages 16 taps of level 0 (bench/TIME_VS_ERROR.md).
     obj = make_object("carve", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))
-    assert c["rms"] < 4.2, c
+    assert c["rms"] < 2.9, c
     assert c["silhouette_mismatches"] <= 4, c
 
 
@@ -458,21 +459,42 @@ def test_gpu_mirror_reflect_lookup_is_what_the_reference_calls_reflect(renderer)
 
 
 @pytest.mark.gpu
+def test_gpu_mirror_per_vertex_lookup_matches_reference(renderer):
+    """evaluate="vertex": tc computed per vertex and interpolated. Measured at 128 px,
+    fovy 70: icosphere(4) RMS 0.32 (per fragment 0.32), icosphere(2) 0.80 (per fragment
+    1.12: the vertices lie on the sphere, the fragments on the flat triangles)."""
+    probe = Texture2D(smooth_probe(), wrap="clamp", mipmaps=False)
+    err, imgs = {}, {}
+    for k in (2, 4):
+        for ev in ("fragment", "vertex"):
+            obj = make_object("mirror", Mesh(*icosphere(k)), probe, rotate=(30, 40, 10))
+            obj.params["evaluate"] = ev
+            scene = make_scene([obj], size=128, msaa=1, fovy=70.0)
+            imgs[k, ev] = renderer.render(scene)
+            ref = render_reference(scene, Sphere(1.0))
+            err[k, ev] = compare(imgs[k, ev], ref.rgb, ref.coverage)["rms"]
+    assert err[4, "vertex"] < 0.5 and err[2, "vertex"] < err[2, "fragment"], err
+    assert np.abs(imgs[2, "vertex"].astype(int) - imgs[2, "fragment"]).max() >= 2   # it is used
+
+
+@pytest.mark.gpu
 def test_gpu_mirror_default_quality(renderer):
-    # built-in sphere, hills probe with mipmaps, reflect lookup, MSAA 4 vs 4x4 reference:
-    # RMS 3.02, max 46 measured (the mip level blurs the sharp horizon and the sun)
+    # built-in sphere, hills probe with mipmaps, reflect lookup, LOD bias -0.5, MSAA 4 vs
+    # 4x4 reference: RMS 2.03, max 36 measured (3.02 / 46 at bias 0: the mip level blurs
+    # the sharp horizon and the sun; 2x2 supersampling reaches 1.74)
     obj = make_object("mirror", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))
-    assert c["rms"] < 3.5, c
+    assert c["rms"] < 2.4, c
     assert c["silhouette_mismatches"] <= 4, c
 
 
 @pytest.mark.gpu
 def test_gpu_torus_matches_reference_with_a_smooth_tile(renderer):
+    # the formulas, on a fine fixed grid: RMS 0.36, max 2.9 (automatic 40x80: 0.40, 3.2)
     tile = Texture2D(smooth_tile(), wrap="repeat", mipmaps=False)
-    obj = make_object("torus", texture=tile, tiles=(1, 2), rotate=(30, 40, 10))
+    obj = make_object("torus", texture=tile, tiles=(1, 2), rotate=(30, 40, 10), segments=(64, 128))
     c = gpu_vs_reference(renderer, obj, None, msaa=4, samples=4)
-    assert c["covered"] > 6000                  # measured RMS 0.375, max 2.9
+    assert c["covered"] > 6000
     assert c["rms"] < 0.5, c
     assert c["max"] < 4.5, c
     assert c["silhouette_mismatches"] <= 4, c
@@ -480,10 +502,83 @@ def test_gpu_torus_matches_reference_with_a_smooth_tile(renderer):
 
 @pytest.mark.gpu
 def test_gpu_torus_default_quality(renderer):
-    # default torus (48x96 segments, brick tiled 2x10, mipmapped, MSAA 4): RMS 8.44, max 70
-    # measured at 128 px: the isotropic mip level over-blurs the brick where the surface
-    # is seen obliquely (far from the issue's 2/255 target: see the report)
+    # default torus (automatic segments: 40x80 here, brick tiled 2x10, mipmapped, LOD bias
+    # -1, MSAA 4): RMS 3.06, max 37 measured at 128 px (8.44 / 70 with the former 48x96 and
+    # bias 0: a trilinear tap blurs about twice the pixel footprint). The rest is the
+    # filter kernel against the reference's box; 2x2 supersampling reaches 1.39
+    # (bench/TIME_VS_ERROR.md).
     obj = make_object("torus", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, None)
-    assert c["rms"] < 9.5, c
+    assert c["rms"] < 3.5, c
     assert c["silhouette_mismatches"] <= 4, c
+
+
+# -- texture filter options (the knobs bench/time_vs_error.py sweeps) -----------------------------
+def test_mip_chain_has_webgpu_level_sizes_and_preserves_the_mean():
+    from wgpu_tex.textures import mip_chain
+    rng = np.random.default_rng(4)
+    img = rng.integers(0, 256, size=(5, 7, 4), dtype=np.uint8)
+    levels = mip_chain(img)
+    assert [lv.shape[:2] for lv in levels] == [(5, 7), (2, 3), (1, 1)]   # max(1, n // 2)
+    # odd axes: each new texel averages the n / m source texels under it, by area
+    rows = np.array([[0.4, 0.4, 0.2, 0, 0], [0, 0, 0.2, 0.4, 0.4]])          # 5 -> 2
+    cols = np.array([[1, 1, 1 / 3, 0, 0, 0, 0], [0, 0, 2 / 3, 1, 2 / 3, 0, 0],
+                     [0, 0, 0, 0, 1 / 3, 1, 1]]) * 3 / 7                     # 7 -> 3
+    want = np.einsum("ai,bj,ijc->abc", rows, cols, img.astype(float))
+    assert np.abs(levels[1].astype(float) - want).max() <= 0.5 + 1e-6
+    assert abs(levels[-1][0, 0].astype(float) - img.reshape(-1, 4).mean(0)).max() <= 1.5
+    vol = rng.integers(0, 256, size=(4, 4, 4, 4), dtype=np.uint8)
+    v = mip_chain(vol)
+    assert [lv.shape[:3] for lv in v] == [(4, 4, 4), (2, 2, 2), (1, 1, 1)]
+    box = vol.astype(float).reshape(2, 2, 2, 2, 2, 2, 4).mean(axis=(1, 3, 5))
+    assert np.abs(v[1].astype(float) - box).max() <= 0.5
+
+
+def test_anisotropy_option_follows_the_webgpu_rule():
+    data = np.zeros((8, 8, 3), np.uint8)
+    d = Texture2D(data, anisotropy=4).sampler_descriptor()
+    assert d["max_anisotropy"] == 4
+    assert d["mag_filter"] == d["min_filter"] == d["mipmap_filter"] == "linear"
+    d = Texture2D(data, anisotropy=4, mipmaps=False).sampler_descriptor()
+    assert d["max_anisotropy"] == 4 and d["mipmap_filter"] == "linear"   # one level: no effect
+    d = Texture2D(data, anisotropy=4, filter="nearest").sampler_descriptor()
+    assert "max_anisotropy" not in d                                      # nearest: not allowed
+    assert "max_anisotropy" not in Texture2D(data).sampler_descriptor()   # default 1
+    assert Texture2D(data, anisotropy=4).sampler_key() != Texture2D(data).sampler_key()
+    for bad in (0, 17, 2.5, True):
+        with pytest.raises(Exception, match="anisotropy"):
+            Texture2D(data, anisotropy=bad)
+
+
+@pytest.mark.gpu
+def test_gpu_odd_sized_mipmapped_texture_uploads_and_samples(renderer):
+    tex = Texture2D(np.full((5, 7, 3), (200, 100, 50), np.uint8), wrap="repeat")
+    obj = make_object("torus", texture=tex, tiles=(1, 1))
+    img = renderer.render(make_scene([obj], size=48, msaa=1, light=False))
+    covered = (img[..., :3] != np.round(np.array([0.1, 0.1, 0.12]) * 255)).any(-1)
+    assert covered.sum() > 200
+    assert np.abs(img[covered][:, :3].astype(int) - [200, 100, 50]).max() <= 1
+
+
+@pytest.mark.gpu
+def test_gpu_filter_options_change_the_error_as_measured(renderer):
+    # measured at 128 px (MSAA 4): torus brick bias 0 8.44, anisotropic x4 5.75;
+    # carve marble without mipmaps 3.68, with 3D mipmaps and the default bias 2.46
+    from wgpu_tex.defaults import default_texture
+    brick = default_texture("brick")
+    iso = make_object("torus", rotate=(30, 40, 10))
+    iso.params["lod_bias"] = 0.0
+    aniso = make_object("torus", texture=Texture2D(brick.data, wrap="repeat", anisotropy=4),
+                        rotate=(30, 40, 10))
+    aniso.params["lod_bias"] = 0.0
+    e_iso = gpu_vs_reference(renderer, iso, None)["rms"]
+    e_aniso = gpu_vs_reference(renderer, aniso, None)["rms"]
+    assert e_aniso < 0.8 * e_iso, (e_iso, e_aniso)
+    marble = default_texture("marble")
+    flat = make_object("carve", "builtin:sphere", Texture3D(marble.data, mipmaps=False),
+                       rotate=(30, 40, 10))
+    mipped = make_object("carve", "builtin:sphere", rotate=(30, 40, 10))
+    assert marble.uses_mipmaps()
+    e_flat = gpu_vs_reference(renderer, flat, Sphere(1.0))["rms"]
+    e_mip = gpu_vs_reference(renderer, mipped, Sphere(1.0))["rms"]
+    assert e_mip < 0.8 * e_flat, (e_flat, e_mip)

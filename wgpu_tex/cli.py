@@ -231,8 +231,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         args.func(args)
-    except BadInputError as exc:
-        print(f"wgpu-tex: error: {exc}", file=sys.stderr)
+    except BadInputError as exc:  # one line, even when a library's message had several
+        print(f"wgpu-tex: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except GPUError as exc:
         print(f"wgpu-tex: GPU error: {exc}", file=sys.stderr)

@@ -305,11 +305,16 @@ class Renderer:
         st.geometry_key = key
         st.owner = obj.mesh
 
-    def _generated_geometry(self, obj: SceneObject, st: ObjectState, tech) -> bool:
-        """Run the technique's compute stage when its parameters changed; True if it ran."""
+    def _generated_geometry(self, obj: SceneObject, st: ObjectState, tech,
+                            pixels_per_unit: float | None = None) -> bool:
+        """Run the technique's compute stage when its parameters (or, for automatic
+        segments, the tessellation ``pixels_per_unit`` asks for) changed; True if it ran."""
         import wgpu
         from .techniques import torus as torus_mod
-        plan = torus_mod.compute_plan(obj.params, self.device.limits)
+        if pixels_per_unit is None:
+            plan = torus_mod.compute_plan(obj.params, self.device.limits)
+        else:
+            plan = torus_mod.compute_plan(obj.params, self.device.limits, pixels_per_unit)
         if st.geometry_key == ("compute", plan.key):
             return False
         B = wgpu.BufferUsage
@@ -565,12 +570,15 @@ class Renderer:
     def encode(self, scene: Scene, plan: Plan, color_view, resolve_view, depth_view, color_format,
                timestamps: bool = False):
         """Run the plan's uploads and compute stages, and record its draws into one render
-        pass on a new command encoder (returned, not submitted). ``timestamps``: the
-        render pass writes slot 0 of the pass timer (``render()`` resolves it)."""
+        pass on a new command encoder (returned, not submitted). Compute stages run once
+        the camera is known: a torus with automatic segments is tessellated for its size
+        on screen (regenerated only when that grid changes). ``timestamps``: the render
+        pass writes slot 0 of the pass timer (``render()`` resolves it)."""
         if not self.skip_unchanged:
             self._forget_frame_state()
         self.last_plan = plan
-        draws = []
+        from .techniques import torus as torus_mod
+        draws, generate = [], []
         radius, ext = 1e-30, np.zeros(2)
         for p in plan.order:
             i = p.params.get("object")
@@ -584,8 +592,12 @@ class Renderer:
             elif p.kind == "upload" and p.name.startswith("make:"):
                 self.texture_state(default_texture(p.params["resource"]))
             elif p.kind == "compute":
+                # run after the camera is known (automatic segments depend on it); the
+                # framing radius R + r does not depend on the tessellation
                 obj = scene.objects[i]
-                self._generated_geometry(obj, self.object_state(obj), techniques.get(obj.technique))
+                st = self.object_state(obj)
+                st.radius = float(sum(torus_mod.radii(obj.params)))
+                generate.append((obj, st))
             elif p.kind == "draw" and i is not None:
                 obj = scene.objects[i]
                 st = self.object_state(obj)
@@ -594,6 +606,12 @@ class Renderer:
                 ext = np.maximum(ext, np.abs(np.asarray(obj.offset, float)[:2]) + r)
                 draws.append((obj, st))
         cam = self.camera_for(scene, radius, tuple(ext)) if draws else self.camera_for(scene, 1.0)
+        for obj, st in generate:
+            ppu = None
+            if torus_mod.is_auto(obj.params):   # screen pixels per object-space unit
+                s = float(obj.scale)
+                ppu = s * torus_mod.pixels_per_unit(cam, scene.size[1], obj.offset, st.radius * s)
+            self._generated_geometry(obj, st, techniques.get(obj.technique), ppu)
         self._frame_uniform(cam, scene)
         self.last_camera = cam
         enc = self.device.create_command_encoder()

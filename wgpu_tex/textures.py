@@ -5,6 +5,10 @@ Mirrors the course framework in Python terms: build from an array or a file, the
 (what to sample and how) is separate from :func:`upload`, the only function here that
 calls wgpu.
 
+Mipmaps (2D and 3D, box-filtered) and anisotropic filtering (``anisotropy`` > 1, linear
+filtering only, as WebGPU requires all three sampler filters linear for it) are sampler
+options; see bench/TIME_VS_ERROR.md for what they cost and buy.
+
 Clamp-to-border: WebGPU core has no such address mode and wgpu-py 0.32's sampler exposes no
 border colour, so it is emulated exactly for nearest and linear filtering: the texture is
 padded by one texel of the border colour on every side, sampled clamp-to-edge, and the
@@ -50,6 +54,7 @@ class Texture:
     border_color: tuple = (0.0, 0.0, 0.0)
     mipmaps: bool = False
     label: str = "texture"
+    anisotropy: int = 1        # sampler max_anisotropy (1..16); only with filter "linear"
     version: int = field(default_factory=lambda: next(_versions))
 
     def __post_init__(self):
@@ -60,6 +65,9 @@ class Texture:
             raise BadInputError(f"texture {self.label!r} is empty: shape {np.shape(self.data)}")
         self.set_filter(self.filter)
         self.set_wrap(self.wrap, self.border_color)
+        a = self.anisotropy
+        if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 1 <= a <= 16:
+            raise BadInputError(f"anisotropy must be an integer in [1, 16], got {a!r}")
 
     @property
     def dimension(self) -> str:
@@ -138,16 +146,26 @@ class Texture:
         return n / (n + 2.0), 1.0 / (n + 2.0)
 
     def uses_mipmaps(self) -> bool:
-        return self.mipmaps and self.dimension == "2d" and self.wrap != "border"
+        return self.mipmaps and self.wrap != "border"
+
+    def max_anisotropy(self) -> int:
+        """The sampler's max_anisotropy: ``anisotropy`` with linear filtering, else 1."""
+        return int(self.anisotropy) if self.filter == "linear" else 1
 
     def sampler_key(self) -> tuple:
-        return (self.filter, _ADDRESS[self.wrap], self.uses_mipmaps())
+        return (self.filter, _ADDRESS[self.wrap], self.uses_mipmaps(), self.max_anisotropy())
 
     def sampler_descriptor(self) -> dict:
         a = _ADDRESS[self.wrap]
-        return dict(address_mode_u=a, address_mode_v=a, address_mode_w=a,
-                    mag_filter=self.filter, min_filter=self.filter,
-                    mipmap_filter="linear" if self.uses_mipmaps() else "nearest")
+        aniso = self.max_anisotropy()
+        # max_anisotropy > 1 needs mag, min and mipmap filters linear (one level: no effect)
+        mip_linear = self.uses_mipmaps() or aniso > 1
+        out = dict(address_mode_u=a, address_mode_v=a, address_mode_w=a,
+                   mag_filter=self.filter, min_filter=self.filter,
+                   mipmap_filter="linear" if mip_linear else "nearest")
+        if aniso > 1:
+            out["max_anisotropy"] = aniso
+        return out
 
 
 def Texture2D(data, **kw) -> Texture:
@@ -159,10 +177,12 @@ def Texture2D(data, **kw) -> Texture:
 
 
 def Texture3D(data, **kw) -> Texture:
-    """A 3D texture from a uint8 (Z, Y, X, 3|4) array (x fastest, as the raw format)."""
+    """A 3D texture from a uint8 (Z, Y, X, 3|4) array (x fastest, as the raw format).
+    Mipmapped by default (box-filtered 2x2x2; measured: less error when minified)."""
     if np.asarray(data).ndim != 4:
         raise BadInputError(f"a 3D texture needs (Z, Y, X, C) data, got shape {np.shape(data)}")
     kw.setdefault("wrap", "clamp")
+    kw.setdefault("mipmaps", True)
     return Texture(data, **kw)
 
 
@@ -178,19 +198,35 @@ def volume_from_file(path, size=None, **kw) -> Texture:
     return Texture3D(load_volume(path, size), label=str(path), **kw)
 
 
+def _halve_weights(n: int) -> np.ndarray:
+    """(max(1, n // 2), n) area weights of one mip step along an axis of n texels: each
+    new texel averages the n / m old texels under it (2 for even n; odd n, whose level
+    WebGPU sizes n // 2, blends fractions of the texels at the ends of its footprint)."""
+    m = max(1, n // 2)
+    edges = np.arange(m + 1) * (n / m)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    j = np.arange(n)[None, :]
+    overlap = np.clip(np.minimum(hi, j + 1) - np.maximum(lo, j), 0.0, None)
+    return overlap / (n / m)
+
+
 def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
-    """Box-filtered mip levels of a 2D RGBA uint8 image, level 0 first."""
+    """Box-filtered mip levels of a 2D (H, W, 4) or 3D (D, H, W, 4) RGBA uint8 texture,
+    level 0 first, with WebGPU's level sizes (each axis max(1, n // 2) of the one before,
+    down to 1 everywhere): an even axis averages texel pairs, an odd one weighs each
+    source texel by the area of it a new texel covers."""
     levels = [rgba]
     cur = rgba.astype(np.float32)
-    while cur.shape[0] > 1 or cur.shape[1] > 1:
-        h, w = cur.shape[:2]
-        if h % 2:
-            cur = np.concatenate([cur, cur[-1:]], 0)
-        if w % 2:
-            cur = np.concatenate([cur, cur[:, -1:]], 1)
-        h2, w2 = cur.shape[0] // 2, cur.shape[1] // 2
-        cur = cur.reshape(h2, 2, w2, 2, 4).mean(axis=(1, 3))
-        levels.append(np.round(cur).astype(np.uint8))
+    nd = cur.ndim - 1
+    while max(cur.shape[:nd]) > 1:
+        for ax in range(nd):
+            n = cur.shape[ax]
+            if n > 1 and n % 2 == 0:       # pairs (the fast, common case)
+                cur = cur.reshape(cur.shape[:ax] + (n // 2, 2) + cur.shape[ax + 1:]).mean(axis=ax + 1)
+            elif n > 1:
+                w = _halve_weights(n).astype(np.float32)
+                cur = np.moveaxis(np.tensordot(w, cur, axes=([1], [ax])), 0, ax)
+        levels.append(np.ascontiguousarray(np.round(cur).astype(np.uint8)))
     return levels
 
 

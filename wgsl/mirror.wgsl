@@ -14,8 +14,15 @@
 // the rim of the disk in the direction of n.xy; tc is pulled inside the disk far enough
 // that no filter tap (bilinear, and the mip level it samples) reads a texel whose centre
 // lies outside the disk. No NaN: every normalisation and division is guarded.
+//   PER_VERTEX 1: tc is computed per vertex and interpolated (cheaper, less exact: the
+//                 lookup is not linear across a triangle); 0 (default): per fragment.
+//   LOD_BIAS: added to the mip level the footprint asks for (a trilinear tap blurs about
+//             twice the footprint; the bias that best matches a box-filtered pixel was
+//             measured in bench/time_vs_error.py).
 
 override LOOKUP: u32 = 1u;
+override PER_VERTEX: u32 = 0u;
+override LOD_BIAS: f32 = 0.0;
 
 @group(1) @binding(0) var<uniform> texp: TexParams;
 @group(1) @binding(1) var envmap: texture_2d<f32>;
@@ -25,6 +32,7 @@ struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) normal: vec3f,
     @location(1) world_pos: vec3f,
+    @location(2) tc: vec2f,       // PER_VERTEX only
 };
 
 @vertex
@@ -34,6 +42,11 @@ fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOu
     out.clip = frame.view_proj * world;
     out.normal = (object.normal_mat * vec4f(normal, 0.0)).xyz;
     out.world_pos = world.xyz;
+    out.tc = vec2f(0.5);
+    if (PER_VERTEX == 1u) {
+        let u = eye_ray(world.xyz);
+        out.tc = sphere_map_tc(safe_normalize(out.normal, -u), u);
+    }
     return out;
 }
 
@@ -68,7 +81,10 @@ fn sphere_map_tc(n: vec3f, u: vec3f) -> vec2f {
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let u = eye_ray(in.world_pos);
     let n = safe_normalize(in.normal, -u);
-    var tc = sphere_map_tc(n, u);
+    var tc = in.tc;
+    if (PER_VERTEX == 0u) {
+        tc = sphere_map_tc(n, u);
+    }
 
     // texel size of the map (unpadded: border mode pads one texel per side)
     let dims = vec2f(textureDimensions(envmap, 0));
@@ -89,7 +105,7 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let gy = dpdy(coord) * dims;
     let rho = max(sqrt(max(dot(gx, gx), dot(gy, gy))), 1e-8);
     let to_rim = (0.5 - min(rad, rmax)) * texels;
-    let lod = clamp(log2(rho), 0.0, max(log2(to_rim / 4.5), 0.0));
+    let lod = clamp(log2(rho) + LOD_BIAS, 0.0, max(log2(to_rim / 4.5), 0.0));
     let c = textureSampleLevel(envmap, envmap_sampler, coord, lod).rgb;
     return vec4f(c, 1.0);
 }

@@ -5,6 +5,11 @@
 // hence the mip level) is continuous across the seam; the sampler's repeat wrap does the
 // tiling.
 
+// LOD_BIAS: added to the mip level the hardware picks (a trilinear tap blurs about twice
+// the pixel footprint; bench/time_vs_error.py measured the bias matching a box-filtered
+// pixel best). No effect without mipmaps.
+override LOD_BIAS: f32 = 0.0;
+
 @group(1) @binding(0) var<uniform> texp: TexParams;
 @group(1) @binding(1) var tile: texture_2d<f32>;
 @group(1) @binding(2) var tile_sampler: sampler;
@@ -31,6 +36,6 @@ fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f,
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let tc = in.uv * texp.scale.xy + texp.offset.xy;
-    let base = textureSample(tile, tile_sampler, tc).rgb;
+    let base = textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
     return vec4f(phong(base, in.normal, in.world_pos), 1.0);
 }

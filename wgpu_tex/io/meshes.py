@@ -21,6 +21,9 @@ MAX_TOKEN = 64  # characters: longer than any sensible number
 CHUNK = 1 << 16  # tokens converted per numpy call
 _TOKEN = re.compile(rb"\S+")
 _INT = re.compile(rb"[+-]?[0-9]+")
+# an OBJ face referring to vertex (or uv/normal) 0: indices are 1-based, and trimesh would
+# silently turn 0 into some other vertex
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^[ \t]*f[ \t][^\n#]*?(?<=[ \t/])[+-]?0+(?=[/ \t\r\n#]|$)")
 
 
 def _where(data: bytes, token_index: int) -> str:
@@ -193,8 +196,19 @@ def _part_arrays(matrix: np.ndarray, geom):
     return verts, faces, normals, uvs
 
 
+def _check_obj_indices(path: Path) -> None:
+    data = path.read_bytes()
+    bad = _OBJ_ZERO_INDEX.search(data)
+    if bad:
+        line = data.count(b"\n", 0, bad.start()) + 1
+        raise BadInputError("face index 0 (OBJ indices start at 1)", path, f"line {line}")
+
+
 def _load_trimesh(path: Path) -> Mesh:
     import trimesh
+
+    if path.suffix.lower() == ".obj":
+        _check_obj_indices(path)
 
     # keep the file's vertex order: trimesh otherwise splits/drops vertices around uvs
     kwargs = {".obj": {"maintain_order": True}, ".ply": {"fix_texture": False}}.get(

@@ -40,13 +40,18 @@ class Technique:
             choice = params.get(param, default)
             if choice not in choices:
                 raise BadInputError(f"{self.name}: {param} must be one of "
-                                    f"{', '.join(choices)}, not {choice!r}")
+                                    f"{', '.join(map(str, choices))}, not {choice!r}")
             out[const] = choices[choice]
         return out
 
     def needed(self, scene) -> bool:
         """Whether ``scene`` draws anything with this technique."""
         return any(o.technique == self.name and o.visible for o in scene.objects)
+
+
+
+# The LOD_BIAS override's choices (mip levels added to the footprint's; see the shaders)
+LOD_BIASES = {b: b for b in (0.0, -0.25, -0.5, -0.75, -1.0, -1.25, -1.5)}
 
 
 def registry() -> dict[str, Technique]:

@@ -12,12 +12,17 @@ environment. ``tc`` has t = 1 at the top of the map, so the texel is read at
 ``(tc.x, 1 - tc.y)``. Normals facing away and reflections straight back map to the rim
 toward n.xy, and tc is kept ``1.5`` texels inside the disk so no bilinear tap reads a
 texel outside it (the shader also caps the mip level near the rim for the same reason).
+
+Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defaults):
+``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
+lavapipe, and no more accurate); ``lod_bias`` (default -0.5: a trilinear tap blurs about
+twice the pixel footprint, -0.5 matches a box-filtered pixel best, RMS 3.02 -> 2.03).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from . import Technique
+from . import LOD_BIASES, Technique
 
 TECHNIQUE = Technique(
     name="mirror",
@@ -26,7 +31,9 @@ TECHNIQUE = Technique(
     texture_dimension="2d",
     default_texture="hills",
     lit=False,
-    overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),),
+    overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
+               ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
+               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.5)),
     summary="sphere-map environment reflection, no cube map",
 )
 

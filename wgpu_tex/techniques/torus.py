@@ -8,6 +8,17 @@ Texture axes on the surface: the texture's width (u, image x) runs around the tu
 its height (v, image y, v = 0 the top row) runs around the ring (phi), as DESIGN.md's
 ``tc = (psi/2pi, phi/2pi)`` times the tile counts (U, V).
 
+Tessellation: explicit ``segments`` (N, M), or absent / ``"auto"``: :func:`auto_segments`
+picks the coarsest grid whose chord error -- the sagitta rho (1 - cos(pi / n)) of a circle
+of radius rho cut into n chords, for the tube (rho = r) and the outer equator (rho = R + r)
+-- stays within ``AUTO_TARGET_PX`` pixels on screen (``segment_error_px`` overrides it;
+:func:`pixels_per_unit` from the camera at the torus's nearest possible depth). The
+renderer does this per frame; without a camera (export, ``compute_plan`` without
+``pixels_per_unit``) auto means DEFAULT_SEGMENTS.
+
+Texture filtering: ``lod_bias`` (default -1: the brick minified ~8x at 128 px is matched
+best by a mip level one finer than the footprint's; RMS 8.4 -> 3.1).
+
 Degenerate shapes: r >= R (a spindle torus, self-intersecting) is drawn as the formula
 gives it; the normal is always the analytic unit normal (cos psi cos phi, cos psi sin phi,
 sin psi), finite even where dP/dphi vanishes. A tiny r is allowed and NaN-free, but the
@@ -23,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BadInputError
-from . import ComputeStage, Technique
+from . import LOD_BIASES, ComputeStage, Technique
 
 TECHNIQUE = Technique(
     name="torus",
@@ -33,6 +44,7 @@ TECHNIQUE = Technique(
     default_texture="brick",
     lit=True,
     compute=ComputeStage(shader="torus_gen.wgsl", workgroup_size=64),  # = @workgroup_size
+    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
     summary="compute-generated torus with a seamless tileable texture",
 )
 
@@ -43,6 +55,9 @@ TEXELS_AROUND_TUBE = 1024          # default density: about this many texels per
 MAX_TILES = 4096                   # float32 uv still resolves ~1/4 texel of a 512 texture
 ASPECT_TOLERANCE = 0.05            # default tiles: accepted |log(surface / texture aspect)|
 MAX_SEGMENTS = 1 << 24             # the shader's integer angle reduction stays exact
+AUTO_TARGET_PX = 0.1               # auto: the largest chord error on screen, in pixels
+                                   # (measured: tessellation adds < ~1 level RMS at any size)
+AUTO_SEGMENT_RANGE = (8, 1024)     # auto: per direction, before the device limits
 _LIMIT_DEFAULTS = {"max-storage-buffer-binding-size": 134217728,
                    "max-buffer-size": 268435456,
                    "max-compute-workgroups-per-dimension": 65535}
@@ -120,6 +135,81 @@ def segments(params: dict) -> tuple[int, int]:
     return tuple(out)
 
 
+def chord_error(rho: float, n: int) -> float:
+    """Largest distance (sagitta) between a circle of radius ``rho`` and its inscribed
+    regular polygon of ``n`` sides: rho (1 - cos(pi / n)), in rho's units."""
+    return 2.0 * rho * math.sin(math.pi / (2.0 * n)) ** 2
+
+
+def chords_for(rho: float, target: float) -> int:
+    """The fewest chords (>= 3) of a circle of radius ``rho`` whose chord error is at
+    most ``target`` (same units); huge for a target far below rho, capped at MAX_SEGMENTS."""
+    if not (target > 0) or not math.isfinite(rho):
+        return MAX_SEGMENTS
+    if rho <= 0 or target >= rho:
+        return 3
+    half = math.asin(math.sqrt(target / (2.0 * rho)))     # 1 - cos(t) = 2 sin^2(t / 2)
+    if half <= math.pi / (2 * MAX_SEGMENTS):
+        return MAX_SEGMENTS
+    n = math.ceil(math.pi / (2.0 * half) - 1e-9)
+    while n < MAX_SEGMENTS and chord_error(rho, n) > target:   # float rounding at the edge
+        n += 1
+    return int(min(max(n, 3), MAX_SEGMENTS))
+
+
+def _ladder(n: int, down: bool = False) -> int:
+    """The nearest number at or above (below with ``down``) ``n`` of the form m 2^k,
+    m in 4..7 (8, 10, 12, 14, 16, 20, 24, 28, 32, 40, ...: steps of at most 25 %, so a
+    slow zoom regenerates the torus only now and then)."""
+    n = max(int(n), 4)
+    k = max(n.bit_length() - 3, 0)
+    m = (n >> k) if down else -(-n // (1 << k))
+    return m << k
+
+
+def _fits(n_psi: int, n_phi: int, limits) -> bool:
+    nv, nc = (n_psi + 1) * (n_phi + 1), n_psi * n_phi
+    cap = min(_limit(limits, "max-storage-buffer-binding-size"), _limit(limits, "max-buffer-size"))
+    return max(12 * nv, 24 * nc) <= cap and nv < 2**32
+
+
+def auto_segments(R: float, r: float, pixels_per_unit: float, target_px: float = AUTO_TARGET_PX,
+                  limits=None) -> tuple[int, int]:
+    """(N around the tube, M around the ring): the coarsest grid whose chord errors, for
+    the tube (radius r) and the outer equator (radius R + r), are at most ``target_px``
+    pixels at ``pixels_per_unit`` (screen pixels per object-space unit). Each count is
+    rounded up to the next m 2^k (m in 4..7), clamped to AUTO_SEGMENT_RANGE, then halved
+    step by step until the buffers fit the device ``limits``."""
+    lo, hi = AUTO_SEGMENT_RANGE
+    ppu = float(pixels_per_unit)
+    if not math.isfinite(ppu):
+        ppu = 1e30
+    ppu = max(ppu, 0.0)
+    counts = []
+    for rho in (r, R + r):
+        n = chords_for(rho * ppu, float(target_px))
+        counts.append(min(max(_ladder(min(n, hi)), lo), hi))
+    n_psi, n_phi = counts
+    while not _fits(n_psi, n_phi, limits) and max(n_psi, n_phi) > lo:
+        n_psi = max(_ladder(n_psi - 1, down=True), lo)
+        n_phi = max(_ladder(n_phi - 1, down=True), lo)
+    return n_psi, n_phi
+
+
+def pixels_per_unit(camera, height: int, centre=(0.0, 0.0, 0.0), radius: float = 0.0) -> float:
+    """Screen pixels per world unit for an object of bounding ``radius`` at ``centre``
+    seen by ``camera`` (:class:`~wgpu_tex.camera.Camera`) in an image ``height`` pixels
+    tall: for perspective H / (2 z tan(fovy / 2)) at the nearest depth z the object can
+    reach (its centre's distance minus ``radius``, at least the near plane), for ortho
+    H / (2 half-height)."""
+    if camera.projection == "ortho":
+        return height / (2.0 * camera.frame_radius * camera.margin / camera.zoom)
+    c = np.asarray(centre, dtype=np.float64)
+    z = float(np.linalg.norm(camera.eye - c)) - float(radius)
+    z = max(z, camera.near_far()[0])
+    return height / (2.0 * z * math.tan(math.radians(camera.fovy) / 2.0))
+
+
 def tiles(params: dict) -> tuple[float, float]:
     """Validated (U, V) tile counts: whole numbers >= 1, since a fractional count would
     leave a visible seam where the texture coordinate wraps. Absent: :func:`default_tiles`
@@ -182,12 +272,33 @@ def _limit(limits, name: str) -> int:
     return _LIMIT_DEFAULTS[name]
 
 
-def compute_plan(params: dict, limits=None) -> ComputePlan:
+def is_auto(params: dict) -> bool:
+    """Whether the tessellation is chosen automatically (no ``segments`` or "auto")."""
+    return params.get("segments") in (None, "auto")
+
+
+def auto_target(params: dict) -> float:
+    """Validated ``segment_error_px`` (the largest on-screen chord error automatic
+    segments allow, pixels); absent: AUTO_TARGET_PX."""
+    t = params.get("segment_error_px")
+    if t is None:
+        return AUTO_TARGET_PX
+    v = _number(t, "segment_error_px")
+    if not (math.isfinite(v) and v > 0):
+        raise BadInputError(f"torus segment_error_px must be finite and > 0, got {t!r}")
+    return v
+
+
+def compute_plan(params: dict, limits=None, pixels_per_unit: float | None = None) -> ComputePlan:
     """Validate the torus ``params`` against the device ``limits`` and plan the dispatch:
     one thread per vertex and per grid cell (max of the two), 64 per workgroup, spread
-    over a 2D grid of workgroups when one dimension's limit is not enough."""
+    over a 2D grid of workgroups when one dimension's limit is not enough. With automatic
+    segments and ``pixels_per_unit`` (object units), :func:`auto_segments` picks the grid."""
     R, r = radii(params)
-    n_psi, n_phi = segments(params)
+    if is_auto(params) and pixels_per_unit is not None:
+        n_psi, n_phi = auto_segments(R, r, pixels_per_unit, auto_target(params), limits=limits)
+    else:
+        n_psi, n_phi = segments(params)
     tu, tv = tiles(params)
     n_vertices = (n_psi + 1) * (n_phi + 1)
     n_cells = n_psi * n_phi
