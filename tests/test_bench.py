@@ -1,0 +1,185 @@
+"""The benchmark harness runs and gives well-formed results (no timed assertions), the
+floor draws the same image as the renderer does with lighting off, and the renderer's
+benchmark hooks (GPU timestamps, skip_unchanged=False, the plan cache) leave images as
+they were."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from wgpu_tex import benchmark
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _positive(x):
+    return isinstance(x, float) and math.isfinite(x) and x > 0
+
+
+def test_workload_sizes_follow_the_request():
+    wl = benchmark.make_workload("torus", 4 * 20 * 20)
+    assert wl.triangles == 2 * 20 * 40
+    assert wl.positions.shape == (21 * 41, 3) and wl.floor_uv.shape == (21 * 41, 2)
+    pos, tri = benchmark.knot_for(10_000)
+    assert abs(len(tri) - 10_000) / 10_000 < 0.15
+    assert tri.max() < len(pos)
+
+
+def test_slope_fits_the_upper_half_of_the_curve():
+    # a fixed cost dominates the first point; above it t = 0.1 n exactly: exponent 1
+    xs = [1, 100, 10_000, 1_000_000]
+    assert benchmark._slope(xs, [5.0, 10.0, 1000.0, 1e5]) == pytest.approx(1.0)
+    assert benchmark._slope(xs, [5.0, 10.0, 100.0, 1000.0]) == pytest.approx(0.5)
+    assert benchmark._slope([1], [1.0]) is None
+
+
+@pytest.mark.gpu
+def test_floor_frame_times_and_png(tmp_path, gpu):
+    floor = benchmark.load_floor()
+    wl = benchmark.make_workload("carve", 500)
+    times = floor.floor_frame_times(wl.positions, wl.normals, wl.index, wl.texels, 32, 1, 3,
+                                    warmup=1, device=gpu.device)
+    assert len(times) == 3 and all(_positive(t) for t in times)
+    img = (np.arange(5 * 7 * 4) % 256).astype(np.uint8).reshape(5, 7, 4)
+    floor.write_png(tmp_path / "a.png", img)
+    import imageio.v3 as iio
+    assert np.array_equal(iio.imread(tmp_path / "a.png"), img)
+
+
+@pytest.mark.gpu
+@pytest.mark.parametrize("technique", ["carve", "torus"])
+def test_floor_draws_what_the_bare_renderer_draws(gpu, technique):
+    """Same triangles, texture (mip chain), camera: the floor's image equals the
+    renderer's with lighting off, so the benchmark compares like with like."""
+    floor = benchmark.load_floor()
+    wl = benchmark.make_workload(technique, 2000)
+    ours = benchmark.Ours(gpu, wl, 64, 1, bare=True)
+    fl = benchmark.FloorContender(floor, gpu.device, wl, 64, 1,
+                                  ours.renderer.last_camera.view_proj())
+    diff = np.abs(ours.image.astype(int) - fl.image.astype(int))
+    covered = (ours.image[..., :3] != np.round(np.array([0.1, 0.1, 0.12]) * 255)).any(-1)
+    assert 0.05 < covered.mean() < 0.95          # the object is in view, not everywhere
+    assert diff.max() <= 2
+
+
+@pytest.mark.gpu
+def test_harness_runs_and_results_are_well_formed(gpu):
+    st = benchmark.Settings(techniques=("carve", "torus"), sizes=(32, 48), triangles=(300, 1200),
+                            sweep_size=32, target_size=48, warmup=1, min_frames=2, max_frames=2,
+                            case_budget_s=0.0, pygfx=benchmark.pygfx_available())
+    res = benchmark.run(st, log=lambda *_: None)
+    json.loads(json.dumps(res))                    # JSON-clean
+    assert res["meta"]["adapter"] == gpu.name and res["meta"]["wgpu"]
+    assert "driver" in res["meta"]
+    assert len(res["cases"]) == 2 * (2 + 2)
+    for c in res["cases"]:
+        assert c["frames"] == 2
+        for name in ("ours", "floor"):
+            r = c["results"][name]
+            assert _positive(r["wall_ms"]) and r["wall_p10_ms"] <= r["wall_p90_ms"]
+            if res["meta"]["timestamps"]:
+                assert _positive(r["gpu_ms"])
+        assert _positive(c["ratios"]["ours_vs_floor_wall"])
+        assert _positive(c["peak_rss_mb"])
+        if st.pygfx:
+            assert _positive(c["ratios"]["pygfx_vs_ours_wall"])
+        if c["target_case"]:
+            assert c["size"] == 48 and _positive(c["ratios"]["bare_vs_floor_wall"])
+    for tech, s in res["summary"]["per_technique"].items():
+        assert _positive(s["vs_floor"]) and _positive(s["slope_pixels"] + 10)
+        assert set(s["meets"]) == {"vs_floor", "vs_pygfx", "growth"}
+    assert "carve" in benchmark.table(res) and "ours/floor" in benchmark.table(res)
+    md = benchmark.markdown(res).splitlines()
+    assert len(md) == 2 + len(res["cases"]) and all(line.count("|") == 12 for line in md)
+
+
+@pytest.mark.gpu
+def test_plot_writes_a_png(tmp_path, gpu):
+    st = benchmark.Settings(techniques=("carve",), sizes=(32, 40), triangles=(300, 900),
+                            sweep_size=32, warmup=1, min_frames=2, max_frames=2,
+                            case_budget_s=0.0, pygfx=False)
+    res = benchmark.run(st, log=lambda *_: None)
+    benchmark.plot(res, tmp_path / "p.png")
+    assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.gpu
+def test_cli_bench_writes_json(tmp_path, gpu):
+    from wgpu_tex.cli import main
+    out = tmp_path / "b.json"
+    assert main(["bench", "--quick", "--techniques", "mirror", "--sizes", "32", "--triangles",
+                 "300", "--frames", "2", "--no-pygfx", "--json", str(out), "--rotation", "2"]) == 0
+    res = json.loads(out.read_text())
+    assert [c["technique"] for c in res["cases"]] == ["mirror", "mirror"]
+    rot = res["rotation"][0]
+    assert rot["frames"] == 2 and _positive(rot["no_skip_vs_skip"])
+
+
+@pytest.mark.gpu
+def test_timestamps_report_gpu_time_and_change_nothing(gpu, renderer):
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.renderer import Renderer
+    if "timestamp-query" not in gpu.device.features:
+        pytest.skip("no timestamp-query on this adapter")
+    timed = Renderer(gpu, timestamps=True)
+    for tech in ("carve", "torus"):
+        sc = make_scene([make_object(tech)], size=40, msaa=1)
+        img = timed.render(sc)
+        assert np.array_equal(img, renderer.render(sc))
+        assert _positive(timed.last_gpu_passes["draw"])
+        assert ("compute" in timed.last_gpu_passes) == (tech == "torus")   # generated once
+        timed.render(sc)
+        assert set(timed.last_gpu_passes) == {"draw"}
+        assert timed.last_gpu_ms == pytest.approx(timed.last_gpu_passes["draw"])
+    assert renderer.last_gpu_ms is None                 # off by default
+
+
+@pytest.mark.gpu
+def test_skip_unchanged_off_redoes_the_frame_work(gpu, renderer):
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.renderer import Renderer
+    r = Renderer(gpu, skip_unchanged=False)
+    obj = make_object("torus")
+    sc = make_scene([obj], size=32, msaa=1)
+    first = r.render(sc)
+    r.counters.clear()
+    again = r.render(sc)
+    assert np.array_equal(first, again) and np.array_equal(again, renderer.render(sc))
+    c = r.counters
+    assert c["texture_uploads"] == 1 and c["compute_passes"] == 1 and c["plans_compiled"] == 1
+    assert c["uniform_writes"] == 2 and c["pipelines_created"] == 0
+
+
+@pytest.mark.gpu
+def test_plan_is_compiled_once_per_scene_structure(gpu):
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.renderer import Renderer
+    r = Renderer(gpu)
+    a, b = make_object("carve"), make_object("mirror")
+    sc = make_scene([a, b], size=24, msaa=1)
+    r.render(sc)
+    p1 = r.last_plan
+    a.rotation = (0.0, 30.0, 0.0)
+    r.render(sc)
+    assert r.counters["plans_compiled"] == 1 and r.last_plan is p1
+    b.visible = False
+    r.render(sc)
+    assert r.counters["plans_compiled"] == 2
+    assert "draw:1:mirror" in r.last_plan.culled and "draw:1:mirror" not in p1.culled
+
+
+@pytest.mark.gpu
+def test_floor_script_writes_the_png(tmp_path):
+    out = tmp_path / "f.png"
+    subprocess.run([sys.executable, str(REPO / "bench" / "floor.py"), "--technique", "torus",
+                    "--size", "48", "--msaa", "1", "--png", str(out)], check=True, cwd=REPO)
+    import imageio.v3 as iio
+    img = iio.imread(out)
+    assert img.shape == (48, 48, 4)
+    assert (img[0, 0, :3] == np.round(np.array([0.1, 0.1, 0.12]) * 255)).all()  # corner: clear
+    assert (img[24, 12, :3] != img[0, 0, :3]).any()                             # the ring
+    assert (img[24, 24, :3] == img[0, 0, :3]).all()                             # its hole
