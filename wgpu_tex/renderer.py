@@ -28,8 +28,10 @@ from .camera import Camera, rotation_matrix
 from .defaults import default_texture
 from .device import get_gpu
 from .errors import BadInputError, GPUError
-from .graph import Pass, Plan, compile_graph
+from .graph import Plan, compile_graph
+from .passes import scene_passes
 from .scene import Scene, SceneObject
+from .targets import PassTimer
 from .textures import Texture, upload
 
 COLOR_FORMAT = "rgba8unorm"
@@ -81,39 +83,6 @@ class TextureState:
     texture: object
     bind_group: object
     sampler_key: tuple
-
-
-class PassTimer:
-    """GPU timestamps of up to two passes a frame (slot 0: the render pass, slot 1: a
-    compute pass), resolved into one buffer and copied next to the readback image."""
-
-    SLOTS = ("draw", "compute")
-
-    def __init__(self, device):
-        import wgpu
-        self.query_set = device.create_query_set(type="timestamp", count=2 * len(self.SLOTS))
-        self.resolved = device.create_buffer(size=256 * len(self.SLOTS),
-                                             usage=wgpu.BufferUsage.QUERY_RESOLVE | wgpu.BufferUsage.COPY_SRC)
-        try:  # wgpu-py 0.32 does not wrap wgpuQueueGetTimestampPeriod; ns per tick
-            from wgpu.backends.wgpu_native._api import libf
-            self.period_ns = float(libf.wgpuQueueGetTimestampPeriod(device.queue._internal)) or 1.0
-        except Exception:
-            self.period_ns = 1.0
-
-    def writes(self, slot: int) -> dict:
-        return {"query_set": self.query_set, "beginning_of_pass_write_index": 2 * slot,
-                "end_of_pass_write_index": 2 * slot + 1}
-
-    def resolve(self, enc, slot: int):
-        enc.resolve_query_set(self.query_set, 2 * slot, 2, self.resolved, 256 * slot)
-
-    def copy(self, enc, slot: int, dst, offset: int):
-        enc.copy_buffer_to_buffer(self.resolved, 256 * slot, dst, offset + 16 * slot, 16)
-
-    def read(self, raw, offset: int, slots) -> dict:
-        ticks = np.frombuffer(raw, np.uint64, 2 * len(self.SLOTS), offset).astype(np.float64)
-        return {self.SLOTS[s]: float(max(ticks[2 * s + 1] - ticks[2 * s], 0.0)) * self.period_ns / 1e6
-                for s in slots}
 
 
 def _gpu_faults(method):
@@ -454,40 +423,7 @@ class Renderer:
         return t
 
     # -- the graph --------------------------------------------------------------------
-    @staticmethod
-    def build_graph(scene: Scene, readback: bool = True) -> list[Pass]:
-        """The passes a frame of ``scene`` could run (before culling)."""
-        passes: list[Pass] = []
-        for name in ("marble", "hills", "brick"):
-            passes.append(Pass(f"make:{name}", "upload", writes=(f"default:{name}",),
-                               params={"resource": name}))
-        target = "color_msaa" if scene.msaa > 1 else "color"
-        first = True
-        for i, obj in enumerate(scene.objects):
-            tech = techniques.get(obj.technique)
-            tex_res = f"texture:{i}" if obj.texture is not None else f"default:{tech.default_texture}"
-            if obj.texture is not None:
-                passes.append(Pass(f"upload:texture:{i}", "upload", writes=(tex_res,),
-                                   technique=tech.name, needed=obj.visible, params={"object": i}))
-            geo = f"geometry:{i}"
-            if tech.compute is not None:
-                passes.append(Pass(f"generate:{i}:{tech.name}", "compute", writes=(geo,),
-                                   technique=tech.name, needed=obj.visible, params={"object": i}))
-            else:
-                passes.append(Pass(f"upload:mesh:{i}", "upload", writes=(geo,),
-                                   technique=tech.name, needed=obj.visible, params={"object": i}))
-            reads = (geo, tex_res) + (() if first or not obj.visible else (target,))
-            passes.append(Pass(f"draw:{i}:{tech.name}", "draw", reads=reads, writes=(target,),
-                               technique=tech.name, needed=obj.visible, params={"object": i}))
-            if obj.visible:
-                first = False
-        if first:  # nothing visible: a clear pass still produces the image
-            passes.append(Pass("clear", "draw", writes=(target,)))
-        if scene.msaa > 1:
-            passes.append(Pass("resolve", "resolve", reads=("color_msaa",), writes=("color",)))
-        if readback:
-            passes.append(Pass("readback", "readback", reads=("color",), writes=("image",)))
-        return passes
+    build_graph = staticmethod(scene_passes)
 
     def plan(self, scene: Scene, readback: bool = True) -> Plan:
         """The compiled plan, cached by the graph's passes (a frame whose scene structure
@@ -520,12 +456,6 @@ class Renderer:
         self._frame_bytes = b""
 
     # -- a frame ------------------------------------------------------------------------
-    def _texture_for(self, scene: Scene, i: int) -> Texture:
-        obj = scene.objects[i]
-        if obj.texture is not None:
-            return obj.texture
-        return default_texture(techniques.get(obj.technique).default_texture)
-
     @_gpu_faults
     def render(self, scene: Scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
         """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
