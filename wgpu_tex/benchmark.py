@@ -629,7 +629,7 @@ def add_arguments(p):
     p.add_argument("--quick", action="store_true", help="about a minute: fewer sizes, meshes, frames")
     p.add_argument("--techniques", nargs="+", choices=TECHNIQUES, help="default: all")
     p.add_argument("--sizes", nargs="+", type=int, help=f"image sizes (default {' '.join(map(str, SIZES))})")
-    p.add_argument("--triangles", nargs="+", type=int,
+    p.add_argument("--triangles", nargs="+", type=_count,
                    help="triangle counts of the mesh sweep (default 1e3 1e4 1e5 1e6 2e6)")
     p.add_argument("--model", help="real model for the size sweep of carve and mirror "
                                    "(default ../shared/data/models/bunny.t when present)")
@@ -641,6 +641,18 @@ def add_arguments(p):
     p.add_argument("--json", help="write the results here")
     p.add_argument("--plot", help="write the frame-time curves here (PNG)")
     p.add_argument("--markdown", help="write the table here (Markdown)")
+
+
+def _count(text: str) -> int:
+    """A positive count, also written like 1e5."""
+    import argparse
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a count such as 20000 or 2e4, got {text!r}") from None
+    if not (value >= 1 and value == int(value)):
+        raise argparse.ArgumentTypeError(f"expected a positive whole count, got {text!r}")
+    return int(value)
 
 
 def add_commands(sub, add_common, add_technique_options):

@@ -561,6 +561,8 @@ class Renderer:
             self._object_uniform(obj, st)
             tex = self.texture_state(obj.texture or default_texture(tech.default_texture))
             constants = tech.constants_for(obj.params)
+            if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
+                constants["LIGHTING"] = 1 if scene.light.enabled else 0
             rp.set_pipeline(self.pipeline(tech, scene.msaa, constants, color_format))
             rp.set_bind_group(1, tex.bind_group)
             rp.set_bind_group(2, st.bind_group)

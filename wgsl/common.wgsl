@@ -22,6 +22,9 @@ struct TexParams {
     offset: vec4f,
 };
 
+// 0 compiles the lighting out (scenes with the light off); the frame's flag still applies.
+override LIGHTING: u32 = 1u;
+
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(2) @binding(0) var<uniform> object: Object;
 
@@ -45,7 +48,7 @@ fn to_eye(world_pos: vec3f) -> vec3f {
 // Phong illumination (ambient + diffuse + specular, directional light, no attenuation)
 // modulating `base`. Lit from both sides: the normal is turned toward the viewer.
 fn phong(base: vec3f, normal: vec3f, world_pos: vec3f) -> vec3f {
-    if (frame.light_dir.w < 0.5) {
+    if (LIGHTING == 0u || frame.light_dir.w < 0.5) {
         return base;
     }
     let v = to_eye(world_pos);
