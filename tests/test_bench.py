@@ -124,6 +124,7 @@ def test_timestamps_report_gpu_time_and_change_nothing(gpu, renderer):
     from wgpu_tex.api import make_object, make_scene
     from wgpu_tex.renderer import Renderer
     if "timestamp-query" not in gpu.device.features:
+        assert not gpu.is_lavapipe, "lavapipe offers timestamp-query"
         pytest.skip("no timestamp-query on this adapter")
     timed = Renderer(gpu, timestamps=True)
     for tech in ("carve", "torus"):

@@ -14,6 +14,8 @@ Measured on lavapipe (llvmpipe, LLVM 15), 128 px, msaa 1; bounds are about twice
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -40,6 +42,8 @@ MAP = 256               # size of the course's probes
 def _data(rel):
     path = SHARED_DATA / rel
     if not path.is_file():
+        if os.environ.get("CI"):
+            pytest.fail(f"CI: course data file {path} is missing")
         pytest.skip(f"{path} not present")
     return path
 
