@@ -60,3 +60,13 @@ def test_make_volume_writes_raw_marble(tmp_path):
     out = tmp_path / "m.rgb"
     assert cli.main(["make-volume", "--size", "8", "4", "2", "-o", str(out)]) == 0
     assert out.stat().st_size == 3 * 8 * 4 * 2
+
+
+def test_unwritable_output_suffix_is_refused_before_rendering(tmp_path, capsys):
+    from wgpu_tex.renderer import default_renderer
+    frames = default_renderer().counters["frames"]
+    assert cli.main(["render", "carve", "-o", str(tmp_path / "x.xyz")]) == 2
+    assert "x.xyz" in capsys.readouterr().err
+    assert default_renderer().counters["frames"] == frames
+    assert cli.main(["render", "carve", "--size", "16", "--msaa", "1", "-o", str(tmp_path / "x.png")]) == 0
+    assert default_renderer().counters["frames"] == frames + 1

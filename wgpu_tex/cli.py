@@ -92,6 +92,16 @@ def _scene(args, objects):
                       msaa=args.msaa)
 
 
+IMAGE_SUFFIXES = (".png", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def _check_output(path):
+    """Refuse an output name we cannot write before spending time on the render."""
+    if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
+        raise BadInputError(f"output image must end in one of {', '.join(IMAGE_SUFFIXES)}",
+                            path)
+
+
 def _save(path, img):
     from .io import save_image
     save_image(path, img)
@@ -100,6 +110,7 @@ def _save(path, img):
 
 def cmd_render(args):
     from .renderer import default_renderer
+    _check_output(args.output)
     scene = _scene(args, [_object(args, args.technique)])
     r = default_renderer()
     img = r.render(scene)
@@ -119,6 +130,7 @@ def _parse_item(item: str):
 def cmd_scene(args):
     from .api import layout_row, make_object
     from .renderer import default_renderer
+    _check_output(args.output)
     objects = []
     for item in args.items:
         tech, path = _parse_item(item)
