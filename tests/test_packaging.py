@@ -16,6 +16,25 @@ def test_source_checkout_uses_top_level_wgsl():
     assert wgsl_dir() == ROOT / "wgsl"
 
 
+def test_editable_install_imports_the_checkout_and_finds_wgsl():
+    """The README's setup installs the package editable: a fresh interpreter outside the
+    checkout (no PYTHONPATH) imports it from here and finds the top-level wgsl/."""
+    from importlib import metadata
+    try:
+        metadata.distribution("wgpu-tex")
+    except metadata.PackageNotFoundError:
+        if os.environ.get("CI"):
+            raise
+        pytest.skip("wgpu-tex is not installed in this environment (run scripts/setup.sh)")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    code = ("import wgpu_tex, wgpu_tex.renderer as r; print(wgpu_tex.__file__); "
+            "print(r.wgsl_dir()); print(r.shader_source('carve.wgsl')[1])")
+    out = subprocess.run([sys.executable, "-c", code], cwd="/", env=env, check=True,
+                         capture_output=True, text=True, timeout=120).stdout.split()
+    assert out[0] == str(ROOT / "wgpu_tex" / "__init__.py")
+    assert out[1] == str(ROOT / "wgsl") and int(out[2]) > 10
+
+
 @pytest.mark.gpu
 @pytest.mark.slow
 def test_wheel_contains_shaders_and_renders(tmp_path):
