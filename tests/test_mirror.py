@@ -79,8 +79,8 @@ def outside_disk(size):
 
 def sphere_zoom(sphere_mesh):
     """Zoom that makes the unit sphere SPHERE_PX pixels in radius under the ortho camera:
-    the camera frames the bbox half-diagonal (sqrt 3 for a unit sphere) with half-height
-    radius * margin / zoom."""
+    the camera frames the mesh's bounding sphere (radius 1 for a unit sphere) with
+    half-height radius * margin / zoom."""
     radius = prepare_mesh(sphere_mesh).radius
     return radius * Camera().margin * (N / 2) / SPHERE_PX
 

@@ -48,7 +48,7 @@ def test_sphere_centre_pixel_normal_hit_and_phong():
     obj = make_object("carve", Mesh(*icosphere(1)), Texture3D(ramp_volume()), rotate=(20, 30, 40))
     scene = make_scene([obj], size=65, projection="perspective")
     cam = camera_for(scene, Sphere(a), "carve")
-    assert cam.radius == pytest.approx(a * np.sqrt(3))          # bbox half-diagonal
+    assert cam.radius == pytest.approx(a)          # the bounding sphere about the box centre
     hits = trace(Sphere(a), cam, np.array([0.0]), np.array([0.0]), obj.rotation)
     assert hits.hit[0]
     assert np.allclose(hits.p[0], [0, 0, a], atol=1e-12)
@@ -398,15 +398,16 @@ def gpu_vs_reference(renderer, obj, shape, size=128, msaa=4, samples=4, **scene_
 @pytest.mark.parametrize("projection", ["perspective", "ortho"])
 @pytest.mark.parametrize("msaa", [1, 4])
 def test_gpu_carve_sphere_matches_reference(renderer, projection, msaa):
-    # measured (icosphere(4), 128 px): RMS 0.38-0.41, max 2.6-3.7, 0-2 mismatches (8-bit
-    # rounding alone gives RMS 0.29)
+    # measured (icosphere(4), 128 px, the sphere framed by its bounding sphere so about
+    # 115 px across): RMS 0.38-0.41, max 2.6-3.7, 0-5 mismatches along a ~360 px outline
+    # (8-bit rounding alone gives RMS 0.29)
     obj = make_object("carve", Mesh(*icosphere(4)), Texture3D(smooth_volume()), rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0), msaa=msaa, samples=msaa,
                          projection=projection)
     assert c["covered"] > 3000
     assert c["rms"] < 0.55, c
     assert c["max"] < 5.0, c
-    assert c["silhouette_mismatches"] <= 4, c
+    assert c["silhouette_mismatches"] <= 8, c
 
 
 @pytest.mark.gpu
@@ -579,6 +580,8 @@ def test_gpu_filter_options_change_the_error_as_measured(renderer):
                        rotate=(30, 40, 10))
     mipped = make_object("carve", "builtin:sphere", rotate=(30, 40, 10))
     assert marble.uses_mipmaps()
-    e_flat = gpu_vs_reference(renderer, flat, Sphere(1.0))["rms"]
-    e_mip = gpu_vs_reference(renderer, mipped, Sphere(1.0))["rms"]
+    # zoomed out so the 128^3 marble is minified about 3.5x (mipmaps matter there)
+    far = 1 / np.sqrt(3)
+    e_flat = gpu_vs_reference(renderer, flat, Sphere(1.0), zoom=far)["rms"]
+    e_mip = gpu_vs_reference(renderer, mipped, Sphere(1.0), zoom=far)["rms"]
     assert e_mip < 0.8 * e_flat, (e_flat, e_mip)

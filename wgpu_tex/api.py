@@ -140,13 +140,11 @@ def render(technique: str, model=None, texture=None, *, size=512, projection="pe
 
 
 def object_radius(obj: SceneObject) -> float:
-    """The framing radius of ``obj`` before its scale (the renderer's definition: the
-    bounding box's half diagonal for meshes, R + r for the torus)."""
+    """The framing radius of ``obj`` before its scale (the renderer's: the bounding sphere
+    about the bounding-box centre for meshes, R + r for the torus)."""
     if obj.mesh is not None:
-        from .geometry import bounding_box
-        lo, hi = bounding_box(obj.mesh)
-        r = 0.5 * float(np.linalg.norm(hi - lo))
-        return r if r > 0 else 1.0
+        from .geometry import prepare_mesh
+        return float(prepare_mesh(obj.mesh).radius)
     from .techniques import torus
     R, r = torus.radii(obj.params)
     return R + r

@@ -165,11 +165,14 @@ def prepare_mesh(mesh: Mesh) -> PreparedMesh:
     oriented = orient_outward(mesh)           # validates triangles, indices and bbox
     lo, hi = bounding_box(mesh)
     center = (lo + hi) * 0.5
-    diag = float(np.linalg.norm(hi - lo))
+    used = mesh.positions[referenced_mask(mesh)] - center
+    # the framing radius: the bounding sphere about the box centre (tighter than the box's
+    # half-diagonal, and still enclosing the model under any rotation about the centre)
+    reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", used, used))))
     offset, scale = carve_transform(lo, hi)
     normals = unit_normals(mesh.normals) if mesh.normals is not None else oriented.normals
     return PreparedMesh(
-        center=center, lo=lo, hi=hi, radius=diag / 2 if diag > 0 else 1.0,
+        center=center, lo=lo, hi=hi, radius=reach if reach > 0 else 1.0,
         positions_rel=(mesh.positions - center).astype(np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
         triangles=oriented.triangles.astype(np.uint32),

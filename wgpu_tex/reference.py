@@ -9,7 +9,7 @@ the Phong model of ``wgsl/common.wgsl`` and :func:`render_reference`, which rend
 
 Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.camera.Camera` built
 as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
-equivalent mesh (bounding-box half-diagonal; ``R + r`` for the compute-generated torus);
+equivalent mesh (its bounding sphere about the box centre; ``R + r`` for the torus);
 the object sits at ``offset`` rotated by ``camera.rotation_matrix(*rotation)`` about its
 centre; image row 0 is the top; texture row 0 (v = 0) is the first row of the data.
 Textures are sampled at mip level 0 only: with supersampling that is the anti-aliased
@@ -292,10 +292,13 @@ def _polyval(coeffs, x):
 
 
 def framing_radius(shape, technique: str = "carve") -> float:
-    """The radius the renderer frames for the equivalent GPU object: the bounding-box
-    half-diagonal of a mesh, ``R + r`` for the compute-generated torus."""
-    if technique == "torus" and isinstance(shape, Torus):
+    """The radius the renderer frames for the equivalent GPU object: the largest distance
+    of a vertex from the bounding-box centre (a sphere's radius, a box's half-diagonal,
+    ``R + r`` for a torus, generated or meshed)."""
+    if isinstance(shape, Torus):
         return shape.R + shape.r
+    if isinstance(shape, Sphere):
+        return float(shape.radius)
     lo, hi = shape.bbox()
     return float(np.linalg.norm(hi - lo)) / 2
 
