@@ -422,12 +422,13 @@ def test_gpu_carve_error_falls_with_tessellation(renderer):
 @pytest.mark.gpu
 def test_gpu_carve_default_marble(renderer):
     # default quality (built-in sphere, marble with 3D mipmaps, LOD bias -0.75, MSAA 4):
-    # RMS 2.46, max 27 measured (3.68 / 51 without mipmaps). The 128^3 marble is minified
+    # RMS 1.60, max 28 measured with the sphere framed by its bounding sphere (2.46 when
+    # it was framed by the box's half-diagonal, 3.68 without mipmaps). The 128^3 marble is minified
     # about 2x at this size and the GPU samples one quadrilinear tap per pixel where the
     # supersampled reference averages 16 taps of level 0 (bench/TIME_VS_ERROR.md).
     obj = make_object("carve", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))
-    assert c["rms"] < 2.9, c
+    assert c["rms"] < 1.8, c
     assert c["silhouette_mismatches"] <= 4, c
 
 
@@ -480,12 +481,12 @@ def test_gpu_mirror_per_vertex_lookup_matches_reference(renderer):
 
 @pytest.mark.gpu
 def test_gpu_mirror_default_quality(renderer):
-    # built-in sphere, hills probe with mipmaps, reflect lookup, LOD bias -0.5, MSAA 4 vs
-    # 4x4 reference: RMS 2.03, max 36 measured (3.02 / 46 at bias 0: the mip level blurs
-    # the sharp horizon and the sun; 2x2 supersampling reaches 1.74)
+    # built-in sphere (framed by its bounding sphere, ~115 px across), hills probe with
+    # mipmaps, reflect lookup, LOD bias -0.25, MSAA 4 vs 4x4 reference: RMS 1.98, max 71
+    # measured (2.24 at bias 0: the mip level blurs the sharp horizon and the sun)
     obj = make_object("mirror", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))
-    assert c["rms"] < 2.4, c
+    assert c["rms"] < 2.2, c
     assert c["silhouette_mismatches"] <= 4, c
 
 

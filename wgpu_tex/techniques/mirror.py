@@ -15,8 +15,9 @@ texel outside it (the shader also caps the mip level near the rim for the same r
 
 Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defaults):
 ``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
-lavapipe, and no more accurate); ``lod_bias`` (default -0.5: a trilinear tap blurs about
-twice the pixel footprint, -0.5 matches a box-filtered pixel best, RMS 3.02 -> 2.03).
+lavapipe, and no more accurate); ``lod_bias`` (default -0.25: a trilinear tap blurs about
+twice the pixel footprint; with the sphere framed by its bounding sphere at 128 px, -0.25
+matches a box-filtered pixel best, interior RMS 2.24 at bias 0 -> 1.98).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ TECHNIQUE = Technique(
     lit=False,
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
-               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.5)),
+               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25)),
     summary="sphere-map environment reflection, no cube map",
 )
 
