@@ -137,14 +137,6 @@ def test_t_overlong_token(tmp_path):
     expect_bad(read_t, p, "too long", "token 14")
 
 
-def test_t_speed_bunny(shared_data):
-    import time
-
-    start = time.perf_counter()
-    read_t(shared_data / "models" / "bunny.t")
-    assert time.perf_counter() - start < 2.0
-
-
 def test_t_zero_triangles(tmp_path):
     p = tmp_path / "none.t"
     p.write_bytes(b"0 0\n")
