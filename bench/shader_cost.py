@@ -1,7 +1,9 @@
 """Where the carve frame's GPU time goes: the render pass timed (GPU timestamps) with
 variants of the carve shader swapped in, interleaved with the floor, at 1024 px on the
 bunny. Each variant keeps carve's bindings and renderer path, so the differences are the
-shader's: what the vertex stage hands the fragment stage (varyings) and the lighting.
+shader's: what the vertex stage hands the fragment stage (varyings) and the lighting. The
+"before" variant is the shader this project shipped until the lighting moved into texture
+space (world-space varyings, pow() for the specular exponent).
 
     PYTHONPATH=. .venv/bin/python bench/shader_cost.py [--size 1024] [--frames 12]
 """
@@ -39,8 +41,27 @@ struct VertexOut { @builtin(position) clip: vec4f, @location(0) tc: vec3f,
     return out;
 }
 """
+_WORLD_POW_PHONG = """
+fn phong_world_pow(base: vec3f, normal: vec3f, world_pos: vec3f) -> vec3f {
+    if (LIGHTING == 0u || frame.light_dir.w < 0.5) { return base; }
+    let v = to_eye_world(world_pos);
+    var n = safe_normalize(normal, v);
+    if (dot(n, v) < 0.0) { n = -n; }
+    let l = frame.light_dir.xyz;
+    let ndl = dot(n, l);
+    var specular = 0.0;
+    if (ndl > 0.0) { specular = pow(max(dot(reflect(-l, n), v), 0.0), frame.phong.w); }
+    return base * (frame.phong.x + frame.phong.y * max(ndl, 0.0)) + vec3f(frame.phong.z * specular);
+}
+"""
+SHIPPED = "shipped carve.wgsl (Phong in texture space)"
 VARIANTS = {
-    "shipped carve.wgsl (Phong)": None,
+    SHIPPED: None,
+    "before: world-space Phong, pow() (3 varyings)": _BINDINGS + _VS3 + _WORLD_POW_PHONG + """
+@fragment fn fs_main(in: VertexOut) -> @location(0) vec4f {
+    return vec4f(phong_world_pow(""" + _SAMPLE + """, in.normal, in.world_pos), 1.0);
+}
+""",
     "texture only (1 varying)": _BINDINGS + """
 struct VertexOut { @builtin(position) clip: vec4f, @location(0) tc: vec3f };
 @vertex fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOut {
@@ -87,8 +108,8 @@ def run(size: int, frames: int, repeats: int = 3) -> dict:
             current["src"] = src
             cont[name] = benchmark.Ours(gpu, wl, size, 1)
         current["src"] = None
-        cont["shipped, lighting off (uniform branch)"] = benchmark.Ours(gpu, wl, size, 1, light=False)
-        cam = cont["shipped carve.wgsl (Phong)"].renderer.last_camera
+        cont["shipped, lighting off (compiled out)"] = benchmark.Ours(gpu, wl, size, 1, light=False)
+        cam = cont[SHIPPED].renderer.last_camera
         cont["floor"] = benchmark.FloorContender(floor, gpu.device, wl, size, 1, cam.view_proj())
         out = {"meta": benchmark.meta(gpu), "size": size, "model": wl.model,
                "triangles": wl.triangles, "repeats": []}
@@ -114,7 +135,7 @@ def main(argv=None) -> int:
           f"{a.size}px, GPU ms (render pass) and ratio to the floor, {len(res['repeats'])} repeats")
     for name in res["repeats"][0]:
         cells = "  ".join(f"{r[name]['gpu_ms']:7.1f} ({r[name]['vs_floor']:.2f})" for r in res["repeats"])
-        print(f"  {name:<40} {cells}")
+        print(f"  {name:<48} {cells}")
     Path(a.json).write_text(json.dumps(res, indent=1))
     print(f"wrote {a.json}")
     return 0

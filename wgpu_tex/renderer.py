@@ -63,6 +63,27 @@ def shader_source(name: str, with_common: bool = True) -> tuple[str, int]:
     return common + src, common.count("\n")
 
 
+def shininess_constant(light) -> int:
+    """The SHININESS override for ``light``: its exponent when a whole number 1..255
+    (evaluated by repeated squaring), else 0 (pow() with the frame's exponent)."""
+    s = float(light.shininess)
+    return int(s) if s.is_integer() and 1 <= s <= 255 else 0
+
+
+def lighting_space_uniform(tech, st, obj, R, cam: Camera, light) -> np.ndarray:
+    """Object.lit_eye, lit_view, lit_light (12 floats): the camera and the light in the
+    object's lighting space, in float64. Object space: p = R^T (world - offset) / scale;
+    carve's texture space: tc = p * carve scale + carve offset (uniform scales keep
+    directions, so only the eye point is scaled)."""
+    eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
+    if tech.lighting_space == "texture":
+        eye = eye * float(st.carve[3]) + np.asarray(st.carve[:3], float)
+    fwd = R.T @ (-cam.view()[2, :3])
+    to_light = R.T @ light.unit_direction()
+    return np.concatenate([eye, [1.0 if cam.projection == "perspective" else 0.0],
+                           fwd, [0.0], to_light, [0.0]])
+
+
 @dataclass
 class ObjectState:
     """GPU state of one scene object, kept across frames."""
@@ -173,8 +194,8 @@ class Renderer:
         return self._shaders[key]
 
     def pipeline(self, tech: techniques.Technique, msaa: int, constants: dict,
-                 color_format: str = COLOR_FORMAT):
-        key = (tech.name, msaa, tuple(sorted(constants.items())), color_format)
+                 color_format: str = COLOR_FORMAT, entry_points=("vs_main", "fs_main")):
+        key = (tech.name, msaa, tuple(sorted(constants.items())), color_format, tuple(entry_points))
         if key in self._pipelines:
             return self._pipelines[key]
         module = self.shader_module(tech.shader)
@@ -183,8 +204,8 @@ class Renderer:
             fmt, stride = _ATTR_FORMAT[attr]
             buffers.append({"array_stride": stride, "step_mode": "vertex",
                             "attributes": [{"format": fmt, "offset": 0, "shader_location": loc}]})
-        vertex = {"module": module, "entry_point": "vs_main", "buffers": buffers}
-        fragment = {"module": module, "entry_point": "fs_main",
+        vertex = {"module": module, "entry_point": entry_points[0], "buffers": buffers}
+        fragment = {"module": module, "entry_point": entry_points[1],
                     "targets": [{"format": color_format}]}
         if constants:
             vertex["constants"] = dict(constants)
@@ -339,7 +360,7 @@ class Renderer:
             self._objects[obj] = st
         return st
 
-    def _object_uniform(self, obj: SceneObject, st: ObjectState):
+    def _object_uniform(self, obj: SceneObject, st: ObjectState, tech, cam: Camera, light):
         import wgpu
         R = rotation_matrix(*obj.rotation)
         model = np.eye(4)
@@ -348,7 +369,8 @@ class Renderer:
         nmat = np.eye(4)
         nmat[:3, :3] = R
         data = np.concatenate([model.T.ravel(), nmat.T.ravel(), st.carve,
-                               np.asarray(obj.params.get("shader_params", (0, 0, 0, 0)), float)])
+                               np.asarray(tech.shader_params_for(obj.params), float),
+                               lighting_space_uniform(tech, st, obj, R, cam, light)])
         data = data.astype(np.float32).tobytes()
         if st.uniform is None:
             st.uniform = self.device.create_buffer(
@@ -558,12 +580,14 @@ class Renderer:
         rp.set_bind_group(0, self._frame_bind_group)
         for obj, st in draws:
             tech = techniques.get(obj.technique)
-            self._object_uniform(obj, st)
+            self._object_uniform(obj, st, tech, cam, scene.light)
             tex = self.texture_state(obj.texture or default_texture(tech.default_texture))
             constants = tech.constants_for(obj.params)
             if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
                 constants["LIGHTING"] = 1 if scene.light.enabled else 0
-            rp.set_pipeline(self.pipeline(tech, scene.msaa, constants, color_format))
+                constants["SHININESS"] = shininess_constant(scene.light) if scene.light.enabled else 0
+            rp.set_pipeline(self.pipeline(tech, scene.msaa, constants, color_format,
+                                          tech.entry_points_for(obj.params)))
             rp.set_bind_group(1, tex.bind_group)
             rp.set_bind_group(2, st.bind_group)
             for loc, attr in enumerate(tech.attributes):

@@ -1,7 +1,9 @@
 // carve: solid (3D) texturing. The texture coordinate is the object-space position
 // mapped uniformly into the bounding box, tc = (p - bbox_min) / max_extent, computed
 // here in the vertex stage (positions arrive relative to the box centre, the offset and
-// scale in `object.carve`) and interpolated perspective-correct.
+// scale in `object.carve`) and interpolated perspective-correct. Lighting is evaluated in
+// texture-coordinate space (the renderer supplies the eye and the light there), so tc is
+// also the shaded point and the normal stays in object space: two varyings, not three.
 
 // LOD_BIAS: added to the mip level the hardware picks (a trilinear tap blurs about twice
 // the pixel footprint; bench/time_vs_error.py measured the bias matching a box-filtered
@@ -15,18 +17,15 @@ override LOD_BIAS: f32 = 0.0;
 struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) tc: vec3f,
-    @location(1) normal: vec3f,
-    @location(2) world_pos: vec3f,
+    @location(1) normal: vec3f,   // object space
 };
 
 @vertex
 fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOut {
     var out: VertexOut;
-    let world = object.model * vec4f(position, 1.0);
-    out.clip = frame.view_proj * world;
+    out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
     out.tc = position * object.carve.w + object.carve.xyz;
-    out.normal = (object.normal_mat * vec4f(normal, 0.0)).xyz;
-    out.world_pos = world.xyz;
+    out.normal = normal;
     return out;
 }
 
@@ -34,5 +33,5 @@ fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOu
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let tc = in.tc * texp.scale.xyz + texp.offset.xyz;
     let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
-    return vec4f(phong(base, in.normal, in.world_pos), 1.0);
+    return vec4f(phong(base, in.normal, in.tc), 1.0);
 }

@@ -28,11 +28,12 @@ override LOD_BIAS: f32 = 0.0;
 @group(1) @binding(1) var envmap: texture_2d<f32>;
 @group(1) @binding(2) var envmap_sampler: sampler;
 
+// Two varyings: an unused third one (the per-vertex tc) cost ~5 % of the frame on
+// llvmpipe, so with PER_VERTEX 1 the lookup's tc travels in `normal.xy` instead.
 struct VertexOut {
     @builtin(position) clip: vec4f,
-    @location(0) normal: vec3f,
-    @location(1) world_pos: vec3f,
-    @location(2) tc: vec2f,       // PER_VERTEX only
+    @location(0) normal: vec3f,     // world space; PER_VERTEX 1: (tc, 0)
+    @location(1) world_pos: vec3f,  // PER_VERTEX 1: unused
 };
 
 @vertex
@@ -42,10 +43,9 @@ fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOu
     out.clip = frame.view_proj * world;
     out.normal = (object.normal_mat * vec4f(normal, 0.0)).xyz;
     out.world_pos = world.xyz;
-    out.tc = vec2f(0.5);
     if (PER_VERTEX == 1u) {
         let u = eye_ray(world.xyz);
-        out.tc = sphere_map_tc(safe_normalize(out.normal, -u), u);
+        out.normal = vec3f(sphere_map_tc(safe_normalize(out.normal, -u), u), 0.0);
     }
     return out;
 }
@@ -58,7 +58,7 @@ fn safe_dir2(v: vec2f) -> vec2f {
 
 // Unit eye ray (from the eye toward the surface point).
 fn eye_ray(world_pos: vec3f) -> vec3f {
-    return -to_eye(world_pos);
+    return -to_eye_world(world_pos);
 }
 
 // Sphere-map coordinate (t up) of the unit normal n seen along the unit ray u.
@@ -79,11 +79,10 @@ fn sphere_map_tc(n: vec3f, u: vec3f) -> vec2f {
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
-    let u = eye_ray(in.world_pos);
-    let n = safe_normalize(in.normal, -u);
-    var tc = in.tc;
+    var tc = in.normal.xy;
     if (PER_VERTEX == 0u) {
-        tc = sphere_map_tc(n, u);
+        let u = eye_ray(in.world_pos);
+        tc = sphere_map_tc(safe_normalize(in.normal, -u), u);
     }
 
     // texel size of the map (unpadded: border mode pads one texel per side)

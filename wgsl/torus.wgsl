@@ -14,28 +14,61 @@ override LOD_BIAS: f32 = 0.0;
 @group(1) @binding(1) var tile: texture_2d<f32>;
 @group(1) @binding(2) var tile_sampler: sampler;
 
+// Lighting is evaluated in object space (the renderer supplies the eye and the light
+// there); object.params.x is the ring radius R.
+//
+// vs_main / fs_main (r < R, a ring torus): the normal is not interpolated but taken from
+// the shaded point itself, the unit vector from the nearest point of the ring circle
+// (radius R about the z axis), as the formula's normal; two varyings instead of three.
+// vs_spindle / fs_spindle (r >= R): a point inside the self-intersection lies on tubes
+// about more than one ring point, so the generated per-vertex normals are interpolated.
+
+fn textured(uv: vec2f) -> vec3f {
+    return textureSampleBias(tile, tile_sampler, uv * texp.scale.xy + texp.offset.xy, LOD_BIAS).rgb;
+}
+
 struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) uv: vec2f,
-    @location(1) normal: vec3f,
-    @location(2) world_pos: vec3f,
+    @location(1) pos: vec3f,      // object space
 };
 
 @vertex
-fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f,
-           @location(2) uv: vec2f) -> VertexOut {
+fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f) -> VertexOut {
     var out: VertexOut;
-    let world = object.model * vec4f(position, 1.0);
-    out.clip = frame.view_proj * world;
+    out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
     out.uv = uv;
-    out.normal = (object.normal_mat * vec4f(normal, 0.0)).xyz;
-    out.world_pos = world.xyz;
+    out.pos = position;
     return out;
 }
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
-    let tc = in.uv * texp.scale.xy + texp.offset.xy;
-    let base = textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
-    return vec4f(phong(base, in.normal, in.world_pos), 1.0);
+    let q = in.pos.xy;
+    let ring = object.params.x * q * inverseSqrt(max(dot(q, q), 1e-30));
+    let normal = vec3f(q - ring, in.pos.z);
+    return vec4f(phong(textured(in.uv), normal, in.pos), 1.0);
+}
+
+struct SpindleOut {
+    @builtin(position) clip: vec4f,
+    @location(0) uv: vec2f,
+    @location(1) pos: vec3f,      // object space
+    @location(2) normal: vec3f,   // object space
+};
+
+@vertex
+fn vs_spindle(@location(0) position: vec3f, @location(1) normal: vec3f,
+              @location(2) uv: vec2f) -> SpindleOut {
+    var out: SpindleOut;
+    out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
+    out.uv = uv;
+    out.pos = position;
+    out.normal = normal;
+    return out;
+}
+
+@fragment
+fn fs_spindle(in: SpindleOut) -> @location(0) vec4f {
+    return vec4f(phong(textured(in.uv), in.normal, in.pos), 1.0);
 }

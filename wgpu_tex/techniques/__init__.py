@@ -8,6 +8,7 @@ The renderer turns these descriptions into pipelines; nothing here calls wgpu.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,14 @@ class Technique:
     # Pipeline override constants chosen by object parameters:
     # (parameter, WGSL override name, {choice: value}, default choice)
     overrides: tuple = ()
+    # Where Phong is evaluated (lit techniques): "object" (the uploaded positions) or
+    # "texture" (carve's tc = p * scale + offset); the renderer puts the eye and the
+    # light there (common.wgsl, Object.lit_*).
+    lighting_space: str = "object"
+    # (vertex, fragment) entry points for an object's params; None: vs_main, fs_main
+    entry_points: Callable[[dict], tuple[str, str]] | None = None
+    # Object.params (vec4) for an object's params; None: zeros
+    shader_params: Callable[[dict], tuple] | None = None
 
     def constants_for(self, params: dict) -> dict:
         """The override constants for an object's ``params`` (validated)."""
@@ -43,6 +52,12 @@ class Technique:
                                     f"{', '.join(map(str, choices))}, not {choice!r}")
             out[const] = choices[choice]
         return out
+
+    def entry_points_for(self, params: dict) -> tuple[str, str]:
+        return self.entry_points(params) if self.entry_points else ("vs_main", "fs_main")
+
+    def shader_params_for(self, params: dict) -> tuple:
+        return tuple(self.shader_params(params)) if self.shader_params else (0.0, 0.0, 0.0, 0.0)
 
     def needed(self, scene) -> bool:
         """Whether ``scene`` draws anything with this technique."""

@@ -19,9 +19,15 @@ renderer does this per frame; without a camera (export, ``compute_plan`` without
 Texture filtering: ``lod_bias`` (default -1: the brick minified ~8x at 128 px is matched
 best by a mip level one finer than the footprint's; RMS 8.4 -> 3.1).
 
+Shading normals: for a ring torus (r < R) the fragment stage takes the normal from the
+shaded point itself (away from the nearest point of the ring circle), which is the
+formula's normal and saves interpolating one; a spindle torus (r >= R, self-intersecting:
+a point may lie on tubes about two ring points) interpolates the generated per-vertex
+normals instead (entry points ``vs_spindle`` / ``fs_spindle``).
+
 Degenerate shapes: r >= R (a spindle torus, self-intersecting) is drawn as the formula
-gives it; the normal is always the analytic unit normal (cos psi cos phi, cos psi sin phi,
-sin psi), finite even where dP/dphi vanishes. A tiny r is allowed and NaN-free, but the
+gives it; the generated normal is always the analytic unit normal (cos psi cos phi,
+cos psi sin phi, sin psi), finite even where dP/dphi vanishes. A tiny r is allowed and NaN-free, but the
 float32 positions carry an absolute error of up to about two float32 ulps of R + r
 (2^-22 (R + r)), so the tube's relative error grows like (R + r) / r: below 1e-5 for
 r > 0.03 R, about 1e-2 at r = 1e-5 R (measured 0.0094).
@@ -36,6 +42,18 @@ import numpy as np
 from ..errors import BadInputError
 from . import LOD_BIASES, ComputeStage, Technique
 
+def entry_points(params: dict) -> tuple[str, str]:
+    """Per-pixel normals from the position for a ring torus, interpolated for a spindle."""
+    R, r = radii(params)
+    return ("vs_main", "fs_main") if r < R else ("vs_spindle", "fs_spindle")
+
+
+def shader_params(params: dict) -> tuple:
+    """Object.params of torus.wgsl: (R, r, 0, 0)."""
+    R, r = radii(params)
+    return (R, r, 0.0, 0.0)
+
+
 TECHNIQUE = Technique(
     name="torus",
     shader="torus.wgsl",
@@ -45,6 +63,8 @@ TECHNIQUE = Technique(
     lit=True,
     compute=ComputeStage(shader="torus_gen.wgsl", workgroup_size=64),  # = @workgroup_size
     overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
+    entry_points=entry_points,
+    shader_params=shader_params,
     summary="compute-generated torus with a seamless tileable texture",
 )
 

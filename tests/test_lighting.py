@@ -1,0 +1,134 @@
+"""Phong in the object's lighting space (common.wgsl, renderer.lighting_space_uniform):
+the eye and the light moved into object or carve texture space keep every dot product
+the shader takes; the specular exponent by repeated squaring agrees with pow(); a
+non-integer exponent still works; the torus's per-pixel normal from the position and the
+spindle torus's interpolated one both match the CPU reference."""
+import numpy as np
+import pytest
+
+from wgpu_tex import make_object, make_scene, renderer as renderer_mod
+from wgpu_tex import techniques
+from wgpu_tex.camera import Camera, rotation_matrix
+from wgpu_tex.mesh import Mesh
+from wgpu_tex.metrics import compare
+from wgpu_tex.reference import Sphere, render_reference
+from wgpu_tex.renderer import ObjectState, lighting_space_uniform, shininess_constant
+from wgpu_tex.resources import icosphere
+from wgpu_tex.scene import Light
+from wgpu_tex.textures import Texture2D, Texture3D
+
+from test_reference import smooth_tile, smooth_volume
+
+
+@pytest.mark.parametrize("s,want", [(32.0, 32), (1.0, 1), (255.0, 255), (7.0, 7),
+                                    (20.5, 0), (0.0, 0), (256.0, 0), (1e9, 0)])
+def test_shininess_constant_is_the_exponent_only_when_squaring_can_do_it(s, want):
+    assert shininess_constant(Light(shininess=s)) == want
+
+
+@pytest.mark.parametrize("technique", ["carve", "torus"])
+@pytest.mark.parametrize("projection", ["perspective", "ortho"])
+def test_lighting_space_keeps_the_dot_products_of_world_space(technique, projection):
+    rng = np.random.default_rng(11)
+    tech = techniques.get(technique)
+    obj = make_object(technique, rotate=(25.0, -60.0, 110.0))
+    obj.scale, obj.offset = 2.5, (3.0, -1.0, 0.5)
+    st = ObjectState()
+    st.carve = np.array([0.4, 0.5, 0.6, 0.37], np.float32)
+    light = Light(direction=(0.3, 1.0, 0.4))
+    cam = Camera(radius=4.0, projection=projection, fovy=40.0, zoom=1.0, aspect=1.0, frame=4.0)
+    R = rotation_matrix(*obj.rotation)
+    u = lighting_space_uniform(tech, st, obj, R, cam, light)
+    eye, persp, fwd, to_light = u[:3], u[3], u[4:7], u[8:11]
+    assert persp == (1.0 if projection == "perspective" else 0.0)
+    p = rng.normal(size=(50, 3))                                  # uploaded positions
+    n = rng.normal(size=(50, 3))
+    world = (2.5 * (R @ p.T)).T + obj.offset
+    n_world = (R @ n.T).T
+    lit = p * float(st.carve[3]) + st.carve[:3] if technique == "carve" else p
+
+    def unit(x):
+        return x / np.linalg.norm(x, axis=-1, keepdims=True)
+
+    fwd_world = -cam.view()[2, :3]
+    if projection == "perspective":
+        v_world, v_lit = unit(cam.eye - world), unit(eye - lit)
+    else:
+        v_world, v_lit = np.broadcast_to(-fwd_world, p.shape), np.broadcast_to(-fwd, p.shape)
+    l_world = light.unit_direction()
+    for a_w, a_l, b_w, b_l in [(unit(n_world), unit(n), v_world, v_lit),
+                               (unit(n_world), unit(n), l_world, to_light),
+                               (l_world, to_light, v_world, v_lit)]:
+        dw = np.einsum("...i,...i", a_w, b_w)
+        dl = np.einsum("...i,...i", a_l, b_l)
+        assert np.abs(dw - dl).max() < 1e-12
+
+
+def _lit_sphere(shininess, size=96):
+    obj = make_object("carve", Mesh(*icosphere(4)), Texture3D(smooth_volume()), rotate=(30, 40, 10))
+    scene = make_scene([obj], size=size, msaa=1)
+    scene.light = Light(shininess=shininess)
+    return obj, scene
+
+
+@pytest.mark.gpu
+def test_specular_by_squaring_agrees_with_pow(renderer, monkeypatch):
+    obj, scene = _lit_sphere(32.0)
+    squared = renderer.render(scene).astype(int)
+    monkeypatch.setattr(renderer_mod, "shininess_constant", lambda light: 0)
+    powed = renderer.render(scene).astype(int)
+    assert np.abs(squared - powed).max() <= 1                      # float rounding only
+    scene.light = Light(shininess=8.0)
+    broader = renderer.render(scene).astype(int)
+    assert np.abs(broader - powed).max() > 20                      # the exponent is used
+
+
+@pytest.mark.gpu
+def test_non_integer_exponent_matches_the_reference(renderer):
+    # measured RMS 0.40, max 2.6 (shininess 20.5 takes the pow() path)
+    obj, scene = _lit_sphere(20.5, size=128)
+    assert shininess_constant(scene.light) == 0
+    img = renderer.render(scene)
+    ref = render_reference(scene, Sphere(1.0))
+    c = compare(img, ref.rgb, ref.coverage)
+    assert c["rms"] < 0.55 and c["max"] < 5.0, c
+
+
+def _torus_vs_reference(renderer, radii, segments):
+    tile = Texture2D(smooth_tile(), wrap="repeat", mipmaps=False)
+    obj = make_object("torus", texture=tile, tiles=(1, 2), radii=radii, rotate=(30, 40, 10),
+                      segments=segments)
+    scene = make_scene([obj], size=128, msaa=4)
+    img = renderer.render(scene)
+    ref = render_reference(scene, None, samples=4)
+    return compare(img, ref.rgb, ref.coverage)
+
+
+def test_torus_entry_points_follow_the_shape():
+    t = techniques.get("torus")
+    assert t.entry_points_for({"radii": (1.0, 0.4)}) == ("vs_main", "fs_main")
+    assert t.entry_points_for({"radii": (0.5, 0.7)}) == ("vs_spindle", "fs_spindle")
+    assert t.entry_points_for({"radii": (1.0, 1.0)}) == ("vs_spindle", "fs_spindle")
+    assert t.shader_params_for({"radii": (1.5, 0.2)}) == (1.5, 0.2, 0.0, 0.0)
+
+
+@pytest.mark.gpu
+def test_torus_normal_from_the_position_beats_interpolation_on_a_coarse_grid(renderer, monkeypatch):
+    # measured at 128 px, 16x32 grid: RMS 0.99 from the position, 1.31 interpolated
+    # (the shading normal is the formula's at every pixel, not a blend of the corners')
+    from wgpu_tex.techniques import torus as torus_mod
+    analytic = _torus_vs_reference(renderer, (1.0, 0.4), (16, 32))
+    interp = techniques.Technique(**{**vars(torus_mod.TECHNIQUE),
+                                     "entry_points": lambda p: ("vs_spindle", "fs_spindle")})
+    monkeypatch.setattr(torus_mod, "TECHNIQUE", interp)
+    interpolated = _torus_vs_reference(renderer, (1.0, 0.4), (16, 32))
+    assert analytic["rms"] < 0.85 * interpolated["rms"], (analytic, interpolated)
+
+
+@pytest.mark.gpu
+def test_spindle_torus_matches_the_reference(renderer):
+    # R 0.5, r 0.7, 64x128: RMS 0.51 measured; the max (33) sits on the self-intersection
+    # curve, where the nearer sheet switches within a pixel
+    c = _torus_vs_reference(renderer, (0.5, 0.7), (64, 128))
+    assert c["covered"] > 5000
+    assert c["rms"] < 0.8, c
