@@ -3,7 +3,7 @@ variants of the carve shader swapped in, interleaved with the floor, at 1024 px 
 bunny. Each variant keeps carve's bindings and renderer path, so the differences are the
 shader's: what the vertex stage hands the fragment stage (varyings) and the lighting. The
 "before" variant is the shader this project shipped until the lighting moved into texture
-space (world-space varyings, pow() for the specular exponent).
+space (world-space varyings, uniform branches, pow() for the specular exponent).
 
     PYTHONPATH=. .venv/bin/python bench/shader_cost.py [--size 1024] [--frames 12]
 """
@@ -42,9 +42,13 @@ struct VertexOut { @builtin(position) clip: vec4f, @location(0) tc: vec3f,
 }
 """
 _WORLD_POW_PHONG = """
+fn to_eye_world_branch(world_pos: vec3f) -> vec3f {
+    if (frame.eye.w > 0.5) { return safe_normalize(frame.eye.xyz - world_pos, -frame.view_dir.xyz); }
+    return -frame.view_dir.xyz;
+}
 fn phong_world_pow(base: vec3f, normal: vec3f, world_pos: vec3f) -> vec3f {
     if (LIGHTING == 0u || frame.light_dir.w < 0.5) { return base; }
-    let v = to_eye_world(world_pos);
+    let v = to_eye_world_branch(world_pos);
     var n = safe_normalize(normal, v);
     if (dot(n, v) < 0.0) { n = -n; }
     let l = frame.light_dir.xyz;

@@ -39,8 +39,9 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
     cam = Camera(radius=4.0, projection=projection, fovy=40.0, zoom=1.0, aspect=1.0, frame=4.0)
     R = rotation_matrix(*obj.rotation)
     u = lighting_space_uniform(tech, st, obj, R, cam, light)
-    eye, persp, fwd, to_light = u[:3], u[3], u[4:7], u[8:11]
-    assert persp == (1.0 if projection == "perspective" else 0.0)
+    assert u.shape == (8,)
+    eye, w, to_light = u[:3], u[3], u[4:7]
+    assert w == (1.0 if projection == "perspective" else 0.0)
     p = rng.normal(size=(50, 3))                                  # uploaded positions
     n = rng.normal(size=(50, 3))
     world = (2.5 * (R @ p.T)).T + obj.offset
@@ -52,9 +53,10 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
 
     fwd_world = -cam.view()[2, :3]
     if projection == "perspective":
-        v_world, v_lit = unit(cam.eye - world), unit(eye - lit)
+        v_world = unit(cam.eye - world)
     else:
-        v_world, v_lit = np.broadcast_to(-fwd_world, p.shape), np.broadcast_to(-fwd, p.shape)
+        v_world = np.broadcast_to(-fwd_world, p.shape)
+    v_lit = unit(eye - lit * w)                                   # common.wgsl toward_eye()
     l_world = light.unit_direction()
     for a_w, a_l, b_w, b_l in [(unit(n_world), unit(n), v_world, v_lit),
                                (unit(n_world), unit(n), l_world, to_light),

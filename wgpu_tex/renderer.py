@@ -71,17 +71,20 @@ def shininess_constant(light) -> int:
 
 
 def lighting_space_uniform(tech, st, obj, R, cam: Camera, light) -> np.ndarray:
-    """Object.lit_eye, lit_view, lit_light (12 floats): the camera and the light in the
-    object's lighting space, in float64. Object space: p = R^T (world - offset) / scale;
-    carve's texture space: tc = p * carve scale + carve offset (uniform scales keep
-    directions, so only the eye point is scaled)."""
-    eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
-    if tech.lighting_space == "texture":
-        eye = eye * float(st.carve[3]) + np.asarray(st.carve[:3], float)
-    fwd = R.T @ (-cam.view()[2, :3])
-    to_light = R.T @ light.unit_direction()
-    return np.concatenate([eye, [1.0 if cam.projection == "perspective" else 0.0],
-                           fwd, [0.0], to_light, [0.0]])
+    """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
+    lighting space, in float64. Object space: p = R^T (world - offset) / scale; carve's
+    texture space: tc = p * carve scale + carve offset. The eye is homogeneous: (eye, 1)
+    under perspective; under ortho (unit vector toward the camera, 0), an eye at infinity
+    (a direction: the uniform scales do not touch it)."""
+    fwd = -cam.view()[2, :3]
+    if cam.projection == "perspective":
+        eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
+        if tech.lighting_space == "texture":
+            eye = eye * float(st.carve[3]) + np.asarray(st.carve[:3], float)
+        eye_h = [*eye, 1.0]
+    else:
+        eye_h = [*(R.T @ -fwd), 0.0]
+    return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
 
 
 @dataclass
@@ -399,7 +402,7 @@ class Renderer:
         fwd = -cam.view()[2, :3]
         data = np.concatenate([
             vp.T.ravel(),
-            [*cam.eye, 1.0 if cam.projection == "perspective" else 0.0],
+            [*cam.eye, 1.0] if cam.projection == "perspective" else [*-fwd, 0.0],   # homogeneous
             [*fwd, 0.0],
             [*light.unit_direction(), 1.0 if light.enabled else 0.0],
             [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()

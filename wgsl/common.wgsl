@@ -4,9 +4,9 @@
 
 struct Frame {
     view_proj: mat4x4f,
-    eye: vec4f,        // xyz: eye position (world); w: 1 perspective, 0 orthographic
+    eye: vec4f,        // the eye, homogeneous (world): (eye, 1) perspective, (-view_dir, 0) ortho
     view_dir: vec4f,   // xyz: unit camera forward (world)
-    light_dir: vec4f,  // xyz: unit vector toward the light; w: 1 lighting on, 0 off
+    light_dir: vec4f,  // xyz: unit vector toward the light (world); w: 1 lighting on, 0 off
     phong: vec4f,      // ambient, diffuse, specular, shininess
 };
 
@@ -19,8 +19,8 @@ struct Object {
     // positions, or of carve's texture coordinates (an object-space point scaled
     // uniformly and moved). Dot products of unit vectors are the same there as in the
     // world, so Phong is evaluated per fragment without world-space varyings.
-    lit_eye: vec4f,       // xyz: the eye; w: 1 perspective, 0 orthographic
-    lit_view: vec4f,      // xyz: unit camera forward
+    lit_eye: vec4f,       // the eye, homogeneous: (eye, 1) perspective; (unit vector
+                          // toward the camera, 0) orthographic, an eye at infinity
     lit_light: vec4f,     // xyz: unit vector toward the light
 };
 
@@ -29,7 +29,7 @@ struct TexParams {
     offset: vec4f,
 };
 
-// 0 compiles the lighting out (scenes with the light off); the frame's flag still applies.
+// 0 compiles the lighting out: the renderer sets it from the scene's light.
 override LIGHTING: u32 = 1u;
 
 @group(0) @binding(0) var<uniform> frame: Frame;
@@ -41,12 +41,11 @@ fn safe_normalize(v: vec3f, fallback: vec3f) -> vec3f {
     return select(fallback, v * inverseSqrt(max(l2, 1e-30)), l2 > 1e-30);
 }
 
-// Unit vector from the world-space point toward the eye (world space).
-fn to_eye_world(world_pos: vec3f) -> vec3f {
-    if (frame.eye.w > 0.5) {
-        return safe_normalize(frame.eye.xyz - world_pos, -frame.view_dir.xyz);
-    }
-    return -frame.view_dir.xyz;
+// Unit vector from `pos` toward the homogeneous eye point `eye`: (eye - pos) for an eye
+// at a point, the eye's direction for one at infinity (orthographic). One formula, no
+// branch: llvmpipe pays for a uniform branch as if it were divergent (~5 % of a lit frame).
+fn toward_eye(eye: vec4f, pos: vec3f, fallback: vec3f) -> vec3f {
+    return safe_normalize(eye.xyz - pos * eye.w, fallback);
 }
 
 // SHININESS: the specular exponent when it is a whole number 1..255 (the renderer sets
@@ -73,13 +72,10 @@ fn specular_power(x: f32) -> f32 {
 // space (see Object). Lit from both sides: the normal is turned toward the viewer. The
 // specular cosine r.v with r = reflect(-l, n) is written 2 (n.l)(n.v) - l.v.
 fn phong(base: vec3f, normal: vec3f, pos: vec3f) -> vec3f {
-    if (LIGHTING == 0u || frame.light_dir.w < 0.5) {
+    if (LIGHTING == 0u) {   // an override constant: the branch is compiled away
         return base;
     }
-    var v = -object.lit_view.xyz;
-    if (object.lit_eye.w > 0.5) {
-        v = safe_normalize(object.lit_eye.xyz - pos, v);
-    }
+    let v = toward_eye(object.lit_eye, pos, object.lit_light.xyz);
     let n_unit = safe_normalize(normal, v);
     let ndv = dot(n_unit, v);
     let n = select(n_unit, -n_unit, ndv < 0.0);

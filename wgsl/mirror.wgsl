@@ -58,7 +58,7 @@ fn safe_dir2(v: vec2f) -> vec2f {
 
 // Unit eye ray (from the eye toward the surface point).
 fn eye_ray(world_pos: vec3f) -> vec3f {
-    return -to_eye_world(world_pos);
+    return -toward_eye(frame.eye, world_pos, -frame.view_dir.xyz);
 }
 
 // Sphere-map coordinate (t up) of the unit normal n seen along the unit ray u.
@@ -93,9 +93,7 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let rmax = max(0.5 - 1.5 / texels, 0.0);
     let off = tc - 0.5;
     let rad = length(off);
-    if (rad > rmax) {
-        tc = 0.5 + off * (rmax / rad);
-    }
+    tc = select(tc, 0.5 + off * (rmax / max(rad, 1e-30)), rad > rmax);
 
     let coord = vec2f(tc.x, 1.0 - tc.y) * texp.scale.xy + texp.offset.xy;
     // level of detail as the hardware would choose it, capped so that the mip level's
