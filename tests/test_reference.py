@@ -38,6 +38,14 @@ def phong_closed_form(base, n, l, v, light):
 
 
 # -- the reference against closed forms ----------------------------------------------------
+@pytest.mark.parametrize("projection", ["perspective", "ortho"])
+@pytest.mark.parametrize("radius,zoom,fovy", [(1.0, 1.0, 40.0), (3e6, 2.5, 12.0), (1e-4, 0.3, 150.0)])
+def test_camera_view_is_look_at_toward_the_origin(projection, radius, zoom, fovy):
+    from wgpu_tex.camera import Camera, look_at
+    cam = Camera(radius=radius, projection=projection, zoom=zoom, fovy=fovy)
+    assert np.array_equal(cam.view(), look_at(cam.eye, (0.0, 0.0, 0.0)))
+
+
 def test_subpixel_grid_of_one_is_the_pixel_centres():
     for got, want in zip(subpixel_ndc(7, 5, 0, 0, 1), pixel_ndc(7, 5)):
         assert np.array_equal(got, want)

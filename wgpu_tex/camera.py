@@ -115,7 +115,12 @@ class Camera:
         return np.array([0.0, 0.0, self.distance])
 
     def view(self) -> np.ndarray:
-        return look_at(self.eye, (0.0, 0.0, 0.0))
+        """``look_at(eye, origin)`` in closed form: the eye sits on +z looking down -z with
+        y up, so the view is a translation by -distance along z (called several times a
+        frame; look_at's numpy calls cost ~0.3 ms each)."""
+        V = np.eye(4)
+        V[2, 3] = -self.distance
+        return V
 
     def near_far(self) -> tuple[float, float]:
         d, r = self.distance, self.radius
