@@ -175,7 +175,7 @@ class Renderer:
         tex = {}
         for dim in ("2d", "3d"):
             tex[dim] = dev.create_bind_group_layout(entries=[
-                {"binding": 0, "visibility": S.FRAGMENT, "buffer": uniform},
+                {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform},
                 {"binding": 1, "visibility": S.FRAGMENT,
                  "texture": {"sample_type": "float", "view_dimension": dim}},
                 {"binding": 2, "visibility": S.FRAGMENT, "sampler": {"type": "filtering"}}])

@@ -100,9 +100,12 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     // footprint (about 2.13 * 2^ceil(lod) texels) still ends inside the disk
     let gx = dpdx(coord) * dims;
     let gy = dpdy(coord) * dims;
-    let rho = max(sqrt(max(dot(gx, gx), dot(gy, gy))), 1e-8);
+    // clamp(log2(rho) + LOD_BIAS, 0, max(log2(to_rim / 4.5), 0)), with rho^2 the larger
+    // squared footprint axis, taken as one log2 of the clamped square (log2 is monotonic;
+    // in software a log2 and a square root fewer per pixel)
+    let rho2 = max(dot(gx, gx), dot(gy, gy));
     let to_rim = (0.5 - min(rad, rmax)) * texels;
-    let lod = clamp(log2(rho) + LOD_BIAS, 0.0, max(log2(to_rim / 4.5), 0.0));
+    let lod = 0.5 * log2(clamp(rho2 * exp2(2.0 * LOD_BIAS), 1.0, max(to_rim * to_rim / 20.25, 1.0)));
     let c = textureSampleLevel(envmap, envmap_sampler, coord, lod).rgb;
     return vec4f(c, 1.0);
 }

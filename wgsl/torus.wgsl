@@ -23,13 +23,20 @@ override LOD_BIAS: f32 = 0.0;
 // vs_spindle / fs_spindle (r >= R): a point inside the self-intersection lies on tubes
 // about more than one ring point, so the generated per-vertex normals are interpolated.
 
-fn textured(uv: vec2f) -> vec3f {
-    return textureSampleBias(tile, tile_sampler, uv * texp.scale.xy + texp.offset.xy, LOD_BIAS).rgb;
+// The sampling coordinate: uv through the texture's remap (clamp-to-border emulation;
+// identity otherwise), applied per vertex since it is affine: the same interpolated
+// value for two fewer operations per pixel.
+fn tex_coord(uv: vec2f) -> vec2f {
+    return uv * texp.scale.xy + texp.offset.xy;
+}
+
+fn textured(tc: vec2f) -> vec3f {
+    return textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
 }
 
 struct VertexOut {
     @builtin(position) clip: vec4f,
-    @location(0) uv: vec2f,
+    @location(0) tc: vec2f,       // tex_coord(uv)
     @location(1) pos: vec3f,      // object space
 };
 
@@ -37,7 +44,7 @@ struct VertexOut {
 fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f) -> VertexOut {
     var out: VertexOut;
     out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
-    out.uv = uv;
+    out.tc = tex_coord(uv);
     out.pos = position;
     return out;
 }
@@ -47,12 +54,12 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let q = in.pos.xy;
     let ring = object.params.x * q * inverseSqrt(max(dot(q, q), 1e-30));
     let normal = vec3f(q - ring, in.pos.z);
-    return vec4f(phong(textured(in.uv), normal, in.pos), 1.0);
+    return vec4f(phong(textured(in.tc), normal, in.pos), 1.0);
 }
 
 struct SpindleOut {
     @builtin(position) clip: vec4f,
-    @location(0) uv: vec2f,
+    @location(0) tc: vec2f,       // tex_coord(uv)
     @location(1) pos: vec3f,      // object space
     @location(2) normal: vec3f,   // object space
 };
@@ -62,7 +69,7 @@ fn vs_spindle(@location(0) position: vec3f, @location(1) normal: vec3f,
               @location(2) uv: vec2f) -> SpindleOut {
     var out: SpindleOut;
     out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
-    out.uv = uv;
+    out.tc = tex_coord(uv);
     out.pos = position;
     out.normal = normal;
     return out;
@@ -70,5 +77,5 @@ fn vs_spindle(@location(0) position: vec3f, @location(1) normal: vec3f,
 
 @fragment
 fn fs_spindle(in: SpindleOut) -> @location(0) vec4f {
-    return vec4f(phong(textured(in.uv), in.normal, in.pos), 1.0);
+    return vec4f(phong(textured(in.tc), in.normal, in.pos), 1.0);
 }
