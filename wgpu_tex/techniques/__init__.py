@@ -2,7 +2,9 @@
 
 A :class:`Technique` names its WGSL file, the vertex attributes its vertex stage takes, the
 texture it samples (dimension and the built-in default resource), whether Phong lighting
-applies, its override constants, and an optional compute stage that generates geometry.
+applies and in which space, its override constants, the entry points and object
+parameters its shader takes for an object, and an optional compute stage that generates
+geometry.
 The renderer turns these descriptions into pipelines; nothing here calls wgpu.
 """
 from __future__ import annotations
