@@ -2,6 +2,7 @@
 xdotool) and turntables."""
 from __future__ import annotations
 
+import json
 import os
 import queue
 import shutil
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wgpu_tex import window
 from wgpu_tex.camera import rotation_matrix
 from wgpu_tex.viewer_state import (SPEED_STEP, WHEEL_STEP, WRAP_CYCLE, ZOOM_STEP, ViewerState,
                                    arcball_point, axis_angle_matrix, euler_xyz_degrees, key_help)
@@ -522,3 +524,23 @@ def test_course_mode_reads_the_folder_and_says_what_it_replaces(xvfb, tmp_path, 
         assert v.proc.wait(timeout=WAIT) == 0, v.log
     finally:
         v.close()
+
+
+@pytest.mark.gpu
+def test_window_fps_benchmark_runs_and_the_window_draws_the_offscreen_picture(xvfb, tmp_path):
+    """bench/window_fps.py (the window path's frame rate, for a native GPU too): it runs
+    on a display, writes well-formed results, and each technique's last window frame
+    equals an offscreen render of the same state."""
+    out = tmp_path / "window_fps.json"
+    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
+    env.update(DISPLAY=xvfb, PYTHONPATH=str(REPO))
+    res = subprocess.run([sys.executable, "bench/window_fps.py", "--seconds", "0.5", "--size", "96",
+                          "--json", str(out)], cwd=REPO, env=env, capture_output=True, text=True,
+                         timeout=180)
+    assert res.returncode == 0, res.stdout + res.stderr
+    data = json.loads(out.read_text())
+    assert data["meta"]["adapter"] and data["surface_format"] in window.SURFACE_FORMATS
+    assert set(data["techniques"]) == {"carve", "mirror", "torus"}
+    for tech, r in data["techniques"].items():
+        assert r["frames"] > 0 and r["fps"] == pytest.approx(r["frames"] / r["seconds"]), (tech, r)
+        assert r["window_vs_offscreen_max"] <= 1, (tech, r)

@@ -72,7 +72,7 @@ class Viewer:
     """One window showing one technique at a time (objects are made on first use)."""
 
     def __init__(self, scene, factories: dict, state, renderer=None, backend="glfw", out=print,
-                 explain=False):
+                 explain=False, max_fps=60.0, vsync=True):
         from .renderer import Renderer
         self.scene = scene
         self.factories = factories
@@ -93,6 +93,7 @@ class Viewer:
         self.canvas = None
         self.explain = explain
         self.explained: set = set()
+        self.max_fps, self.vsync = max_fps, vsync   # bench/window_fps.py lifts both
 
     def object(self, technique: str):
         if technique not in self.objects:
@@ -104,7 +105,8 @@ class Viewer:
         RenderCanvas, loop = _canvas_classes(self.backend)
         w, h = self.scene.size
         try:
-            self.canvas = RenderCanvas(size=(w, h), title=self.title(), max_fps=60)
+            self.canvas = RenderCanvas(size=(w, h), title=self.title(), max_fps=self.max_fps,
+                                       vsync=self.vsync)
         except Exception as exc:
             raise GPUError(f"could not open a {self.backend} window: {exc}") from None
         self.context = self.canvas.get_wgpu_context()
