@@ -1,4 +1,4 @@
-"""Phong in the object's lighting space (common.wgsl, renderer.lighting_space_uniform):
+"""Phong in the object's lighting space (common.wgsl, uniforms.lighting_space):
 the eye and the light moved into object or carve texture space keep every dot product
 the shader takes; the specular exponent by repeated squaring agrees with pow(); a
 non-integer exponent still works; the torus's per-pixel normal from the position and the
@@ -6,13 +6,15 @@ spindle torus's interpolated one both match the CPU reference."""
 import numpy as np
 import pytest
 
-from wgpu_tex import make_object, make_scene, renderer as renderer_mod
-from wgpu_tex import techniques
+import re
+
+from wgpu_tex import make_object, make_scene, techniques, uniforms
 from wgpu_tex.camera import Camera, rotation_matrix
 from wgpu_tex.mesh import Mesh
 from wgpu_tex.metrics import compare
 from wgpu_tex.reference import Sphere, render_reference
-from wgpu_tex.renderer import ObjectState, lighting_space_uniform, shininess_constant
+from wgpu_tex.renderer import wgsl_dir
+from wgpu_tex.uniforms import lighting_space, shininess_constant
 from wgpu_tex.resources import icosphere
 from wgpu_tex.scene import Light
 from wgpu_tex.textures import Texture2D, Texture3D
@@ -33,12 +35,11 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
     tech = techniques.get(technique)
     obj = make_object(technique, rotate=(25.0, -60.0, 110.0))
     obj.scale, obj.offset = 2.5, (3.0, -1.0, 0.5)
-    st = ObjectState()
-    st.carve = np.array([0.4, 0.5, 0.6, 0.37], np.float32)
+    carve = np.array([0.4, 0.5, 0.6, 0.37])
     light = Light(direction=(0.3, 1.0, 0.4))
     cam = Camera(radius=4.0, projection=projection, fovy=40.0, zoom=1.0, aspect=1.0, frame=4.0)
     R = rotation_matrix(*obj.rotation)
-    u = lighting_space_uniform(tech, st, obj, R, cam, light)
+    u = lighting_space(tech, carve, obj, R, cam, light)
     assert u.shape == (8,)
     eye, w, to_light = u[:3], u[3], u[4:7]
     assert w == (1.0 if projection == "perspective" else 0.0)
@@ -46,7 +47,7 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
     n = rng.normal(size=(50, 3))
     world = (2.5 * (R @ p.T)).T + obj.offset
     n_world = (R @ n.T).T
-    lit = p * float(st.carve[3]) + st.carve[:3] if technique == "carve" else p
+    lit = p * carve[3] + carve[:3] if technique == "carve" else p
 
     def unit(x):
         return x / np.linalg.norm(x, axis=-1, keepdims=True)
@@ -66,6 +67,35 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
         assert np.abs(dw - dl).max() < 1e-12
 
 
+def wgsl_struct_bytes(name: str) -> int:
+    """Size of a common.wgsl struct made of mat4x4f and vec4f members (16-byte aligned, so
+    no padding), read from the WGSL source."""
+    src = (wgsl_dir() / "common.wgsl").read_text()
+    body = re.search(r"struct " + name + r" \{(.*?)\};", src, re.S).group(1)
+    types = re.findall(r"^\s*\w+: (\w+),", body, re.M)
+    sizes = {"mat4x4f": 64, "vec4f": 16}
+    assert types and set(types) <= set(sizes), types
+    return sum(sizes[t] for t in types)
+
+
+@pytest.mark.parametrize("technique", ["carve", "mirror", "torus"])
+@pytest.mark.parametrize("projection", ["perspective", "ortho"])
+def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
+    obj = make_object(technique)
+    cam = Camera(radius=2.0, projection=projection)
+    light = Light()
+    assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 128
+    obj_bytes = uniforms.object_bytes(obj, techniques.get(technique), np.zeros(4), cam, light)
+    assert len(obj_bytes) == wgsl_struct_bytes("Object") == 192
+    frame = np.frombuffer(uniforms.frame_bytes(cam, light), np.float32)
+    assert np.allclose(frame[:16].reshape(4, 4).T, cam.view_proj(), rtol=1e-6, atol=1e-6)
+    eye = frame[16:20]
+    if projection == "perspective":
+        assert np.allclose(eye, [*cam.eye, 1.0])
+    else:                                      # at infinity, toward the camera
+        assert np.allclose(eye, [0, 0, 1, 0]) and np.allclose(frame[20:23], [0, 0, -1])
+
+
 def _lit_sphere(shininess, size=96):
     obj = make_object("carve", Mesh(*icosphere(4)), Texture3D(smooth_volume()), rotate=(30, 40, 10))
     scene = make_scene([obj], size=size, msaa=1)
@@ -77,7 +107,7 @@ def _lit_sphere(shininess, size=96):
 def test_specular_by_squaring_agrees_with_pow(renderer, monkeypatch):
     obj, scene = _lit_sphere(32.0)
     squared = renderer.render(scene).astype(int)
-    monkeypatch.setattr(renderer_mod, "shininess_constant", lambda light: 0)
+    monkeypatch.setattr(uniforms, "shininess_constant", lambda light: 0)
     powed = renderer.render(scene).astype(int)
     assert np.abs(squared - powed).max() <= 1                      # float rounding only
     scene.light = Light(shininess=8.0)

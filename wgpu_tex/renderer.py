@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import geometry, techniques
-from .camera import Camera, rotation_matrix
+from . import geometry, techniques, uniforms
+from .camera import Camera
 from .defaults import default_texture
 from .device import get_gpu
 from .errors import BadInputError, GPUError
@@ -63,28 +63,13 @@ def shader_source(name: str, with_common: bool = True) -> tuple[str, int]:
     return common + src, common.count("\n")
 
 
-def shininess_constant(light) -> int:
-    """The SHININESS override for ``light``: its exponent when a whole number 1..255
-    (evaluated by repeated squaring), else 0 (pow() with the frame's exponent)."""
-    s = float(light.shininess)
-    return int(s) if s.is_integer() and 1 <= s <= 255 else 0
+@dataclass
+class UniformSlot:
+    """A uniform buffer, its bind group, and the bytes last written to it."""
 
-
-def lighting_space_uniform(tech, st, obj, R, cam: Camera, light) -> np.ndarray:
-    """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
-    lighting space, in float64. Object space: p = R^T (world - offset) / scale; carve's
-    texture space: tc = p * carve scale + carve offset. The eye is homogeneous: (eye, 1)
-    under perspective; under ortho (unit vector toward the camera, 0), an eye at infinity
-    (a direction: the uniform scales do not touch it)."""
-    fwd = -cam.view()[2, :3]
-    if cam.projection == "perspective":
-        eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
-        if tech.lighting_space == "texture":
-            eye = eye * float(st.carve[3]) + np.asarray(st.carve[:3], float)
-        eye_h = [*eye, 1.0]
-    else:
-        eye_h = [*(R.T @ -fwd), 0.0]
-    return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
+    buffer: object = None
+    bind_group: object = None
+    data: bytes = b""
 
 
 @dataclass
@@ -96,9 +81,7 @@ class ObjectState:
     index_count: int = 0
     radius: float = 1.0
     carve: np.ndarray = field(default_factory=lambda: np.zeros(4, np.float32))
-    uniform: object = None
-    uniform_bytes: bytes = b""
-    bind_group: object = None
+    uniform: UniformSlot = field(default_factory=UniformSlot)   # common.wgsl's Object
 
 
 @dataclass
@@ -148,9 +131,7 @@ class Renderer:
         self._prepared: dict[int, tuple] = {}
         self._target_key = None
         self._target: dict = {}
-        self._frame_buffer = None
-        self._frame_bytes = b""
-        self._frame_bind_group = None
+        self._frame = UniformSlot()   # common.wgsl's Frame
         self._layouts = self._make_layouts()
         self.last_plan: Plan | None = None
         self.last_camera: Camera | None = None
@@ -363,27 +344,19 @@ class Renderer:
             self._objects[obj] = st
         return st
 
-    def _object_uniform(self, obj: SceneObject, st: ObjectState, tech, cam: Camera, light):
+    def _write_uniform(self, slot: UniformSlot, data: bytes, layout: str):
+        """Create ``slot``'s buffer and bind group on first use; write ``data`` only when
+        it differs from what the buffer holds."""
         import wgpu
-        R = rotation_matrix(*obj.rotation)
-        model = np.eye(4)
-        model[:3, :3] = R * float(obj.scale)
-        model[:3, 3] = obj.offset
-        nmat = np.eye(4)
-        nmat[:3, :3] = R
-        data = np.concatenate([model.T.ravel(), nmat.T.ravel(), st.carve,
-                               np.asarray(tech.shader_params_for(obj.params), float),
-                               lighting_space_uniform(tech, st, obj, R, cam, light)])
-        data = data.astype(np.float32).tobytes()
-        if st.uniform is None:
-            st.uniform = self.device.create_buffer(
+        if slot.buffer is None:
+            slot.buffer = self.device.create_buffer(
                 size=len(data), usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-            st.bind_group = self.device.create_bind_group(
-                layout=self._layouts["object"], entries=[{"binding": 0, "resource": {"buffer": st.uniform}}])
+            slot.bind_group = self.device.create_bind_group(
+                layout=self._layouts[layout], entries=[{"binding": 0, "resource": {"buffer": slot.buffer}}])
             self.counters["bind_groups_created"] += 1
-        if data != st.uniform_bytes:
-            self.device.queue.write_buffer(st.uniform, 0, data)
-            st.uniform_bytes = data
+        if data != slot.data:
+            self.device.queue.write_buffer(slot.buffer, 0, data)
+            slot.data = data
             self.counters["uniform_writes"] += 1
             self.counters["bytes_uploaded"] += len(data)
 
@@ -394,29 +367,6 @@ class Renderer:
         ex, ey = extent if extent is not None else (radius, radius)
         return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
                       zoom=scene.zoom, aspect=w / h, frame=max(ey, ex * h / w))
-
-    def _frame_uniform(self, cam: Camera, scene: Scene):
-        import wgpu
-        light = scene.light
-        vp = cam.view_proj()
-        fwd = -cam.view()[2, :3]
-        data = np.concatenate([
-            vp.T.ravel(),
-            [*cam.eye, 1.0] if cam.projection == "perspective" else [*-fwd, 0.0],   # homogeneous
-            [*fwd, 0.0],
-            [*light.unit_direction(), 1.0 if light.enabled else 0.0],
-            [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()
-        if self._frame_buffer is None:
-            self._frame_buffer = self.device.create_buffer(
-                size=len(data), usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-            self._frame_bind_group = self.device.create_bind_group(
-                layout=self._layouts["frame"], entries=[{"binding": 0, "resource": {"buffer": self._frame_buffer}}])
-            self.counters["bind_groups_created"] += 1
-        if data != self._frame_bytes:
-            self.device.queue.write_buffer(self._frame_buffer, 0, data)
-            self._frame_bytes = data
-            self.counters["uniform_writes"] += 1
-            self.counters["bytes_uploaded"] += len(data)
 
     def _offscreen_target(self, size, msaa, color_format=COLOR_FORMAT):
         import wgpu
@@ -474,11 +424,8 @@ class Renderer:
         self._textures.clear()
         for st in self._objects.values():
             st.geometry_key = None
-            st.uniform = None
-            st.uniform_bytes = b""
-            st.bind_group = None
-        self._frame_buffer = None
-        self._frame_bytes = b""
+            st.uniform = UniformSlot()
+        self._frame = UniformSlot()
 
     # -- a frame ------------------------------------------------------------------------
     @_gpu_faults
@@ -567,7 +514,7 @@ class Renderer:
                 s = float(obj.scale)
                 ppu = s * torus_mod.pixels_per_unit(cam, scene.size[1], obj.offset, st.radius * s)
             self._generated_geometry(obj, st, techniques.get(obj.technique), ppu)
-        self._frame_uniform(cam, scene)
+        self._write_uniform(self._frame, uniforms.frame_bytes(cam, scene.light), "frame")
         self.last_camera = cam
         enc = self.device.create_command_encoder()
         attach = {"view": color_view, "resolve_target": resolve_view,
@@ -580,19 +527,20 @@ class Renderer:
         if timestamps and self._timer:
             self._timed_slots.insert(0, 0)
         self.counters["passes_encoded"] += 1
-        rp.set_bind_group(0, self._frame_bind_group)
+        rp.set_bind_group(0, self._frame.bind_group)
         for obj, st in draws:
             tech = techniques.get(obj.technique)
-            self._object_uniform(obj, st, tech, cam, scene.light)
+            self._write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.carve, cam, scene.light),
+                                "object")
             tex = self.texture_state(obj.texture or default_texture(tech.default_texture))
             constants = tech.constants_for(obj.params)
             if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
                 constants["LIGHTING"] = 1 if scene.light.enabled else 0
-                constants["SHININESS"] = shininess_constant(scene.light) if scene.light.enabled else 0
+                constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
             rp.set_pipeline(self.pipeline(tech, scene.msaa, constants, color_format,
                                           tech.entry_points_for(obj.params)))
             rp.set_bind_group(1, tex.bind_group)
-            rp.set_bind_group(2, st.bind_group)
+            rp.set_bind_group(2, st.uniform.bind_group)
             for loc, attr in enumerate(tech.attributes):
                 if attr not in st.buffers:
                     raise BadInputError(f"the {tech.name} technique needs per-vertex {attr}s, "

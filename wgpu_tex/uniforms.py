@@ -1,0 +1,68 @@
+"""The bytes of the uniform structs in ``wgsl/common.wgsl``, packed from the scene.
+
+``Frame`` (group 0): the camera and the light, once per frame. ``Object`` (group 2): one
+object's placement, carve transform, technique parameters, and the eye and the light in
+the object's lighting space (where carve and torus evaluate Phong: see common.wgsl).
+Everything is computed in float64 and sent as float32, in the structs' member order; the
+field comments in common.wgsl are the layout's reference and ``tests/test_lighting.py``
+checks the sizes against it. Plain numpy: the renderer writes these bytes.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera, rotation_matrix
+
+
+def shininess_constant(light) -> int:
+    """The SHININESS override for ``light``: its exponent when a whole number 1..255
+    (evaluated by repeated squaring), else 0 (pow() with the frame's exponent)."""
+    s = float(light.shininess)
+    return int(s) if s.is_integer() and 1 <= s <= 255 else 0
+
+
+def _toward_camera(cam: Camera) -> np.ndarray:
+    return cam.view()[2, :3]          # the view's +z row: minus the camera's forward
+
+
+def frame_bytes(cam: Camera, light) -> bytes:
+    """Frame: view_proj, the homogeneous eye ((eye, 1), or (toward the camera, 0) for an
+    orthographic view), view_dir, light_dir (w: on), phong (ambient, diffuse, specular,
+    shininess)."""
+    back = _toward_camera(cam)
+    eye = [*cam.eye, 1.0] if cam.projection == "perspective" else [*back, 0.0]
+    return np.concatenate([
+        cam.view_proj().T.ravel(), eye, [*-back, 0.0],
+        [*light.unit_direction(), 1.0 if light.enabled else 0.0],
+        [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()
+
+
+def lighting_space(tech, carve, obj, R, cam: Camera, light) -> np.ndarray:
+    """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
+    lighting space. Object space: p = R^T (world - offset) / scale; carve's texture space:
+    tc = p * carve[3] + carve[:3]. The eye is homogeneous: (eye, 1) under perspective;
+    under ortho (unit vector toward the camera, 0), an eye at infinity (a direction: the
+    uniform scales do not touch it)."""
+    if cam.projection == "perspective":
+        eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
+        if tech.lighting_space == "texture":
+            eye = eye * float(carve[3]) + np.asarray(carve[:3], float)
+        eye_h = [*eye, 1.0]
+    else:
+        eye_h = [*(R.T @ _toward_camera(cam)), 0.0]
+    return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
+
+
+def object_bytes(obj, tech, carve, cam: Camera, light) -> bytes:
+    """Object: model (rotation about the centre, uniform scale, then the offset),
+    normal_mat (the rotation), carve (offset xyz, scale w), params (the technique's),
+    lit_eye, lit_light."""
+    R = rotation_matrix(*obj.rotation)
+    model = np.eye(4)
+    model[:3, :3] = R * float(obj.scale)
+    model[:3, 3] = obj.offset
+    nmat = np.eye(4)
+    nmat[:3, :3] = R
+    return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(carve, float),
+                           np.asarray(tech.shader_params_for(obj.params), float),
+                           lighting_space(tech, carve, obj, R, cam, light)]).astype(np.float32).tobytes()
