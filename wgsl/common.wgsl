@@ -1,6 +1,7 @@
 // Shared declarations, prepended to every render shader.
 // Group 0: the frame (camera, light). Group 1: the technique's texture.
-// Group 2: the object (model rotation, carve transform, technique parameters).
+// Group 2: the object (model rotation, carve transform, technique parameters, and the
+// eye and the light in its lighting space). wgpu_tex/uniforms.py packs groups 0 and 2.
 
 struct Frame {
     view_proj: mat4x4f,
