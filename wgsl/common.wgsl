@@ -7,7 +7,10 @@ struct Frame {
     view_proj: mat4x4f,
     eye: vec4f,        // the eye, homogeneous (world): (eye, 1) perspective, (-view_dir, 0) ortho
     view_dir: vec4f,   // xyz: unit camera forward (world)
-    light_dir: vec4f,  // xyz: unit vector toward the light (world); w: 1 lighting on, 0 off
+    light_dir: vec4f,  // xyz: unit vector toward the light (world); w: 1 lighting on, 0 off.
+                       // Not read by the lit shaders (they use Object.lit_light, and the
+                       // LIGHTING override decides on/off); kept for shaders that light in
+                       // world space.
     phong: vec4f,      // ambient, diffuse, specular, shininess
 };
 
