@@ -35,3 +35,36 @@ def gpu():
 def renderer(gpu):
     from wgpu_tex.renderer import Renderer
     return Renderer(gpu)
+
+
+# -- image log: WGPU_TEX_IMAGE_LOG=path records a digest of every offscreen render -------
+# (test id, index within the test, shape, dtype, sha256 of the pixels), so two runs of the
+# suite -- before and after a refactor -- can be compared image by image.
+_IMAGE_LOG = os.environ.get("WGPU_TEX_IMAGE_LOG")
+
+
+@pytest.fixture(autouse=True)
+def _image_log(request):
+    if not _IMAGE_LOG:
+        yield
+        return
+    import hashlib
+    import json
+    from wgpu_tex.renderer import Renderer
+    original = Renderer.render
+    count = [0]
+
+    def logged(self, *args, **kwargs):
+        img = original(self, *args, **kwargs)
+        digest = hashlib.sha256(img.tobytes()).hexdigest()
+        with open(_IMAGE_LOG, "a") as f:
+            f.write(json.dumps([request.node.nodeid, count[0], list(img.shape), str(img.dtype),
+                                digest]) + "\n")
+        count[0] += 1
+        return img
+
+    Renderer.render = logged
+    try:
+        yield
+    finally:
+        Renderer.render = original
