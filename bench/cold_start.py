@@ -35,11 +35,11 @@ import time, json, sys
 t = [time.perf_counter()]; names = []
 def mark(n): t.append(time.perf_counter()); names.append(n)
 import numpy, wgpu; mark("import numpy, wgpu")
-import wgpu_tex.cli; mark("import wgpu_tex (cli and its subcommand modules)")
-from wgpu_tex.device import get_gpu; gpu = get_gpu(); mark("adapter + device")
+import wgpu_tex.apps.cli; mark("import wgpu_tex (cli and its subcommand modules)")
+from wgpu_tex.gpu.device import get_gpu; gpu = get_gpu(); mark("adapter + device")
 from wgpu_tex.api import make_object, make_scene
 obj = make_object(sys.argv[1]); mark("model + texture data")
-from wgpu_tex.renderer import Renderer
+from wgpu_tex.gpu.renderer import Renderer
 r = Renderer(gpu); sc = make_scene([obj]); r.render(sc); mark("first render (pipelines, uploads, draw)")
 r.render(sc); mark("second render")
 from wgpu_tex.io import save_image; save_image(sys.argv[2], r.render(sc)); mark("third render + PNG")
@@ -116,8 +116,8 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="write the results here")
     a = p.parse_args(argv)
     sys.path.insert(0, str(REPO))
-    from wgpu_tex import benchmark
-    from wgpu_tex.device import get_gpu
+    from wgpu_tex.bench import benchmark
+    from wgpu_tex.gpu.device import get_gpu
     result = {"meta": benchmark.meta(get_gpu()), "runs": a.runs, "cold_runs": a.cold_runs,
               "cold_start": cold_start(a.techniques, a.runs, a.cold_runs), "rotation": []}
     if a.rotation_frames:

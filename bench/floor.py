@@ -286,11 +286,12 @@ def default_inputs(technique: str):
     """The built-in mesh and texture (mip chain) ``wgpu-tex render TECHNIQUE`` uses:
     (positions, normals, triangles, texture levels, texcoords, lod bias)."""
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    from wgpu_tex import resources, techniques
-    from wgpu_tex.textures import mip_chain, to_rgba8
+    from wgpu_tex.scene import procedural as resources
+    from wgpu_tex import techniques
+    from wgpu_tex.scene.textures import mip_chain, to_rgba8
     bias = techniques.get(technique).constants_for({}).get("LOD_BIAS", 0.0)
     if technique == "torus":
-        from wgpu_tex.geometry import torus_grid
+        from wgpu_tex.scene.geometry import torus_grid
         from wgpu_tex.techniques.torus import compute_plan
         plan = compute_plan({})
         g = torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)

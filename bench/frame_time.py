@@ -12,7 +12,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from wgpu_tex import benchmark  # noqa: E402
+from wgpu_tex.bench import benchmark  # noqa: E402
 
 
 def main(argv=None) -> int:

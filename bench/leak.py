@@ -37,7 +37,7 @@ def wgpu_counts() -> dict:
 
 def run(frames: int, size: int, every: int, progress=print):
     from wgpu_tex.api import builtin_mesh, layout_row, make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     r = Renderer()
     sphere = builtin_mesh("sphere")
     objs = layout_row([make_object("carve"), make_object("mirror", sphere), make_object("torus")])

@@ -19,7 +19,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from wgpu_tex import benchmark, renderer  # noqa: E402
+from wgpu_tex.bench import benchmark
+from wgpu_tex.gpu import renderer  # noqa: E402
 
 _BINDINGS = """
 override LOD_BIAS: f32 = 0.0;
@@ -92,7 +93,7 @@ struct VertexOut { @builtin(position) clip: vec4f, @location(0) tc: vec3f };
 
 
 def run(size: int, frames: int, repeats: int = 3) -> dict:
-    from wgpu_tex.device import get_gpu
+    from wgpu_tex.gpu.device import get_gpu
     gpu = get_gpu()
     floor = benchmark.load_floor()
     orig = renderer.shader_source

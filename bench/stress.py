@@ -40,8 +40,8 @@ def largest_torus_grids(limits) -> list[tuple[str, int, int]]:
 
 
 def main(argv=None) -> int:
-    from wgpu_tex import stress
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.bench import stress
+    from wgpu_tex.gpu.renderer import Renderer
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--groups", nargs="*", default=None,

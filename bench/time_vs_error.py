@@ -44,15 +44,15 @@ REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-from wgpu_tex import make_object, make_scene                       # noqa: E402
-from wgpu_tex.defaults import default_texture                     # noqa: E402
-from wgpu_tex.mesh import Mesh                                     # noqa: E402
-from wgpu_tex.metrics import compare, erode                        # noqa: E402
-from wgpu_tex.reference import Sphere, render_reference            # noqa: E402
-from wgpu_tex.resources import icosphere                           # noqa: E402
+from wgpu_tex import make_object, make_scene  # noqa: E402
+from wgpu_tex.techniques import default_texture                     # noqa: E402
+from wgpu_tex.scene.mesh import Mesh                                     # noqa: E402
+from wgpu_tex.truth.metrics import compare, erode                        # noqa: E402
+from wgpu_tex.truth.reference import Sphere, render_reference            # noqa: E402
+from wgpu_tex.scene.procedural import icosphere                           # noqa: E402
 from wgpu_tex.techniques import get as get_technique               # noqa: E402
 from wgpu_tex.techniques import torus as torus_mod                 # noqa: E402
-from wgpu_tex.textures import Texture                              # noqa: E402
+from wgpu_tex.scene.textures import Texture                              # noqa: E402
 
 ROTATE = (30.0, 40.0, 10.0)
 DISPLAY = 128
@@ -132,7 +132,7 @@ def fine_segments() -> tuple[int, int]:
 
 
 def auto_for(size: int, fovy: float) -> tuple[int, int]:
-    from wgpu_tex.reference import Torus, camera_for
+    from wgpu_tex.truth.reference import Torus, camera_for
     R, r = torus_mod.DEFAULT_RADII
     scene = make_scene([make_object("torus")], size=size, fovy=fovy)
     cam = camera_for(scene, Torus(R, r), "torus")
@@ -482,9 +482,9 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated techniques to run")
     args = ap.parse_args(argv)
     from tqdm import tqdm
-    from wgpu_tex.benchmark import meta as bench_meta
-    from wgpu_tex.device import get_gpu
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.bench.benchmark import meta as bench_meta
+    from wgpu_tex.gpu.device import get_gpu
+    from wgpu_tex.gpu.renderer import Renderer
     gpu = get_gpu()
     renderer = Renderer(gpu, timestamps=True)
     frames = args.frames or (3 if args.quick else 5)

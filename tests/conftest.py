@@ -23,7 +23,7 @@ def shared_data() -> Path:
 def gpu():
     """The selected GPU. In CI (CI set) it must be Mesa lavapipe on Vulkan: GPU tests are
     never silently skipped or run on some other adapter there."""
-    from wgpu_tex.device import get_gpu
+    from wgpu_tex.gpu.device import get_gpu
     g = get_gpu()
     if os.environ.get("CI"):
         assert g.is_lavapipe, f"CI must run on lavapipe, got {g.summary()}"
@@ -33,7 +33,7 @@ def gpu():
 
 @pytest.fixture(scope="session")
 def renderer(gpu):
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     return Renderer(gpu)
 
 
@@ -50,7 +50,7 @@ def _image_log(request):
         return
     import hashlib
     import json
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     original = Renderer.render
     count = [0]
 

@@ -2,7 +2,7 @@
 conventions (texel centres at (i + 0.5) / n)."""
 import numpy as np
 
-from wgpu_tex.mesh import Mesh
+from wgpu_tex.scene.mesh import Mesh
 
 
 def cube_mesh(h=1.0, center=(0.0, 0.0, 0.0)) -> Mesh:

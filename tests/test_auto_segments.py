@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from wgpu_tex import make_object, make_scene
-from wgpu_tex.reference import Torus, camera_for, render_reference
+from wgpu_tex.truth.reference import Torus, camera_for, render_reference
 from wgpu_tex.techniques import torus
-from wgpu_tex.textures import Texture
+from wgpu_tex.scene.textures import Texture
 
 R, r = torus.DEFAULT_RADII
 LADDER = {m << k for m in (4, 5, 6, 7) for k in range(1, 9)}

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wgpu_tex import cli
+from wgpu_tex.apps import cli
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io import load_mesh, load_volume
 
@@ -145,8 +145,8 @@ def test_malformed_file_from_a_real_process(tmp_path, name, data):
 
 @pytest.fixture
 def no_adapter(monkeypatch):
-    import wgpu_tex.device
-    import wgpu_tex.renderer
+    import wgpu_tex.gpu.device
+    import wgpu_tex.gpu.renderer
     monkeypatch.setattr(wgpu_tex.device, "list_adapters", lambda: [])
     monkeypatch.setattr(wgpu_tex.device, "_gpu", None)
     monkeypatch.setattr(wgpu_tex.renderer, "_default_renderer", None)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wgpu_tex import benchmark
+from wgpu_tex.bench import benchmark
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -109,7 +109,7 @@ def test_plot_writes_a_png(tmp_path, gpu):
 
 @pytest.mark.gpu
 def test_cli_bench_writes_json(tmp_path, gpu):
-    from wgpu_tex.cli import main
+    from wgpu_tex.apps.cli import main
     out = tmp_path / "b.json"
     assert main(["bench", "--quick", "--techniques", "mirror", "--sizes", "32", "--triangles",
                  "300", "--frames", "2", "--no-pygfx", "--json", str(out), "--rotation", "2"]) == 0
@@ -122,7 +122,7 @@ def test_cli_bench_writes_json(tmp_path, gpu):
 @pytest.mark.gpu
 def test_timestamps_report_gpu_time_and_change_nothing(gpu, renderer):
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     if "timestamp-query" not in gpu.device.features:
         assert not gpu.is_lavapipe, "lavapipe offers timestamp-query"
         pytest.skip("no timestamp-query on this adapter")
@@ -142,7 +142,7 @@ def test_timestamps_report_gpu_time_and_change_nothing(gpu, renderer):
 @pytest.mark.gpu
 def test_skip_unchanged_off_redoes_the_frame_work(gpu, renderer):
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     r = Renderer(gpu, skip_unchanged=False)
     obj = make_object("torus")
     sc = make_scene([obj], size=32, msaa=1)
@@ -158,7 +158,7 @@ def test_skip_unchanged_off_redoes_the_frame_work(gpu, renderer):
 @pytest.mark.gpu
 def test_plan_is_compiled_once_per_scene_structure(gpu):
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     r = Renderer(gpu)
     a, b = make_object("carve"), make_object("mirror")
     sc = make_scene([a, b], size=24, msaa=1)

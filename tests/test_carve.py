@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from wgpu_tex import make_object, make_scene
-from wgpu_tex.camera import pixel_ndc
-from wgpu_tex.mesh import Mesh
-from wgpu_tex.textures import Texture3D
+from wgpu_tex.scene.camera import pixel_ndc
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.scene.textures import Texture3D
 
 from helpers import cube_mesh, sample_clamp_linear
 
@@ -67,7 +67,7 @@ def test_planar_cut_seam_with_repeat_not_with_clamp(renderer):
         img = renderer.render(scene).astype(float)
         cam = renderer.camera_for(scene, renderer.object_state(obj).radius)
         # the right face (x = +1 in object space) is rotated toward the viewer
-        from wgpu_tex.camera import rotation_matrix
+        from wgpu_tex.scene.camera import rotation_matrix
         R = rotation_matrix(0, -35, 0)
         X, Y = pixel_ndc(128, 128)
         o, d = cam.ray(X, Y)

@@ -7,7 +7,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from wgpu_tex import cli, render
+from wgpu_tex.apps import cli
+from wgpu_tex import render
 
 pytestmark = pytest.mark.gpu
 
@@ -63,7 +64,7 @@ def test_make_volume_writes_raw_marble(tmp_path):
 
 
 def test_unwritable_output_suffix_is_refused_before_rendering(tmp_path, capsys):
-    from wgpu_tex.renderer import default_renderer
+    from wgpu_tex.gpu.renderer import default_renderer
     frames = default_renderer().counters["frames"]
     assert cli.main(["render", "carve", "-o", str(tmp_path / "x.xyz")]) == 2
     assert "x.xyz" in capsys.readouterr().err

@@ -3,7 +3,7 @@ import os
 
 import pytest
 
-from wgpu_tex.device import choose_adapter
+from wgpu_tex.gpu.device import choose_adapter
 from wgpu_tex.errors import GPUError
 
 

@@ -6,11 +6,11 @@ from hypothesis.extra import numpy as hnp
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.geometry import (
-    bounding_box, carve_coords, carve_transform, face_normals, is_closed, orient_outward,
+    bounding_box, unit_box_coords, unit_box_transform, face_normals, is_closed, orient_outward,
     prepare_mesh, referenced_mask, signed_volume, torus_grid, torus_implicit_error,
     vertex_normals,
 )
-from wgpu_tex.mesh import Mesh
+from wgpu_tex.scene.mesh import Mesh
 
 TETRA_POS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
 TETRA_TRI = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])  # CCW from outside
@@ -52,25 +52,25 @@ def test_bbox_bunny_unreferenced(shared_data):
     np.testing.assert_array_equal(hi, used.max(0))
 
 
-def test_carve_coords_formula():
+def test_unit_box_coords_formula():
     rng = np.random.default_rng(1)
     p = rng.normal(size=(50, 3)) * [3, 1, 0.5] + [10, -4, 2]
     lo, hi = p.min(0), p.max(0)
-    tc = carve_coords(p, lo, hi)
+    tc = unit_box_coords(p, lo, hi)
     np.testing.assert_allclose(tc, (p - lo) / np.max(hi - lo), rtol=0, atol=1e-15)
     assert tc.min() >= 0 and tc.max() <= 1
     assert np.isclose(tc.max(), 1.0, rtol=0, atol=1e-15)
     assert np.count_nonzero(np.isclose(tc.max(0), 1.0, atol=1e-15)) == 1
-    offset, scale = carve_transform(lo, hi)
+    offset, scale = unit_box_transform(lo, hi)
     np.testing.assert_array_equal(offset, lo)
     assert scale == 1.0 / np.max(hi - lo)
 
 
 def test_carve_single_point():
-    offset, scale = carve_transform([1, 2, 3], [1, 2, 3])
+    offset, scale = unit_box_transform([1, 2, 3], [1, 2, 3])
     assert scale == 1.0
     pm = prepare_mesh(Mesh(np.full((3, 3), 5.0), [[0, 1, 2]]))
-    assert pm.carve_scale == 1.0 and pm.radius == 1.0
+    assert pm.box_scale == 1.0 and pm.radius == 1.0
     assert np.all(np.isfinite(pm.normals)) and np.all(pm.normals == 0)
 
 
@@ -117,11 +117,11 @@ def test_translation_precision(shared_data, shift):
     far = Mesh(base.positions + np.array([shift, -shift, 0.5 * shift]), base.triangles)
     a, b = prepare_mesh(base), prepare_mesh(far)
     assert np.max(np.abs(a.positions_rel - b.positions_rel)) < 1e-6
-    tc_a = a.positions_rel * np.float32(a.carve_scale) + a.carve_offset
-    tc_b = b.positions_rel * np.float32(b.carve_scale) + b.carve_offset
+    tc_a = a.positions_rel * np.float32(a.box_scale) + a.box_offset
+    tc_b = b.positions_rel * np.float32(b.box_scale) + b.box_offset
     assert tc_b.dtype == np.float32
     assert np.max(np.abs(tc_a - tc_b)) < 1e-6
-    exact = carve_coords(base.positions, *bounding_box(base))
+    exact = unit_box_coords(base.positions, *bounding_box(base))
     assert np.max(np.abs(tc_b - exact)) < 1e-6
     np.testing.assert_allclose(a.normals, b.normals, rtol=0, atol=1e-5)  # input rounding
 
@@ -130,7 +130,7 @@ def test_prepare_mesh_fields():
     pm = prepare_mesh(Mesh(TETRA_POS * 2 + 3, TETRA_TRI[:, [0, 2, 1]],
                            uvs=np.zeros((4, 2))))
     assert pm.positions_rel.dtype == np.float32 and pm.triangles.dtype == np.uint32
-    assert pm.carve_offset.dtype == np.float32 and isinstance(pm.carve_scale, float)
+    assert pm.box_offset.dtype == np.float32 and isinstance(pm.box_scale, float)
     np.testing.assert_array_equal(pm.center, [4, 4, 4])
     assert pm.radius == pytest.approx(np.sqrt(3))
     np.testing.assert_array_equal(pm.triangles, TETRA_TRI)  # flipped back to CCW
@@ -225,10 +225,10 @@ def test_carve_invariant_under_translation_and_scaling(p, shift, k):
     lo, hi = p.min(0), p.max(0)
     assume(np.max(hi - lo) >= 1.0)
     tris = [[0, 1, 2], [3, 4, 5]]
-    base = carve_coords(p, *bounding_box(Mesh(p, tris)))
+    base = unit_box_coords(p, *bounding_box(Mesh(p, tris)))
     moved = p * k + shift
-    tc = carve_coords(moved, *bounding_box(Mesh(moved, tris)))
+    tc = unit_box_coords(moved, *bounding_box(Mesh(moved, tris)))
     np.testing.assert_allclose(tc, base, rtol=0, atol=1e-9)
     pm = prepare_mesh(Mesh(moved, tris))
-    tc32 = pm.positions_rel.astype(float) * pm.carve_scale + pm.carve_offset
+    tc32 = pm.positions_rel.astype(float) * pm.box_scale + pm.box_offset
     np.testing.assert_allclose(tc32, base, rtol=0, atol=1e-5)

@@ -46,7 +46,7 @@ def test_unknown_output_and_duplicates_and_cycles():
 
 def test_renderer_plan_for_a_torus_only_scene_culls_other_resources():
     from wgpu_tex import make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     scene = make_scene([make_object("torus")], msaa=4)
     plan = compile_graph(Renderer.build_graph(scene), ["image"])
     assert plan.names == ["make:brick", "generate:0:torus", "draw:0:torus", "resolve", "readback"]
@@ -57,7 +57,7 @@ def test_renderer_plan_for_a_torus_only_scene_culls_other_resources():
 
 def test_renderer_plan_hidden_object_is_culled_with_reason():
     from wgpu_tex import make_object, make_scene
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     a, b = make_object("carve"), make_object("torus")
     b.visible = False
     plan = compile_graph(Renderer.build_graph(make_scene([a, b], msaa=1)), ["image"])

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io import (load_image, load_mesh, load_volume, read_ppm, read_t, save_image,
                          save_mesh, save_volume, write_ppm, write_t)
-from wgpu_tex.mesh import Mesh
+from wgpu_tex.scene.mesh import Mesh
 
 TETRA_POS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float64)
 TETRA_TRI = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]], dtype=np.int64)

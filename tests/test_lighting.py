@@ -8,16 +8,19 @@ import pytest
 
 import re
 
-from wgpu_tex import make_object, make_scene, techniques, uniforms
-from wgpu_tex.camera import Camera, rotation_matrix
-from wgpu_tex.mesh import Mesh
-from wgpu_tex.metrics import compare
-from wgpu_tex.reference import Sphere, render_reference
-from wgpu_tex.renderer import wgsl_dir
-from wgpu_tex.uniforms import lighting_space, shininess_constant
-from wgpu_tex.resources import icosphere
+from wgpu_tex import make_object
+from wgpu_tex import make_scene
+from wgpu_tex import techniques
+from wgpu_tex.gpu import uniforms
+from wgpu_tex.scene.camera import Camera, rotation_matrix
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.truth.metrics import compare
+from wgpu_tex.truth.reference import Sphere, render_reference
+from wgpu_tex.gpu.renderer import wgsl_dir
+from wgpu_tex.gpu.uniforms import lighting_space, shininess_constant
+from wgpu_tex.scene.procedural import icosphere
 from wgpu_tex.scene import Light
-from wgpu_tex.textures import Texture2D, Texture3D
+from wgpu_tex.scene.textures import Texture2D, Texture3D
 
 from test_reference import smooth_tile, smooth_volume
 

@@ -19,16 +19,16 @@ import os
 import numpy as np
 import pytest
 
-from wgpu_tex import resources
+from wgpu_tex.scene import procedural as resources
 from wgpu_tex.api import make_object, make_scene
-from wgpu_tex.camera import Camera, pixel_ndc, rotation_matrix
+from wgpu_tex.scene.camera import Camera, pixel_ndc, rotation_matrix
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.geometry import bounding_box, prepare_mesh
+from wgpu_tex.scene.geometry import bounding_box, prepare_mesh
 from wgpu_tex.io import load_image, load_mesh
-from wgpu_tex.mesh import Mesh
+from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.techniques import mirror
 from wgpu_tex.techniques.mirror import sample_bilinear, sphere_map_tc
-from wgpu_tex.textures import Texture2D
+from wgpu_tex.scene.textures import Texture2D
 
 from conftest import SHARED_DATA
 
@@ -406,7 +406,7 @@ def test_zero_normals_face_the_viewer(renderer, sphere, kitchen):
 
 
 def test_make_probe_cli_writes_hills_probe(tmp_path):
-    from wgpu_tex.cli import main
+    from wgpu_tex.apps.cli import main
     out = tmp_path / "hills.ppm"
     assert main(["make-probe", "-o", str(out), "--size", "64"]) == 0
     assert out.read_bytes().startswith(b"P6")
@@ -414,7 +414,7 @@ def test_make_probe_cli_writes_hills_probe(tmp_path):
 
 
 def test_make_probe_cli_from_equirect(tmp_path):
-    from wgpu_tex.cli import main
+    from wgpu_tex.apps.cli import main
     from wgpu_tex.io import save_image
     pano = resources.environment_to_equirect(resources.hills_environment, 512, 256)
     src, out = tmp_path / "pano.png", tmp_path / "probe.ppm"
@@ -430,6 +430,6 @@ def test_make_probe_cli_from_equirect(tmp_path):
 
 
 def test_make_probe_cli_bad_input(tmp_path, capsys):
-    from wgpu_tex.cli import main
+    from wgpu_tex.apps.cli import main
     assert main(["make-probe", "-o", str(tmp_path / "x.ppm"), "--size", "0"]) == 2
     assert "size" in capsys.readouterr().err

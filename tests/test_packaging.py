@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_source_checkout_uses_top_level_wgsl():
-    from wgpu_tex.renderer import wgsl_dir
+    from wgpu_tex.gpu.renderer import wgsl_dir
     assert wgsl_dir() == ROOT / "wgsl"
 
 

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from wgpu_tex import make_object, make_scene
-from wgpu_tex.camera import pixel_ndc, rotation_matrix
-from wgpu_tex.geometry import torus_implicit_error
-from wgpu_tex.mesh import Mesh
-from wgpu_tex.metrics import compare, erode, error_image, heat_ramp
+from wgpu_tex.scene.camera import pixel_ndc, rotation_matrix
+from wgpu_tex.scene.geometry import torus_implicit_error
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.truth.metrics import compare, erode, error_image, heat_ramp
 from wgpu_tex.reference import (Box, Sphere, Torus, camera_for, render_reference, sample_2d,
                                 sample_3d, sample_texture, subpixel_ndc, trace)
-from wgpu_tex.resources import icosphere
+from wgpu_tex.scene.procedural import icosphere
 from wgpu_tex.scene import Light
-from wgpu_tex.textures import Texture, Texture2D, Texture3D
+from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D
 
 from helpers import sample_clamp_linear
 
@@ -41,7 +41,7 @@ def phong_closed_form(base, n, l, v, light):
 @pytest.mark.parametrize("projection", ["perspective", "ortho"])
 @pytest.mark.parametrize("radius,zoom,fovy", [(1.0, 1.0, 40.0), (3e6, 2.5, 12.0), (1e-4, 0.3, 150.0)])
 def test_camera_view_is_look_at_toward_the_origin(projection, radius, zoom, fovy):
-    from wgpu_tex.camera import Camera, look_at
+    from wgpu_tex.scene.camera import Camera, look_at
     cam = Camera(radius=radius, projection=projection, zoom=zoom, fovy=fovy)
     assert np.array_equal(cam.view(), look_at(cam.eye, (0.0, 0.0, 0.0)))
 
@@ -525,7 +525,7 @@ def test_gpu_torus_default_quality(renderer):
 
 # -- texture filter options (the knobs bench/time_vs_error.py sweeps) -----------------------------
 def test_mip_chain_has_webgpu_level_sizes_and_preserves_the_mean():
-    from wgpu_tex.textures import mip_chain
+    from wgpu_tex.scene.textures import mip_chain
     rng = np.random.default_rng(4)
     img = rng.integers(0, 256, size=(5, 7, 4), dtype=np.uint8)
     levels = mip_chain(img)
@@ -574,7 +574,7 @@ def test_gpu_odd_sized_mipmapped_texture_uploads_and_samples(renderer):
 def test_gpu_filter_options_change_the_error_as_measured(renderer):
     # measured at 128 px (MSAA 4): torus brick bias 0 8.44, anisotropic x4 5.75;
     # carve marble without mipmaps 3.68, with 3D mipmaps and the default bias 2.46
-    from wgpu_tex.defaults import default_texture
+    from wgpu_tex.techniques import default_texture
     brick = default_texture("brick")
     iso = make_object("torus", rotate=(30, 40, 10))
     iso.params["lod_bias"] = 0.0

@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from wgpu_tex import resources as R
+from wgpu_tex.scene import procedural as R
 from wgpu_tex.errors import BadInputError
 
 

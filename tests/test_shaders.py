@@ -2,7 +2,7 @@
 import pytest
 
 from wgpu_tex.errors import GPUError
-from wgpu_tex.renderer import Renderer, wgsl_dir
+from wgpu_tex.gpu.renderer import Renderer, wgsl_dir
 
 pytestmark = pytest.mark.gpu
 

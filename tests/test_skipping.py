@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from wgpu_tex import make_object, make_scene
-from wgpu_tex.renderer import Renderer
+from wgpu_tex.gpu.renderer import Renderer
 
 pytestmark = pytest.mark.gpu
 

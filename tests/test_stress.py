@@ -23,9 +23,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wgpu_tex import stress
+from wgpu_tex.bench import stress
 from wgpu_tex.api import make_object, make_scene
-from wgpu_tex.geometry import unit_normals
+from wgpu_tex.scene.geometry import unit_normals
 
 CASES = stress.cases()
 CPU_CASES = [c for c in CASES if not c.gpu]
@@ -139,9 +139,11 @@ def test_supplied_normals_become_unit_or_zero(normals):
 
 LOST_SCRIPT = textwrap.dedent("""
     import sys
-    from wgpu_tex import cli, make_object, make_scene
+    from wgpu_tex.apps import cli
+    from wgpu_tex import make_object
+    from wgpu_tex import make_scene
     from wgpu_tex.errors import GPUError
-    from wgpu_tex.renderer import Renderer, default_renderer
+    from wgpu_tex.gpu.renderer import Renderer, default_renderer
     mode = sys.argv[1]
     if mode == "api":
         r = Renderer()
@@ -215,7 +217,7 @@ def test_gpu_object_counts_stay_flat(gpu, kind):
     """~100 frames per pattern: after a warm-up of 20 frames no wgpu object type grows
     (counts are process-wide, so other tests' objects only ever disappear meanwhile)."""
     from wgpu_tex.api import builtin_mesh
-    from wgpu_tex.renderer import Renderer
+    from wgpu_tex.gpu.renderer import Renderer
     r = Renderer(gpu)
     mesh = builtin_mesh("sphere")
     scene = make_scene([make_object("carve", mesh)], size=32, msaa=1)
@@ -235,7 +237,7 @@ def test_gpu_object_counts_stay_flat(gpu, kind):
 @pytest.mark.gpu
 def test_float_target_only_with_msaa_1(renderer):
     from wgpu_tex.errors import BadInputError
-    from wgpu_tex.renderer import FLOAT_FORMAT
+    from wgpu_tex.gpu.renderer import FLOAT_FORMAT
     obj = make_object("carve", stress.box_mesh())
     img = renderer.render(make_scene([obj], size=8, msaa=1), FLOAT_FORMAT)
     assert img.dtype == np.float32 and img.shape == (8, 8, 4)

@@ -6,16 +6,16 @@ import math
 import numpy as np
 import pytest
 
-from wgpu_tex import cli
+from wgpu_tex.apps import cli
 from wgpu_tex.api import make_object, make_scene
-from wgpu_tex.camera import rotation_matrix
+from wgpu_tex.scene.camera import rotation_matrix
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.export import export_torus, generate_torus
-from wgpu_tex.geometry import torus_grid, torus_implicit_error
+from wgpu_tex.apps.export import export_torus, generate_torus
+from wgpu_tex.scene.geometry import torus_grid, torus_implicit_error
 from wgpu_tex.io import load_mesh
-from wgpu_tex.renderer import wgsl_dir
+from wgpu_tex.gpu.renderer import wgsl_dir
 from wgpu_tex.techniques import torus
-from wgpu_tex.textures import Texture2D
+from wgpu_tex.scene.textures import Texture2D
 
 LAVAPIPE_LIMITS = {"max-storage-buffer-binding-size": 134217728, "max-buffer-size": 2147483647,
                    "max-compute-workgroups-per-dimension": 65535}
@@ -109,7 +109,7 @@ def test_default_tiles_keep_the_texture_aspect_on_the_surface(R, r, w, h):
 
 
 def test_default_tiles_for_the_brick_and_course_texture_sizes():
-    from wgpu_tex.defaults import default_texture
+    from wgpu_tex.techniques import default_texture
     assert default_texture("brick").size[:2] == torus.DEFAULT_TEXTURE_SIZE
     assert torus.default_tiles(1.0, 0.4, 512, 256) == (2.0, 10.0)    # exact aspect
     assert torus.default_tiles(1.0, 0.4, 1024, 512) == (1.0, 5.0)

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wgpu_tex import window
-from wgpu_tex.camera import rotation_matrix
+from wgpu_tex.apps import window
+from wgpu_tex.scene.camera import rotation_matrix
 from wgpu_tex.viewer_state import (SPEED_STEP, WHEEL_STEP, WRAP_CYCLE, ZOOM_STEP, ViewerState,
                                    arcball_point, axis_angle_matrix, euler_xyz_degrees, key_help)
 
@@ -170,8 +170,8 @@ def test_arcball_point_is_continuous_at_the_rim():
 
 def test_apply_writes_state_into_scene_and_own_texture():
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.window import _own_texture
-    from wgpu_tex.defaults import default_texture
+    from wgpu_tex.apps.window import _own_texture
+    from wgpu_tex.techniques import default_texture
     obj = _own_texture(make_object("mirror"))
     scene = make_scene([], size=64)
     st = ViewerState(technique="mirror", rotation=rotation_matrix(0, 30, 0), zoom=2.0)
@@ -190,7 +190,7 @@ def test_apply_writes_state_into_scene_and_own_texture():
 
 # -- turntable ------------------------------------------------------------------------------------
 def test_turntable_rotations_turn_about_y_after_the_base():
-    from wgpu_tex.turntable import turntable_rotations
+    from wgpu_tex.apps.turntable import turntable_rotations
     rots = turntable_rotations((20, 0, 10), 4)
     base = rotation_matrix(20, 0, 10)
     for i, angles in enumerate(rots):
@@ -200,7 +200,7 @@ def test_turntable_rotations_turn_about_y_after_the_base():
 
 def test_turntable_output_checks(monkeypatch, tmp_path):
     from wgpu_tex.errors import BadInputError
-    from wgpu_tex.turntable import check_output
+    from wgpu_tex.apps.turntable import check_output
     assert check_output(tmp_path / "a.GIF", 2.0) == "gif"
     with pytest.raises(BadInputError, match="gif or .mp4"):
         check_output(tmp_path / "a.avi", 2.0)
@@ -215,7 +215,7 @@ def test_turntable_output_checks(monkeypatch, tmp_path):
 def test_turntable_gif_has_distinct_frames_and_reuses_pipelines(renderer, tmp_path):
     import imageio.v3 as iio
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.turntable import render_turntable, write_animation
+    from wgpu_tex.apps.turntable import render_turntable, write_animation
     obj = make_object("torus", rotate=(60, 0, 0))
     scene = make_scene([obj], size=64, msaa=1)
     renderer.render(scene)                 # warm: pipelines, geometry, texture
@@ -266,7 +266,7 @@ def test_headless_commands_do_not_import_window_libraries():
 
 
 def test_course_inputs_report_each_fallback(tmp_path):
-    from wgpu_tex.window import course_inputs
+    from wgpu_tex.apps.window import course_inputs
     (tmp_path / "envmap.ppm").write_bytes(b"P6\n1 1\n255\n\x00\x00\x00")
     lines = []
     found = course_inputs(tmp_path, out=lines.append)
@@ -417,7 +417,7 @@ def _coverage(img) -> float:
 
 @pytest.mark.gpu
 def test_window_follows_keys_drag_zoom_resize_and_closes(xvfb, tmp_path, renderer):
-    from wgpu_tex.viewer_state import ViewerState
+    from wgpu_tex.apps.viewer_state import ViewerState
     W, H = 320, 240
     v = ViewerProcess(xvfb, tmp_path, ["view", "carve", "--size", f"{W}x{H}", "--msaa", "1"])
     try:

@@ -1,3 +1,3 @@
-from .cli import main
+from wgpu_tex.apps.cli import main
 
 raise SystemExit(main())

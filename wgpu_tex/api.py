@@ -5,16 +5,17 @@ import os
 
 import numpy as np
 
-from .errors import BadInputError
-from .mesh import Mesh
-from .scene import Light, Scene, SceneObject
-from .textures import Texture, Texture2D, Texture3D, texture_from_file, volume_from_file
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene.view import object_radius
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.scene import Light, Scene, SceneObject
+from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D, texture_from_file, volume_from_file
 
-BUILTIN_MODEL = "knot"
+BUILTIN_MODELS = ("knot", "sphere", "tetrahedron")
 
 
-def resource_path(name: str):
-    """A file from the shipped resources/ folder (inside the package in a wheel, the
+def shipped_file(name: str):
+    """A file from the shipped ``resources/`` folder (inside the package in a wheel, the
     top-level folder in a source checkout)."""
     from pathlib import Path
     here = Path(__file__).resolve().parent
@@ -24,18 +25,18 @@ def resource_path(name: str):
     raise BadInputError(f"shipped resource {name!r} not found next to {here}")
 
 
-def builtin_mesh(name: str = BUILTIN_MODEL) -> Mesh:
-    """A model the project generates itself (no --model given)."""
-    from . import resources
+def builtin_mesh(name: str = "knot") -> Mesh:
+    """A model the project generates (knot, sphere) or ships (tetrahedron)."""
+    from wgpu_tex.scene import procedural
     if name == "knot":
-        pos, tri = resources.torus_knot_mesh()
+        pos, tri = procedural.torus_knot_mesh()
     elif name == "sphere":
-        pos, tri = resources.icosphere(4)
+        pos, tri = procedural.icosphere(4)
     elif name == "tetrahedron":
-        from .io import read_t
-        return read_t(resource_path("tetrahedron.t"))
+        from wgpu_tex.io import read_t
+        return read_t(shipped_file("tetrahedron.t"))
     else:
-        raise BadInputError(f"unknown built-in model {name!r} (knot, sphere, tetrahedron)")
+        raise BadInputError(f"unknown built-in model {name!r} ({', '.join(BUILTIN_MODELS)})")
     return Mesh(pos, tri, name=name)
 
 
@@ -46,72 +47,48 @@ def _mesh(model) -> Mesh | None:
         return model
     if isinstance(model, str) and model.startswith("builtin:"):
         return builtin_mesh(model.split(":", 1)[1])
-    from .io import load_mesh
+    from wgpu_tex.io import load_mesh
     return load_mesh(model)
 
 
-def _texture(technique: str, texture, volume_size=None) -> Texture | None:
+def _texture(tech, texture, volume_size=None) -> Texture | None:
     if texture is None or isinstance(texture, Texture):
         return texture
     if isinstance(texture, (str, os.PathLike)):
-        if technique == "carve":
+        if tech.texture.dimension == "3d":
             return volume_from_file(texture, volume_size)
         return texture_from_file(texture)
     arr = np.asarray(texture)
     return Texture3D(arr) if arr.ndim == 4 else Texture2D(arr)
 
 
-def _pair(value, name, cast=float):
-    if value is None:
-        return None
-    if isinstance(value, str):
-        parts = value.replace("x", ",").split(",")
-    else:
-        parts = list(value)
-    if len(parts) != 2:
-        raise BadInputError(f"{name} takes two values, got {value!r}")
-    try:
-        return tuple(cast(p) for p in parts)
-    except (TypeError, ValueError):
-        raise BadInputError(f"{name} takes two numbers, got {value!r}") from None
-
-
 def make_object(technique: str, model=None, texture=None, *, volume_size=None,
                 rotate=(0.0, 0.0, 0.0), wrap=None, filter=None, border_color=None,
-                lookup=None, radii=None, segments=None, tiles=None, offset=(0.0, 0.0, 0.0)
-                ) -> SceneObject:
-    """One scene object for ``technique`` (carve, mirror, torus)."""
-    from . import techniques
+                offset=(0.0, 0.0, 0.0), **options) -> SceneObject:
+    """One scene object for ``technique`` (carve, mirror, torus, or any registered).
+
+    ``model``: a mesh path, a Mesh, "builtin:NAME", or None for the technique's built-in
+    model (techniques with a compute stage generate their geometry and take none).
+    ``texture``: a path (a raw volume for 3D textures), an array or a Texture; None for
+    the technique's built-in default; ``wrap``/``filter``/``border_color`` set its
+    sampling. ``options``: the technique's own (mirror ``lookup``; torus ``radii``,
+    ``segments``, ``tiles``); options a technique does not take are ignored."""
+    from wgpu_tex import techniques
     tech = techniques.get(technique)
-    params = {}
-    if lookup is not None:
-        params["lookup"] = lookup
-    if technique == "torus":
-        if radii is not None:
-            params["radii"] = _pair(radii, "radii")
-        if segments is not None and segments != "auto":
-            params["segments"] = _pair(segments, "segments", int)
-        if tiles is not None:
-            params["tiles"] = _pair(tiles, "tiles")
-    tech.constants_for(params)  # validate early
     mesh = None
-    if technique != "torus":
-        mesh = _mesh(model) or builtin_mesh("sphere" if technique == "mirror" else BUILTIN_MODEL)
-    tex = _texture(technique, texture, volume_size)
+    if tech.compute is None:
+        mesh = _mesh(model) or builtin_mesh(tech.default_model or "knot")
+    tex = _texture(tech, texture, volume_size)
     if tex is not None or wrap or filter or border_color:
         if tex is None:
-            from .defaults import default_texture
-            base = default_texture(tech.default_texture)
+            base = techniques.default_texture(tech.texture.default)
             tex = Texture(base.data, filter=base.filter, wrap=base.wrap, mipmaps=base.mipmaps,
                           label=base.label)
         if filter:
             tex.set_filter(filter)
         if wrap or border_color:
             tex.set_wrap(wrap or tex.wrap, border_color)
-    if technique == "torus":  # tiles default from the texture's aspect; validate early
-        from .techniques import torus
-        params.setdefault("tiles", torus.default_tiles_for(params, tex))
-        torus.radii(params), torus.segments(params), torus.tiles(params)
+    params = tech.params_for(options, tex)
     return SceneObject(technique, mesh=mesh, texture=tex, rotation=tuple(rotate),
                        offset=tuple(offset), params=params)
 
@@ -132,22 +109,11 @@ def render(technique: str, model=None, texture=None, *, size=512, projection="pe
     ``model``: a path (.t, .obj, .ply, .stl, .off), a Mesh, or None for the built-in one.
     ``texture``: a path, an array or a Texture (a raw volume for carve), None for the
     built-in default. Other options: see :func:`make_object`."""
-    from .renderer import default_renderer
+    from wgpu_tex.gpu.renderer import default_renderer
     obj = make_object(technique, model, texture, **object_options)
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
                        light=light, background=background, msaa=msaa)
     return (renderer or default_renderer()).render(scene)
-
-
-def object_radius(obj: SceneObject) -> float:
-    """The framing radius of ``obj`` before its scale (the renderer's: the bounding sphere
-    about the bounding-box centre for meshes, R + r for the torus)."""
-    if obj.mesh is not None:
-        from .geometry import prepare_mesh
-        return float(prepare_mesh(obj.mesh).radius)
-    from .techniques import torus
-    R, r = torus.radii(obj.params)
-    return R + r
 
 
 def layout_row(objects, spacing: float = 2.1) -> list:

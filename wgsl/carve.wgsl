@@ -24,7 +24,7 @@ struct VertexOut {
 fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOut {
     var out: VertexOut;
     out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
-    out.tc = position * object.carve.w + object.carve.xyz;
+    out.tc = position * object.unit_box.w + object.unit_box.xyz;
     out.normal = normal;
     return out;
 }

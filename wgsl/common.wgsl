@@ -1,26 +1,22 @@
 // Shared declarations, prepended to every render shader.
 // Group 0: the frame (camera, light). Group 1: the technique's texture.
-// Group 2: the object (model rotation, carve transform, technique parameters, and the
+// Group 2: the object (model rotation, unit-box transform, technique parameters, and the
 // eye and the light in its lighting space). wgpu_tex/uniforms.py packs groups 0 and 2.
 
 struct Frame {
     view_proj: mat4x4f,
     eye: vec4f,        // the eye, homogeneous (world): (eye, 1) perspective, (-view_dir, 0) ortho
     view_dir: vec4f,   // xyz: unit camera forward (world)
-    light_dir: vec4f,  // xyz: unit vector toward the light (world); w: 1 lighting on, 0 off.
-                       // Not read by the lit shaders (they use Object.lit_light, and the
-                       // LIGHTING override decides on/off); kept for shaders that light in
-                       // world space.
     phong: vec4f,      // ambient, diffuse, specular, shininess
 };
 
 struct Object {
     model: mat4x4f,       // rotation about the object's centre, then placement
     normal_mat: mat4x4f,  // rotation applied to normals
-    carve: vec4f,         // xyz: carve offset, w: carve scale (tc = p * w + xyz)
+    unit_box: vec4f,      // the bounding box mapped uniformly into [0, 1]^3: p * w + xyz
     params: vec4f,        // technique-specific
     // The camera and the light in the object's lighting space: the space of the uploaded
-    // positions, or of carve's texture coordinates (an object-space point scaled
+    // positions, or of the unit box (an object-space point scaled
     // uniformly and moved). Dot products of unit vectors are the same there as in the
     // world, so Phong is evaluated per fragment without world-space varyings.
     lit_eye: vec4f,       // the eye, homogeneous: (eye, 1) perspective; (unit vector

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import BadInputError
+from wgpu_tex.errors import BadInputError
 
 
 def show_token(tok: bytes) -> str:

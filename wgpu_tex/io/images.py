@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BadInputError
-from ._checks import require_file as _require_file, show_token as _show
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.io._checks import require_file as _require_file, show_token as _show
 
 PNM_SUFFIXES = (".ppm", ".pgm", ".pnm")
 _WS = b" \t\n\r\x0b\x0c"

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BadInputError
-from ._checks import require_file as _require_file, show_token as _show
-from ..mesh import Mesh
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.io._checks import require_file as _require_file, show_token as _show
+from wgpu_tex.scene.mesh import Mesh
 
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 LOAD_SUFFIXES = (".t",) + TRIMESH_SUFFIXES

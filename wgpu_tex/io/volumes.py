@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import BadInputError
-from ._checks import require_file
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.io._checks import require_file
 
 DEFAULT_SIZE = (128, 128, 128)
 

@@ -1,51 +1,94 @@
-"""The techniques, as plain data: what each draws with, reads and needs.
+"""Techniques as plain data: everything the engine needs to draw with one.
 
-A :class:`Technique` names its WGSL file, the vertex attributes its vertex stage takes, the
-texture it samples (dimension and the built-in default resource), whether Phong lighting
-applies and in which space, its override constants, the entry points and object
-parameters its shader takes for an object, and an optional compute stage that generates
-geometry.
-The renderer turns these descriptions into pipelines; nothing here calls wgpu.
+A :class:`Technique` declares its WGSL file and entry points, the vertex attributes its
+vertex stage takes (in location order), the texture it samples (:class:`TextureSlot`:
+dimension, and its built-in default with the function that makes it), whether Phong
+lighting applies and in which space, its override constants, how its parameters are
+validated and packed into ``Object.params``, the built-in model it draws when given none,
+and, for generated geometry, a :class:`ComputeStage` (shader, storage outputs, and the hook
+that sizes the dispatch from the parameters, the device limits and the view).
+
+The engine (``wgpu_tex.graph``, ``wgpu_tex.gpu``) reads only these fields and never names
+a technique: adding one means one module here (or anywhere: :func:`register`) and one
+WGSL file. Nothing here calls wgpu.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable
+
+from wgpu_tex.errors import BadInputError
+
+# The LOD_BIAS override's choices (mip levels added to the footprint's; see the shaders)
+LOD_BIASES = {b: b for b in (0.0, -0.25, -0.5, -0.75, -1.0, -1.25, -1.5)}
+
+# Vertex attributes a technique may take: WGSL vertex format and bytes per vertex.
+ATTRIBUTE_FORMATS = {"position": ("float32x3", 12), "normal": ("float32x3", 12),
+                     "uv": ("float32x2", 8)}
+
+
+@dataclass(frozen=True)
+class TextureSlot:
+    """The texture a technique samples (group 1: TexParams, the texture, its sampler).
+    ``default`` names the built-in texture used when an object brings none, and
+    ``make_default`` builds it (once per process)."""
+
+    dimension: str                      # "2d" or "3d"
+    default: str
+    make_default: Callable[[], object]
 
 
 @dataclass(frozen=True)
 class ComputeStage:
-    """A compute shader that writes an object's vertex and index buffers."""
+    """A compute shader that writes an object's geometry into fresh buffers.
+
+    Bindings of group 0: 0 the uniform ``plan(...).uniform``, then one storage buffer per
+    name in ``outputs``, in order (vertex attributes by name, and "index"). ``plan(params,
+    limits, pixels_per_unit)`` validates the parameters against the device limits and
+    returns the dispatch: an object with ``key`` (changes iff the geometry does),
+    ``uniform`` (numpy array), ``workgroups`` (x, y, z), ``buffer_bytes`` ({output: bytes})
+    and ``index_count``. ``pixels_per_unit`` is the view's (screen pixels per object
+    unit), or None without a view. ``bounding_radius(params)`` frames the object."""
 
     shader: str
+    outputs: tuple
+    plan: Callable
+    bounding_radius: Callable[[dict], float]
     workgroup_size: int = 64
+    entry_point: str = "cs_main"
 
 
 @dataclass(frozen=True)
 class Technique:
     name: str
-    shader: str                     # file in wgsl/, entry points vs_main / fs_main
-    attributes: tuple[str, ...]     # vertex buffers, in location order: position, normal, uv
-    texture_dimension: str          # "2d" or "3d"
-    default_texture: str            # resource name in resources.DEFAULTS
+    shader: str                     # file in wgsl/ (common.wgsl is prepended)
+    attributes: tuple[str, ...]     # vertex buffers, in location order (ATTRIBUTE_FORMATS)
+    texture: TextureSlot
     lit: bool = True
     compute: ComputeStage | None = None
+    default_model: str | None = None  # built-in model for a technique that draws meshes
     summary: str = ""
     # Pipeline override constants chosen by object parameters:
     # (parameter, WGSL override name, {choice: value}, default choice)
     overrides: tuple = ()
     # Where Phong is evaluated (lit techniques): "object" (the uploaded positions) or
-    # "texture" (carve's tc = p * scale + offset); the renderer puts the eye and the
-    # light there (common.wgsl, Object.lit_*).
+    # "unit_box" (the object's bounding box mapped uniformly to [0, 1]: p * w + xyz of
+    # Object.unit_box); the renderer puts the eye and the light there (common.wgsl).
     lighting_space: str = "object"
     # (vertex, fragment) entry points for an object's params; None: vs_main, fs_main
     entry_points: Callable[[dict], tuple[str, str]] | None = None
     # Object.params (vec4) for an object's params; None: zeros
     shader_params: Callable[[dict], tuple] | None = None
+    # The options this technique takes besides its overrides' (make_object keywords)
+    options: tuple[str, ...] = ()
+    # options -> validated params, given the object's texture (None: the default);
+    # None: the options as given, checked against the overrides
+    make_params: Callable[[dict, object], dict] | None = None
+    extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def constants_for(self, params: dict) -> dict:
         """The override constants for an object's ``params`` (validated)."""
-        from ..errors import BadInputError
         out = {}
         for param, const, choices, default in self.overrides:
             choice = params.get(param, default)
@@ -61,24 +104,65 @@ class Technique:
     def shader_params_for(self, params: dict) -> tuple:
         return tuple(self.shader_params(params)) if self.shader_params else (0.0, 0.0, 0.0, 0.0)
 
-    def needed(self, scene) -> bool:
-        """Whether ``scene`` draws anything with this technique."""
-        return any(o.technique == self.name and o.visible for o in scene.objects)
+    def accepts(self, option: str) -> bool:
+        return option in self.options or any(o[0] == option for o in self.overrides)
+
+    def params_for(self, options: dict, texture=None) -> dict:
+        """Validated object parameters from ``options`` (None values are left out; options
+        this technique does not take are ignored)."""
+        given = {k: v for k, v in options.items() if v is not None and self.accepts(k)}
+        params = self.make_params(given, texture) if self.make_params else given
+        self.constants_for(params)
+        return params
 
 
+_registry: dict[str, Technique] = {}
+_builtins_loaded = False
 
-# The LOD_BIAS override's choices (mip levels added to the footprint's; see the shaders)
-LOD_BIASES = {b: b for b in (0.0, -0.25, -0.5, -0.75, -1.0, -1.25, -1.5)}
+
+def register(tech: Technique) -> Technique:
+    """Make ``tech`` available by name (replacing one of the same name)."""
+    _registry[tech.name] = tech
+    default_texture.cache_clear()
+    return tech
+
+
+def unregister(name: str) -> None:
+    _registry.pop(name, None)
+    default_texture.cache_clear()
 
 
 def registry() -> dict[str, Technique]:
-    from . import carve, mirror, torus
-    return {t.name: t for t in (carve.TECHNIQUE, mirror.TECHNIQUE, torus.TECHNIQUE)}
+    """The techniques by name: the built-in ones, then any registered."""
+    global _registry, _builtins_loaded
+    if not _builtins_loaded:
+        _builtins_loaded = True
+        from wgpu_tex.techniques import carve, mirror, torus
+        builtin = (carve.TECHNIQUE, mirror.TECHNIQUE, torus.TECHNIQUE)
+        _registry = {**{t.name: t for t in builtin}, **_registry}
+        default_texture.cache_clear()
+    return dict(_registry)
 
 
 def get(name: str) -> Technique:
-    from ..errors import BadInputError
     techs = registry()
     if name not in techs:
         raise BadInputError(f"unknown technique {name!r}; choose from {', '.join(techs)}")
     return techs[name]
+
+
+def default_textures() -> dict[str, TextureSlot]:
+    """Every registered technique's default texture slot, by the default's name."""
+    out = {}
+    for tech in registry().values():
+        out.setdefault(tech.texture.default, tech.texture)
+    return out
+
+
+@lru_cache(maxsize=None)
+def default_texture(name: str):
+    """The shared built-in texture called ``name`` (made on first use, then kept)."""
+    slots = default_textures()
+    if name not in slots:
+        raise BadInputError(f"unknown default texture {name!r}; known: {', '.join(slots)}")
+    return slots[name].make_default()

@@ -23,15 +23,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import LOD_BIASES, Technique
+from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
+
+
+def hills():
+    """The default environment: the ray-traced synthetic hills probe, 256 px."""
+    from wgpu_tex.scene.procedural import hills_probe
+    from wgpu_tex.scene.textures import Texture2D
+    return Texture2D(hills_probe(256), wrap="clamp", label="hills probe (procedural)")
+
 
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
     attributes=("position", "normal"),
-    texture_dimension="2d",
-    default_texture="hills",
+    texture=TextureSlot("2d", "hills", hills),
     lit=False,
+    default_model="sphere",
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
                ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25)),

@@ -39,35 +39,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import BadInputError
-from . import LOD_BIASES, ComputeStage, Technique
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene.camera import pixels_per_unit  # noqa: F401 (the view step's, re-exported)
+from wgpu_tex.techniques import LOD_BIASES, ComputeStage, Technique, TextureSlot
 
-def entry_points(params: dict) -> tuple[str, str]:
-    """Per-pixel normals from the position for a ring torus, interpolated for a spindle."""
-    R, r = radii(params)
-    return ("vs_main", "fs_main") if r < R else ("vs_spindle", "fs_spindle")
-
-
-def shader_params(params: dict) -> tuple:
-    """Object.params of torus.wgsl: (R, r, 0, 0)."""
-    R, r = radii(params)
-    return (R, r, 0.0, 0.0)
-
-
-TECHNIQUE = Technique(
-    name="torus",
-    shader="torus.wgsl",
-    attributes=("position", "normal", "uv"),
-    texture_dimension="2d",
-    default_texture="brick",
-    lit=True,
-    compute=ComputeStage(shader="torus_gen.wgsl", workgroup_size=64),  # = @workgroup_size
-    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
-    entry_points=entry_points,
-    shader_params=shader_params,
-    summary="compute-generated torus with a seamless tileable texture",
-)
-
+WORKGROUP_SIZE = 64                # = @workgroup_size in wgsl/torus_gen.wgsl
 DEFAULT_RADII = (1.0, 0.4)
 DEFAULT_SEGMENTS = (48, 96)        # around the tube (psi), around the ring (phi)
 DEFAULT_TEXTURE_SIZE = (512, 256)  # the procedural brick's (width, height)
@@ -93,12 +69,16 @@ class ComputePlan:
     uniform: np.ndarray        # uint32 (8,): the WGSL ``Params`` struct, floats bit-cast
     workgroups: tuple          # (x, y, z) for dispatch_workgroups
     radius: float              # bounding-sphere radius R + r (camera framing)
-    carve_offset: tuple = (0.0, 0.0, 0.0)   # unused by the torus shader
-    carve_scale: float = 1.0
     n_psi: int = 0
     n_phi: int = 0
     radii: tuple = DEFAULT_RADII
     tiles: tuple = (1.0, 1.0)
+
+    @property
+    def buffer_bytes(self) -> dict:
+        """Bytes of each output buffer of ``wgsl/torus_gen.wgsl``, in binding order."""
+        return {"position": 12 * self.vertex_count, "normal": 12 * self.vertex_count,
+                "uv": 8 * self.vertex_count, "index": 4 * self.index_count}
 
 
 def _two(value, name: str) -> tuple:
@@ -216,20 +196,6 @@ def auto_segments(R: float, r: float, pixels_per_unit: float, target_px: float =
     return n_psi, n_phi
 
 
-def pixels_per_unit(camera, height: int, centre=(0.0, 0.0, 0.0), radius: float = 0.0) -> float:
-    """Screen pixels per world unit for an object of bounding ``radius`` at ``centre``
-    seen by ``camera`` (:class:`~wgpu_tex.camera.Camera`) in an image ``height`` pixels
-    tall: for perspective H / (2 z tan(fovy / 2)) at the nearest depth z the object can
-    reach (its centre's distance minus ``radius``, at least the near plane), for ortho
-    H / (2 half-height)."""
-    if camera.projection == "ortho":
-        return height / (2.0 * camera.frame_radius * camera.margin / camera.zoom)
-    c = np.asarray(centre, dtype=np.float64)
-    z = float(np.linalg.norm(camera.eye - c)) - float(radius)
-    z = max(z, camera.near_far()[0])
-    return height / (2.0 * z * math.tan(math.radians(camera.fovy) / 2.0))
-
-
 def tiles(params: dict) -> tuple[float, float]:
     """Validated (U, V) tile counts: whole numbers >= 1, since a fractional count would
     leave a visible seam where the texture coordinate wraps. Absent: :func:`default_tiles`
@@ -334,7 +300,7 @@ def compute_plan(params: dict, limits=None, pixels_per_unit: float | None = None
             if nbytes > limit:
                 raise BadInputError(f"{grid} need a {nbytes:,}-byte {what} buffer, over this "
                                     f"device's {limit_name} of {limit:,} bytes; use fewer segments")
-    size = TECHNIQUE.compute.workgroup_size
+    size = WORKGROUP_SIZE
     groups = -(-max(n_vertices, n_cells) // size)
     per_dim = _limit(limits, "max-compute-workgroups-per-dimension")
     gx = min(groups, per_dim)
@@ -350,3 +316,75 @@ def compute_plan(params: dict, limits=None, pixels_per_unit: float | None = None
         key=(R, r, n_psi, n_phi, tu, tv), vertex_count=n_vertices, index_count=6 * n_cells,
         uniform=uniform, workgroups=(gx, gy, 1), radius=R + r,
         n_psi=n_psi, n_phi=n_phi, radii=(R, r), tiles=(tu, tv))
+
+
+def entry_points(params: dict) -> tuple[str, str]:
+    """Per-pixel normals from the position for a ring torus, interpolated for a spindle."""
+    R, r = radii(params)
+    return ("vs_main", "fs_main") if r < R else ("vs_spindle", "fs_spindle")
+
+
+def shader_params(params: dict) -> tuple:
+    """Object.params of torus.wgsl: (R, r, 0, 0)."""
+    R, r = radii(params)
+    return (R, r, 0.0, 0.0)
+
+
+def pair(value, name: str, cast=float):
+    """Two numbers from "a,b" (or "axb") or a sequence; None stays None."""
+    if value is None:
+        return None
+    parts = value.replace("x", ",").split(",") if isinstance(value, str) else list(value)
+    if len(parts) != 2:
+        raise BadInputError(f"{name} takes two values, got {value!r}")
+    try:
+        return tuple(cast(p) for p in parts)
+    except (TypeError, ValueError):
+        raise BadInputError(f"{name} takes two numbers, got {value!r}") from None
+
+
+def make_params(options: dict, texture=None) -> dict:
+    """Validated torus parameters from make_object's options: radii, segments (a pair or
+    "auto"), tiles (default: :func:`default_tiles_for` the texture), segment_error_px."""
+    params = dict(options)
+    if "radii" in params:
+        params["radii"] = pair(params["radii"], "radii")
+    if params.get("segments") == "auto":
+        del params["segments"]
+    elif "segments" in params:
+        params["segments"] = pair(params["segments"], "segments", int)
+    if "tiles" in params:
+        params["tiles"] = pair(params["tiles"], "tiles")
+    params.setdefault("tiles", default_tiles_for(params, texture))
+    radii(params), segments(params), tiles(params), auto_target(params)
+    return params
+
+
+def brick():
+    """The default tile: the procedural brick, 512x256, repeating."""
+    from wgpu_tex.scene.procedural import brick_texture
+    from wgpu_tex.scene.textures import Texture2D
+    return Texture2D(brick_texture(), wrap="repeat", label="brick (procedural)")
+
+
+def bounding_radius(params: dict) -> float:
+    """The framing radius R + r (it does not depend on the tessellation)."""
+    return float(sum(radii(params)))
+
+
+TECHNIQUE = Technique(
+    name="torus",
+    shader="torus.wgsl",
+    attributes=("position", "normal", "uv"),
+    texture=TextureSlot("2d", "brick", brick),
+    lit=True,
+    compute=ComputeStage(shader="torus_gen.wgsl", outputs=("position", "normal", "uv", "index"),
+                         plan=lambda params, limits, ppu: compute_plan(params, limits, ppu),
+                         bounding_radius=bounding_radius, workgroup_size=WORKGROUP_SIZE),
+    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
+    entry_points=entry_points,
+    shader_params=shader_params,
+    options=("radii", "segments", "tiles", "segment_error_px"),
+    make_params=make_params,
+    summary="compute-generated torus with a seamless tileable texture",
+)

@@ -10,15 +10,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import Mesh
+from wgpu_tex.scene.mesh import Mesh
 
 
 def generate_torus(params: dict | None = None, renderer=None) -> Mesh:
     """The torus the compute shader makes for ``params`` (radii, segments, tiles as in
     SceneObject.params), read back from the GPU. uvs as the renderer uses them (v = 0 is
     the texture's top row)."""
-    from .renderer import default_renderer
-    from .scene import SceneObject
+    from wgpu_tex.gpu.renderer import default_renderer
+    from wgpu_tex.scene import SceneObject
     r = renderer or default_renderer()
     st = r.generate_geometry(SceneObject("torus", params=dict(params or {})))
     f32 = np.float32
@@ -37,8 +37,8 @@ def file_uvs(mesh: Mesh, tiles_v: float) -> np.ndarray:
 
 def export_torus(path, params: dict | None = None, renderer=None) -> Mesh:
     """Generate the torus on the GPU and save it (.ply, .obj, ...) with normals and uvs."""
-    from .io import save_mesh
-    from .techniques import torus
+    from wgpu_tex.io import save_mesh
+    from wgpu_tex.techniques import torus
     params = dict(params or {})
     mesh = generate_torus(params, renderer)
     out = Mesh(mesh.positions, mesh.triangles, normals=mesh.normals,
@@ -48,7 +48,7 @@ def export_torus(path, params: dict | None = None, renderer=None) -> Mesh:
 
 
 def cmd_export_torus(args):
-    from .api import make_object
+    from wgpu_tex.api import make_object
     obj = make_object("torus", texture=args.texture, radii=args.radii,
                       segments=args.segments, tiles=args.tiles)
     mesh = export_torus(args.output, obj.params)

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-@dataclass
+@dataclass(eq=False)
 class Mesh:
     """A triangle mesh: float64 positions (V, 3), int64 triangles (T, 3), optional float32
     vertex normals (V, 3) and float32 texture coordinates (V, 2)."""

@@ -6,13 +6,14 @@ All arithmetic is vectorised float64 numpy; only PreparedMesh holds float32 arra
 from __future__ import annotations
 
 import math
+import weakref
 import operator
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BadInputError
-from .mesh import Mesh
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene.mesh import Mesh
 
 
 def _check_indices(triangles: np.ndarray, n_vertices: int) -> None:
@@ -38,7 +39,7 @@ def bounding_box(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return used.min(axis=0), used.max(axis=0)
 
 
-def carve_transform(lo, hi) -> tuple[np.ndarray, float]:
+def unit_box_transform(lo, hi) -> tuple[np.ndarray, float]:
     """(offset, scale) with tc = (p - offset) * scale: offset = lo, scale = 1 / max extent
     (one scale for all axes, so carving does not stretch); 1.0 for a single point."""
     lo = np.asarray(lo, dtype=np.float64)
@@ -46,9 +47,9 @@ def carve_transform(lo, hi) -> tuple[np.ndarray, float]:
     return lo.copy(), (1.0 / ext if ext > 0 else 1.0)
 
 
-def carve_coords(positions, lo, hi) -> np.ndarray:
+def unit_box_coords(positions, lo, hi) -> np.ndarray:
     """float64 (V, 3) solid-texture coordinates (p - lo) / max(hi - lo)."""
-    offset, scale = carve_transform(lo, hi)
+    offset, scale = unit_box_transform(lo, hi)
     return (np.asarray(positions, dtype=np.float64) - offset) * scale
 
 
@@ -133,7 +134,7 @@ def orient_outward(mesh: Mesh) -> Mesh:
 @dataclass
 class PreparedMesh:
     """GPU-ready arrays, relative to the bbox centre (float32 keeps precision far away).
-    tc = positions_rel * carve_scale + carve_offset equals (p - lo) / max extent."""
+    tc = positions_rel * box_scale + box_offset equals (p - lo) / max extent."""
 
     center: np.ndarray          # float64 (3,)
     lo: np.ndarray              # float64 (3,)
@@ -142,8 +143,8 @@ class PreparedMesh:
     positions_rel: np.ndarray   # float32 (V, 3)
     normals: np.ndarray         # float32 (V, 3)
     triangles: np.ndarray       # uint32 (T, 3)
-    carve_offset: np.ndarray    # float32 (3,)
-    carve_scale: float
+    box_offset: np.ndarray    # float32 (3,)
+    box_scale: float
     uvs: np.ndarray | None      # float32 (V, 2) or None
     name: str = "mesh"
 
@@ -169,15 +170,15 @@ def prepare_mesh(mesh: Mesh) -> PreparedMesh:
     # the framing radius: the bounding sphere about the box centre (tighter than the box's
     # half-diagonal, and still enclosing the model under any rotation about the centre)
     reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", used, used))))
-    offset, scale = carve_transform(lo, hi)
+    offset, scale = unit_box_transform(lo, hi)
     normals = unit_normals(mesh.normals) if mesh.normals is not None else oriented.normals
     return PreparedMesh(
         center=center, lo=lo, hi=hi, radius=reach if reach > 0 else 1.0,
         positions_rel=(mesh.positions - center).astype(np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
         triangles=oriented.triangles.astype(np.uint32),
-        carve_offset=((center - offset) * scale).astype(np.float32),
-        carve_scale=float(scale), uvs=mesh.uvs, name=mesh.name)
+        box_offset=((center - offset) * scale).astype(np.float32),
+        box_scale=float(scale), uvs=mesh.uvs, name=mesh.name)
 
 
 @dataclass
@@ -250,3 +251,15 @@ def torus_implicit_error(p, R, r) -> np.ndarray:
     p = np.asarray(p, dtype=np.float64)
     rho = np.hypot(p[..., 0], p[..., 1])
     return np.abs(np.hypot(rho - R, p[..., 2]) - r) / r
+
+
+_prepared: "weakref.WeakKeyDictionary[Mesh, PreparedMesh]" = weakref.WeakKeyDictionary()
+
+
+def prepared(mesh: Mesh) -> PreparedMesh:
+    """:func:`prepare_mesh` of ``mesh``, computed once per mesh and kept while the mesh
+    lives (weakly keyed: dropping the mesh drops its prepared arrays)."""
+    prep = _prepared.get(mesh)
+    if prep is None:
+        prep = _prepared[mesh] = prepare_mesh(mesh)
+    return prep

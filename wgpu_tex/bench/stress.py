@@ -11,7 +11,7 @@ unclamped output, so a NaN or Inf is seen as such, not hidden by the 8-bit conve
 
 Ground truth per technique:
 - carve: ``tc = (p - lo) / max extent`` in float64 against the float32 arithmetic the GPU
-  does (``positions_rel * carve_scale + carve_offset``), and pixel colours against a float64
+  does (``positions_rel * box_scale + box_offset``), and pixel colours against a float64
   ray cast of the same triangles sampling a ramp volume (colour = texture coordinate);
 - mirror: the float64 lookup of ``techniques.mirror`` with a bilinear level-0 sample of a
   map whose disk is green (G = 1) and whose outside is magenta, so a tap from outside the
@@ -29,13 +29,13 @@ from typing import Callable
 
 import numpy as np
 
-from .camera import look_at, pixel_ndc, rotation_matrix
-from .errors import BadInputError
-from .geometry import bounding_box, prepare_mesh, torus_grid, torus_implicit_error
-from .mesh import Mesh
-from .metrics import erode
-from .reference import sample_texture
-from .textures import Texture, Texture2D, Texture3D
+from wgpu_tex.scene.camera import look_at, pixel_ndc, rotation_matrix
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene.geometry import bounding_box, prepare_mesh, torus_grid, torus_implicit_error
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.truth.metrics import erode
+from wgpu_tex.truth.reference import sample_texture
+from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D
 
 BG = (1.0, 0.0, 1.0)          # carve/torus background: no ramp colour reaches it
 BG_MIRROR = (0.0, 0.0, 0.0)   # mirror background: the map's disk is never black
@@ -121,7 +121,7 @@ def quad_mesh(normal=None) -> Mesh:
 
 def knot_mesh() -> Mesh:
     """A small torus knot scaled into the unit box [0, 1]^3 (asymmetric, self-occluding)."""
-    from .resources import torus_knot_mesh
+    from wgpu_tex.scene.procedural import torus_knot_mesh
     pos, tri = torus_knot_mesh(segments=96, sides=8)
     lo, hi = pos.min(0), pos.max(0)
     return Mesh((pos - lo) / np.max(hi - lo), tri, name="knot")
@@ -138,13 +138,13 @@ def placed(mesh: Mesh, translation: float, extent: float) -> Mesh:
 # ----------------------------------------------------------------------------- helpers
 
 def _scene(objects, size=48, projection="ortho", zoom=1.0, fovy=40.0, background=BG):
-    from .api import make_scene
+    from wgpu_tex.api import make_scene
     return make_scene(objects, size=size, projection=projection, zoom=zoom, fovy=fovy,
                       light=False, background=background, msaa=1)
 
 
 def _render(renderer, scene) -> np.ndarray:
-    from .renderer import FLOAT_FORMAT
+    from wgpu_tex.gpu.renderer import FLOAT_FORMAT
     return renderer.render(scene, FLOAT_FORMAT)
 
 
@@ -193,7 +193,7 @@ def carve_tc_error(mesh: Mesh, name: str = "", bound: float = 1e-5) -> CaseResul
     error is a fraction of the box)."""
     prep = prepare_mesh(mesh)
     f = np.float32
-    tc32 = prep.positions_rel.astype(f) * f(prep.carve_scale) + prep.carve_offset.astype(f)
+    tc32 = prep.positions_rel.astype(f) * f(prep.box_scale) + prep.box_offset.astype(f)
     lo, hi = bounding_box(mesh)
     ext = float(np.max(hi - lo))
     tc64 = (mesh.positions - lo) / (ext if ext > 0 else 1.0)
@@ -214,7 +214,7 @@ def carve_image_error(renderer, mesh: Mesh, name: str, *, rotation=(20.0, -30.0,
     """GPU: render ``mesh`` carved from a ramp volume (light off) into a float target and
     compare every pixel both cover with a float64 ray cast of the same triangles sampling
     the volume at the exact ``(p - lo) / max extent`` (colour units, 1 = the full ramp)."""
-    from .api import make_object
+    from wgpu_tex.api import make_object
     tex = volume if volume is not None else Texture3D(ramp_volume(), wrap="clamp", mipmaps=False)
     obj = make_object("carve", mesh, tex, rotate=rotation)
     w, h = (size, size) if np.isscalar(size) else size
@@ -243,7 +243,7 @@ def carve_invariance(renderer, translation: float, extent: float, rotation=(15.0
                      size=48, bound: float = 2.0 / 255) -> CaseResult:
     """GPU: the carved knot moved to ``translation`` and scaled to ``extent`` renders like
     the knot in the unit box at the origin (max colour difference where both cover)."""
-    from .api import make_object
+    from wgpu_tex.api import make_object
     tex = Texture3D(ramp_volume(), wrap="clamp", mipmaps=False)
     base = knot_mesh()
     imgs = [_render(renderer, _scene([make_object("carve", m, tex, rotate=rotation)], size))
@@ -289,7 +289,7 @@ def adversarial_meshes() -> dict[str, tuple[Mesh, tuple]]:
 def carve_same_image(renderer, a: Mesh, b: Mesh, name: str, rotation=(20.0, -30.0, 0.0)
                      ) -> CaseResult:
     """GPU: two meshes that must carve identically (winding, unreferenced vertices)."""
-    from .api import make_object
+    from wgpu_tex.api import make_object
     tex = Texture3D(ramp_volume(), wrap="clamp", mipmaps=False)
     imgs = [_render(renderer, _scene([make_object("carve", m, tex, rotate=rotation)]))
             for m in (a, b)]
@@ -306,8 +306,8 @@ def mirror_constant_normal(renderer, normal, name: str, lookup="reflect", projec
     zero, facing away, at the rim): every pixel must show the float64 lookup of that normal
     (bilinear at level 0: a constant normal has no screen derivative) and G = 1 (no tap
     from outside the disk)."""
-    from .api import make_object
-    from .techniques.mirror import sample_bilinear, sphere_map_tc
+    from wgpu_tex.api import make_object
+    from wgpu_tex.techniques.mirror import sample_bilinear, sphere_map_tc
     env = disk_map(64) if env is None else env
     tex = Texture2D(env, wrap="clamp", mipmaps=False)
     mesh = quad_mesh(normal)
@@ -345,7 +345,7 @@ def mirror_sphere_rotation(renderer, rotation, mipmaps: bool = False, size: int 
     image does not depend on its rotation; tessellation is the only difference), over the
     interior 2 px from the silhouette; and no pixel taps outside the disk (G = 1) even with
     mipmaps, where coarse levels blend the magenta outside into the rim."""
-    from .api import builtin_mesh, make_object
+    from wgpu_tex.api import builtin_mesh, make_object
     sphere = builtin_mesh("sphere")
     tex = Texture2D(disk_map(64), wrap="clamp", mipmaps=mipmaps)
     imgs = [_render(renderer, _scene([make_object("mirror", sphere, tex, rotate=rot)], size,
@@ -392,7 +392,7 @@ def torus_surface(renderer, R: float, r: float, n_psi: int, n_phi: int, name: st
     distance from the exact vertex over the torus's size R + r (the note also gives the
     distance from the surface relative to r, which float32 storage bounds by about
     2^-24 (R + r) / r). Normals must be unit, uvs finite, indices in range."""
-    from .export import generate_torus
+    from wgpu_tex.apps.export import generate_torus
     params = {"radii": (R, r), "segments": (n_psi, n_phi), "tiles": (1.0, 1.0)}
     mesh = generate_torus(params, renderer)
     ref = torus_grid(R, r, n_psi, n_phi)
@@ -418,8 +418,8 @@ def torus_render(renderer, R: float, r: float, segments=(24, 48), size: int = 32
     """GPU: a degenerate torus renders NaN-free, light on, into a float target, and every
     colour stays within what Phong can give, [0, ambient + diffuse + specular] (a bad
     normal or tc would leave it)."""
-    from .api import make_object, make_scene
-    from .renderer import FLOAT_FORMAT
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.gpu.renderer import FLOAT_FORMAT
     obj = make_object("torus", radii=(R, r), segments=segments, tiles=(1.0, 1.0))
     scene = make_scene([obj], size=size, light=True, background=BG, msaa=1)
     img = renderer.render(scene, FLOAT_FORMAT)
@@ -450,7 +450,7 @@ TORUS_SHAPES = [  # (name, R, r, n_psi, n_phi)
 
 def torus_over_limit(renderer) -> CaseResult:
     """A tessellation past the device's buffer limits fails with BadInputError naming it."""
-    from .techniques import torus
+    from wgpu_tex.techniques import torus
     try:
         torus.compute_plan({"segments": (1 << 14, 1 << 14)}, renderer.device.limits)
     except BadInputError as exc:
@@ -467,7 +467,7 @@ def constant_texture(renderer, technique: str, shape: tuple, name: str, zoom: fl
                      ) -> CaseResult:
     """GPU: a one-colour texture (one texel, or a non-power-of-two size mipmapped and seen
     minified, ``zoom`` < 1, so coarse levels are sampled) gives exactly its colour."""
-    from .api import make_object
+    from wgpu_tex.api import make_object
     colour = np.array([200, 120, 40], np.uint8)
     data = np.broadcast_to(colour, shape + (3,)).copy()
     if technique == "carve":
@@ -487,7 +487,7 @@ def constant_texture(renderer, technique: str, shape: tuple, name: str, zoom: fl
 def over_device_limit(renderer, what: str) -> CaseResult:
     """Sizes over the device limit raise BadInputError naming the limit; the renderer keeps
     working afterwards."""
-    from .api import make_object
+    from wgpu_tex.api import make_object
     lim = dict(renderer.device.limits)
     n3, n2 = lim["max-texture-dimension-3d"], lim["max-texture-dimension-2d"]
     try:

@@ -12,7 +12,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 
-from .errors import GPUError
+from wgpu_tex.errors import GPUError
 
 ADAPTER_ENV = "WGPU_TEX_ADAPTER"
 

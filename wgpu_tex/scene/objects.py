@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import BadInputError
-from .mesh import Mesh
-from .textures import Texture
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.scene.textures import Texture
 
 
 @dataclass
@@ -72,6 +72,3 @@ class Scene:
         if len(bg) != 3 or not all(0.0 <= c <= 1.0 for c in bg):
             raise BadInputError(f"background must be three values in [0, 1], got {self.background}")
         self.background = bg
-
-    def techniques(self) -> set[str]:
-        return {o.technique for o in self.objects if o.visible}

@@ -21,11 +21,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from . import techniques
-from .camera import Camera, rotation_matrix
-from .defaults import default_texture
-from .errors import BadInputError
-from .techniques import torus as torus_technique
+from wgpu_tex import techniques
+from wgpu_tex.scene.camera import Camera, rotation_matrix
+from wgpu_tex.techniques import default_texture
+from wgpu_tex.errors import BadInputError
+from wgpu_tex.techniques import torus as torus_technique
 
 
 # -- texture sampling (WebGPU conventions) --------------------------------------------

@@ -1,8 +1,8 @@
 """The bytes of the uniform structs in ``wgsl/common.wgsl``, packed from the scene.
 
 ``Frame`` (group 0): the camera and the light, once per frame. ``Object`` (group 2): one
-object's placement, carve transform, technique parameters, and the eye and the light in
-the object's lighting space (where carve and torus evaluate Phong: see common.wgsl).
+object's placement, unit-box transform, technique parameters, and the eye and the light
+in the object's lighting space (where lit techniques evaluate Phong: see common.wgsl).
 Everything is computed in float64 and sent as float32, in the structs' member order; the
 field comments in common.wgsl are the layout's reference and ``tests/test_lighting.py``
 checks the sizes against it. Plain numpy: the renderer writes these bytes.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera import Camera, rotation_matrix
+from wgpu_tex.scene.camera import Camera, rotation_matrix
 
 
 def shininess_constant(light) -> int:
@@ -27,35 +27,34 @@ def _toward_camera(cam: Camera) -> np.ndarray:
 
 def frame_bytes(cam: Camera, light) -> bytes:
     """Frame: view_proj, the homogeneous eye ((eye, 1), or (toward the camera, 0) for an
-    orthographic view), view_dir, light_dir (w: on), phong (ambient, diffuse, specular,
+    orthographic view), view_dir, phong (ambient, diffuse, specular,
     shininess)."""
     back = _toward_camera(cam)
     eye = [*cam.eye, 1.0] if cam.projection == "perspective" else [*back, 0.0]
     return np.concatenate([
         cam.view_proj().T.ravel(), eye, [*-back, 0.0],
-        [*light.unit_direction(), 1.0 if light.enabled else 0.0],
         [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()
 
 
-def lighting_space(tech, carve, obj, R, cam: Camera, light) -> np.ndarray:
+def lighting_space(tech, unit_box, obj, R, cam: Camera, light) -> np.ndarray:
     """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
-    lighting space. Object space: p = R^T (world - offset) / scale; carve's texture space:
-    tc = p * carve[3] + carve[:3]. The eye is homogeneous: (eye, 1) under perspective;
+    lighting space. Object space: p = R^T (world - offset) / scale; the unit box:
+    tc = p * unit_box[3] + unit_box[:3]. The eye is homogeneous: (eye, 1) under perspective;
     under ortho (unit vector toward the camera, 0), an eye at infinity (a direction: the
     uniform scales do not touch it)."""
     if cam.projection == "perspective":
         eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
-        if tech.lighting_space == "texture":
-            eye = eye * float(carve[3]) + np.asarray(carve[:3], float)
+        if tech.lighting_space == "unit_box":
+            eye = eye * float(unit_box[3]) + np.asarray(unit_box[:3], float)
         eye_h = [*eye, 1.0]
     else:
         eye_h = [*(R.T @ _toward_camera(cam)), 0.0]
     return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
 
 
-def object_bytes(obj, tech, carve, cam: Camera, light) -> bytes:
+def object_bytes(obj, tech, unit_box, cam: Camera, light) -> bytes:
     """Object: model (rotation about the centre, uniform scale, then the offset),
-    normal_mat (the rotation), carve (offset xyz, scale w), params (the technique's),
+    normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's),
     lit_eye, lit_light."""
     R = rotation_matrix(*obj.rotation)
     model = np.eye(4)
@@ -63,6 +62,6 @@ def object_bytes(obj, tech, carve, cam: Camera, light) -> bytes:
     model[:3, 3] = obj.offset
     nmat = np.eye(4)
     nmat[:3, :3] = R
-    return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(carve, float),
+    return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(unit_box, float),
                            np.asarray(tech.shader_params_for(obj.params), float),
-                           lighting_space(tech, carve, obj, R, cam, light)]).astype(np.float32).tobytes()
+                           lighting_space(tech, unit_box, obj, R, cam, light)]).astype(np.float32).tobytes()

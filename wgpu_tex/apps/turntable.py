@@ -8,15 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BadInputError
+from wgpu_tex.errors import BadInputError
 
 
 def turntable_rotations(base_rotation, frames: int) -> list[tuple[float, float, float]]:
     """Euler angles (rx, ry, rz) for ``frames`` evenly spaced turns about the world y axis,
     applied after ``base_rotation`` (the last frame stops one step short of a full turn,
     so the loop does not repeat a frame)."""
-    from .camera import rotation_matrix
-    from .viewer_state import axis_angle_matrix, euler_xyz_degrees
+    from wgpu_tex.scene.camera import rotation_matrix
+    from wgpu_tex.apps.viewer_state import axis_angle_matrix, euler_xyz_degrees
     base = rotation_matrix(*base_rotation)
     return [euler_xyz_degrees(axis_angle_matrix((0, 1, 0), 360.0 * i / frames) @ base)
             for i in range(frames)]
@@ -80,8 +80,8 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
 
 
 def cmd_turntable(args):
-    from .cli import _object, _scene
-    from .renderer import default_renderer
+    from wgpu_tex.apps.options import object_from_args as _object, scene_from_args as _scene
+    from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output, args.seconds)
     scene = _scene(args, [_object(args, args.technique)])
     r = default_renderer()
@@ -94,7 +94,7 @@ def cmd_turntable(args):
 
 
 def add_commands(sub, add_common, add_technique_options):
-    from .cli import TECHNIQUES
+    from wgpu_tex.apps.options import TECHNIQUES
     t = sub.add_parser("turntable", help="render a rotation about the y axis to a GIF or MP4",
                        description="Render TECHNIQUE turning once about the vertical axis, headless, "
                                    "to an animated GIF or (with imageio-ffmpeg) an MP4.")

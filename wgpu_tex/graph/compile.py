@@ -1,14 +1,18 @@
-"""The render graph: passes that declare what they read and write, compiled to a plan.
+"""The render graph's passes and its compiler: cull, order, validate, into a plan.
 
 Plain data, no wgpu calls. ``compile_graph`` walks back from the requested outputs, keeps
 only the passes something downstream reads, drops passes whose ``needed`` flag is false,
 orders the rest so every writer runs before its readers, and validates that every read
-resource has a writer. The resulting :class:`Plan` says what runs and what was culled
-(and why), so tests and ``--explain`` can show it.
+resource has a writer and that one name means one resource. The resulting :class:`Plan`
+says what runs, in which order, and what was culled (and why), so tests and
+``--explain`` can show it; the GPU executor (``wgpu_tex.gpu.executor``) runs it exactly
+as compiled.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from wgpu_tex.graph.resources import describe, name_of
 
 
 class GraphError(ValueError):
@@ -17,20 +21,23 @@ class GraphError(ValueError):
 
 @dataclass(frozen=True)
 class Pass:
-    """One unit of GPU work.
+    """One unit of GPU work, executed by the step its ``kind`` names.
 
-    ``kind`` is what the renderer encodes it as: "upload", "compute", "draw", "resolve",
-    "readback". ``technique`` names the technique the pass belongs to (None for shared
-    passes); ``needed`` is false when the scene does not need it. ``params`` is free-form
-    plain data for the renderer (object index, resource names)."""
+    Kinds (``wgpu_tex.gpu.executor`` has one step each): "make-texture" (a technique's
+    built-in default texture), "upload-texture", "upload-mesh", "compute" (a technique's
+    compute stage writes an object's geometry), "frame-uniforms", "draw" (one object into
+    the colour and depth attachments), "clear", "resolve" (MSAA to single-sample),
+    "readback" (colour to the host). ``reads`` and ``writes`` are typed resources
+    (``wgpu_tex.graph.resources``); ``subject`` is what the pass works on: a scene
+    object's index, or a default texture's name. ``needed`` is false when the scene does
+    not need it (a hidden object). Hashable, so plans can be cached by their passes."""
 
     name: str
     kind: str
-    reads: tuple[str, ...] = ()
-    writes: tuple[str, ...] = ()
-    technique: str | None = None
+    reads: tuple = ()
+    writes: tuple = ()
     needed: bool = True
-    params: dict = field(default_factory=dict, compare=False, hash=False)
+    subject: object = None
 
 
 @dataclass
@@ -40,18 +47,27 @@ class Plan:
 
     order: list[Pass]
     culled: dict[str, str]
-    outputs: tuple[str, ...]
+    outputs: tuple
 
     @property
     def names(self) -> list[str]:
         return [p.name for p in self.order]
 
+    def kinds(self) -> list[str]:
+        return [p.kind for p in self.order]
+
+    def find(self, kind: str) -> list[Pass]:
+        """The passes of ``kind``, in execution order."""
+        return [p for p in self.order if p.kind == kind]
+
     def explain(self) -> str:
-        lines = [f"outputs: {', '.join(self.outputs)}", "run:"]
+        lines = [f"outputs: {', '.join(map(describe, self.outputs))}", "run:"]
         for i, p in enumerate(self.order):
-            r = ", ".join(p.reads) or "-"
-            w = ", ".join(p.writes) or "-"
-            lines.append(f"  {i + 1:2d}. {p.name:<24} [{p.kind}] reads {r}; writes {w}")
+            r = ", ".join(map(describe, p.reads)) or "-"
+            w = ", ".join(map(describe, p.writes)) or "-"
+            lines.append(f"  {i + 1:2d}. {p.name:<24} [{p.kind}]")
+            lines.append(f"      reads  {r}")
+            lines.append(f"      writes {w}")
         lines.append("culled:" if self.culled else "culled: none")
         for name, why in self.culled.items():
             lines.append(f"  - {name}: {why}")
@@ -65,6 +81,13 @@ def compile_graph(passes: list[Pass], outputs: tuple[str, ...] | list[str]) -> P
     dup = {n for n in names if names.count(n) > 1}
     if dup:
         raise GraphError(f"pass names must be unique; repeated: {', '.join(sorted(dup))}")
+    typed: dict[str, object] = {}
+    for p in passes:
+        for res in p.reads + p.writes:
+            other = typed.setdefault(name_of(res), res)
+            if other != res:
+                raise GraphError(f"pass {p.name!r} uses {describe(res)}, but another pass "
+                                 f"uses the name for {describe(other)}")
 
     culled: dict[str, str] = {}
     live = []
@@ -81,7 +104,7 @@ def compile_graph(passes: list[Pass], outputs: tuple[str, ...] | list[str]) -> P
 
     for out in outputs:
         if out not in writers:
-            raise GraphError(f"requested output {out!r} is written by no pass")
+            raise GraphError(f"requested output {describe(out)!r} is written by no pass")
 
     # Walk back from the outputs.
     keep: set[str] = set()
@@ -98,7 +121,7 @@ def compile_graph(passes: list[Pass], outputs: tuple[str, ...] | list[str]) -> P
                 for r in w.reads:
                     if r not in writers:
                         raise GraphError(
-                            f"pass {w.name!r} reads {r!r}, which no pass writes")
+                            f"pass {w.name!r} reads {describe(r)!r}, which no pass writes")
                     stack.append(r)
     for p in live:
         if p.name not in keep:

@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BadInputError, GPUError
+from wgpu_tex.errors import BadInputError, GPUError
+from wgpu_tex.gpu import surface
+from wgpu_tex.gpu.surface import SURFACE_FORMATS  # noqa: F401 (re-exported for the tests)
 
 SCREENSHOT_ENV = "WGPU_TEX_SCREENSHOT_DIR"
 # Non-sRGB first: values written are the values shown, as in the offscreen PNGs.
-SURFACE_FORMATS = ("bgra8unorm", "rgba8unorm")
 QT_LIBS = ("PySide6", "PyQt6", "PySide2", "PyQt5")
 COURSE_FILES = {"input.t": "model", "envmap.ppm": "envmap", "tilable.ppm": "texture",
                 "marble.rgb": "volume"}
@@ -34,9 +35,9 @@ COURSE_FALLBACK = {"model": "the built-in torus knot (carve) and sphere (mirror)
 def _own_texture(obj):
     """Give ``obj`` a texture of its own (sharing the default's data) so the viewer's wrap
     and filter keys never change the process-wide default."""
-    from . import techniques
-    from .defaults import default_texture
-    from .textures import Texture
+    from wgpu_tex import techniques
+    from wgpu_tex.techniques import default_texture
+    from wgpu_tex.scene.textures import Texture
     if obj.texture is None:
         base = default_texture(techniques.get(obj.technique).default_texture)
         obj.texture = Texture(base.data, filter=base.filter, wrap=base.wrap,
@@ -73,7 +74,7 @@ class Viewer:
 
     def __init__(self, scene, factories: dict, state, renderer=None, backend="glfw", out=print,
                  explain=False, max_fps=60.0, vsync=True):
-        from .renderer import Renderer
+        from wgpu_tex.gpu.renderer import Renderer
         self.scene = scene
         self.factories = factories
         self.objects: dict = {}
@@ -81,8 +82,6 @@ class Viewer:
         self.renderer = renderer or Renderer()
         self.backend = backend
         self.out = out
-        self.targets_key = None
-        self.targets: dict = {}
         self.format = None
         self.screenshot_pending = 0
         self.screenshots = 0
@@ -120,42 +119,8 @@ class Viewer:
         return loop
 
     def _configure(self) -> str:
-        import wgpu
-        dev = self.renderer.device
-        usage = wgpu.TextureUsage.RENDER_ATTACHMENT | wgpu.TextureUsage.COPY_SRC
-        preferred = self.context.get_preferred_format(self.renderer.gpu.adapter)
-        tried = []
-        for fmt in (*SURFACE_FORMATS, preferred):
-            for use in (usage, wgpu.TextureUsage.RENDER_ATTACHMENT):
-                try:
-                    self.context.configure(device=dev, format=fmt, usage=use)
-                except Exception as exc:
-                    tried.append(f"{fmt}: {exc}")
-                    continue
-                self.can_screenshot = bool(use & wgpu.TextureUsage.COPY_SRC)
-                return fmt
-        raise GPUError("the window surface accepts none of our formats: " + "; ".join(tried))
-
-    def _targets(self, size):
-        """MSAA colour and depth textures the size of the canvas (remade on resize)."""
-        import wgpu
-        from .renderer import DEPTH_FORMAT
-        key = (tuple(size), self.scene.msaa, self.format)
-        if key == self.targets_key:
-            return self.targets
-        w, h = size
-        dev = self.renderer.device
-        U = wgpu.TextureUsage.RENDER_ATTACHMENT
-        t = {"depth": dev.create_texture(size=(w, h, 1), format=DEPTH_FORMAT,
-                                         sample_count=self.scene.msaa, usage=U)}
-        t["depth_view"] = t["depth"].create_view()
-        if self.scene.msaa > 1:
-            t["msaa"] = dev.create_texture(size=(w, h, 1), format=self.format,
-                                           sample_count=self.scene.msaa, usage=U)
-            t["msaa_view"] = t["msaa"].create_view()
-        self.targets, self.targets_key = t, key
-        self.renderer.counters["window_targets_created"] += 1
-        return t
+        fmt, self.can_screenshot = surface.configure(self.context, self.renderer.gpu)
+        return fmt
 
     # -- events ---------------------------------------------------------------------
     def on_key(self, ev):
@@ -200,7 +165,7 @@ class Viewer:
         return f"wgpu-tex: {self.state.technique} | {ms} | {self.renderer.gpu.name}"
 
     def key_map(self) -> str:
-        from .viewer_state import key_help
+        from wgpu_tex.apps.viewer_state import key_help
         return "wgpu-tex viewer keys:\n" + key_help()
 
     def draw(self):
@@ -220,13 +185,9 @@ class Viewer:
         scene = self.scene
         scene.size = (w, h)
         self.state.apply(scene, self.object(self.state.technique))
-        tex = self.context.get_current_texture()
-        view = tex.create_view()
-        t = self._targets((w, h))
-        color, resolve = (t["msaa_view"], view) if scene.msaa > 1 else (view, None)
+        tex, view = surface.current_view(self.context)
         r = self.renderer
-        enc = r.encode(scene, r.plan(scene, readback=False), color, resolve, t["depth_view"], self.format)
-        r.device.queue.submit([enc.finish()])
+        plan = r.render_to(scene, view, self.format)
         # Frame time: the interval between frames while animating (what the user sees),
         # otherwise this draw's encode + submit time.
         if self.state.running and self.frame_start is not None and t0 - self.frame_start < 1.0:
@@ -238,7 +199,7 @@ class Viewer:
         r.counters["window_frames"] += 1
         if self.explain and self.state.technique not in self.explained:
             self.explained.add(self.state.technique)
-            self.out(r.last_plan.explain())
+            self.out(plan.explain())
         while self.screenshot_pending:
             self.screenshot_pending -= 1
             self.save_screenshot(tex, w, h)
@@ -248,17 +209,10 @@ class Viewer:
 
     def read_frame(self, tex, w, h) -> np.ndarray:
         """The canvas texture as uint8 RGBA (H, W, 4), row 0 = top."""
-        data = self.renderer.device.queue.read_texture(
-            {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
-            {"offset": 0, "bytes_per_row": 4 * w, "rows_per_image": h}, (w, h, 1))
-        img = np.frombuffer(data, np.uint8).reshape(h, w, 4).copy()
-        if self.format.startswith("bgra"):
-            img[..., [0, 2]] = img[..., [2, 0]]
-        img[..., 3] = 255
-        return img
+        return surface.read_texture(self.renderer.device, tex, w, h, self.format)
 
     def save_screenshot(self, tex, w, h):
-        from .io import save_image
+        from wgpu_tex.io import save_image
         folder = Path(os.environ.get(SCREENSHOT_ENV) or ".")
         self.screenshots += 1
         path = folder / f"wgpu-tex-{self.screenshots:04d}.png"
@@ -286,8 +240,8 @@ def _printer(text: str):
 
 
 def _state_for(args, technique: str):
-    from .camera import rotation_matrix
-    from .viewer_state import ViewerState
+    from wgpu_tex.scene.camera import rotation_matrix
+    from wgpu_tex.apps.viewer_state import ViewerState
     return ViewerState(technique=technique, rotation=rotation_matrix(*args.rotate), zoom=args.zoom,
                        speed=args.speed, running=args.run,
                        lookup=getattr(args, "lookup", None) or "reflect", light=not args.no_light,
@@ -295,13 +249,13 @@ def _state_for(args, technique: str):
 
 
 def _view_scene(args):
-    from .api import make_scene
+    from wgpu_tex.api import make_scene
     return make_scene([], size=args.size, projection=args.projection, fovy=args.fov, zoom=args.zoom,
                       light=not args.no_light, background=args.background, msaa=args.msaa)
 
 
 def cmd_view(args):
-    from .cli import TECHNIQUES, _object
+    from wgpu_tex.apps.options import TECHNIQUES, object_from_args as _object
     factories = {t: (lambda t=t: _object(args, t)) for t in TECHNIQUES}
     Viewer(_view_scene(args), factories, _state_for(args, args.technique),
            backend=args.backend, out=_printer, explain=args.explain).run()
@@ -326,7 +280,7 @@ def course_inputs(folder, out=_printer) -> dict:
 
 
 def cmd_course(args):
-    from .api import make_object
+    from wgpu_tex.api import make_object
     files = course_inputs(args.folder)
     rot = tuple(args.rotate)
     factories = {
@@ -347,8 +301,8 @@ def _viewer_options(p):
 
 
 def add_commands(sub, add_common, add_technique_options):
-    from .cli import TECHNIQUES
-    from .viewer_state import key_help
+    from wgpu_tex.apps.options import TECHNIQUES
+    from wgpu_tex.apps.viewer_state import key_help
     keys = "keys:\n" + key_help()
     v = sub.add_parser("view", help="open a window with a trackball and the technique menu",
                        description="Show a technique in a window. Drag to rotate, wheel to zoom.",

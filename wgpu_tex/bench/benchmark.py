@@ -106,19 +106,19 @@ class Workload:
 
 
 def _levels(tex) -> list:
-    from .textures import mip_chain
+    from wgpu_tex.scene.textures import mip_chain
     return mip_chain(tex.texels()) if tex.uses_mipmaps() else [tex.texels()]
 
 
 def _bias(obj) -> float:
-    from . import techniques
+    from wgpu_tex import techniques
     return float(techniques.get(obj.technique).constants_for(obj.params).get("LOD_BIAS", 0.0))
 
 
 def knot_for(triangles: int):
     """Torus-knot (positions, triangles) with about ``triangles`` triangles (the default
     knot's segments:sides ratio of 320:24)."""
-    from . import resources
+    from wgpu_tex.scene import procedural as resources
     sides = max(3, int(round(math.sqrt(triangles / (2 * 320 / 24)))))
     segments = max(3, int(round(triangles / (2 * sides))))
     return resources.torus_knot_mesh(segments=segments, sides=sides)
@@ -133,14 +133,15 @@ def torus_segments_for(triangles: int) -> tuple[int, int]:
 def make_workload(technique: str, triangles: int | None = None, model=None) -> Workload:
     """``model``: a mesh path (carve, mirror), or None: the torus knot with ``triangles``
     triangles; the torus technique takes only ``triangles`` (its segment grid)."""
-    from . import geometry, techniques
-    from .api import make_object
-    from .defaults import default_texture
-    from .mesh import Mesh
+    from wgpu_tex.scene import geometry
+    from wgpu_tex import techniques
+    from wgpu_tex.api import make_object
+    from wgpu_tex.techniques import default_texture
+    from wgpu_tex.scene.mesh import Mesh
     tech = techniques.get(technique)
     tex = default_texture(tech.default_texture)
     if technique == "torus":
-        from .techniques.torus import compute_plan
+        from wgpu_tex.techniques.torus import compute_plan
         seg = torus_segments_for(triangles or 65_536)
         obj = make_object("torus", segments=seg)
         plan = compute_plan(obj.params)
@@ -150,7 +151,7 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
                         g.triangles.astype(np.uint32), tex.texels(), _levels(tex), g.uvs.astype(np.float32),
                         g.uvs.astype(np.float32), wrap="repeat", lod_bias=_bias(obj))
     if model is not None:
-        from .io import load_mesh
+        from wgpu_tex.io import load_mesh
         mesh, label = load_mesh(model), Path(model).name
     else:
         pos, tri = knot_for(triangles or 65_536)
@@ -158,7 +159,7 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
     obj = make_object(technique, mesh)
     prep = geometry.prepare_mesh(mesh)
     if technique == "carve":
-        tc = prep.positions_rel * np.float32(prep.carve_scale) + prep.carve_offset
+        tc = prep.positions_rel * np.float32(prep.box_scale) + prep.box_offset
     else:  # the sphere-map normal lookup, t = 1 at the top of the map
         n = prep.normals / np.maximum(np.linalg.norm(prep.normals, axis=1, keepdims=True), 1e-30)
         tc = np.stack([0.5 + 0.5 * n[:, 0], 0.5 - 0.5 * n[:, 1]], 1)
@@ -175,9 +176,9 @@ class Ours:
     name = "ours"
 
     def __init__(self, gpu, wl: Workload, size, msaa, light=True, bare=False):
-        from .api import make_scene
-        from .renderer import Renderer
-        from .scene import SceneObject
+        from wgpu_tex.api import make_scene
+        from wgpu_tex.gpu.renderer import Renderer
+        from wgpu_tex.scene import SceneObject
         self.renderer = Renderer(gpu, timestamps=True)
         obj = wl.obj
         if bare:
@@ -386,7 +387,7 @@ def meta(gpu) -> dict:
 def run(st: Settings, log=print) -> dict:
     """The whole sweep: per technique, image sizes on the real model (torus: a 65,536
     triangle grid), then triangle counts at ``sweep_size``."""
-    from .device import get_gpu
+    from wgpu_tex.gpu.device import get_gpu
     gpu = get_gpu()
     floor_mod = load_floor() if st.floor else None
     model = st.model if st.model is not None else (str(BUNNY) if BUNNY.is_file() else None)
@@ -551,9 +552,9 @@ def rotation_benchmark(technique: str, frames: int = 100, size: int = 512, msaa:
                        step_deg: float = 3.6) -> dict:
     """A ``frames``-frame rotation of the built-in model with per-frame skipping on and
     off (``Renderer(skip_unchanged=False)``), interleaved frame by frame."""
-    from .api import make_object, make_scene
-    from .device import get_gpu
-    from .renderer import Renderer
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.gpu.device import get_gpu
+    from wgpu_tex.gpu.renderer import Renderer
     gpu = get_gpu()
     runs = {}
     for name, skip in (("skip", True), ("no_skip", False)):

@@ -2,8 +2,7 @@
 
 Mirrors the course framework in Python terms: build from an array or a file, then
 ``.linear()/.nearest()``, ``.repeat()/.clamp()/.mirror()/.border(rgb)``. The plain-data part
-(what to sample and how) is separate from :func:`upload`, the only function here that
-calls wgpu.
+(what to sample and how) is separate from its upload, which is ``wgpu_tex.gpu.uploads``'s.
 
 Mipmaps (2D and 3D, box-filtered) and anisotropic filtering (``anisotropy`` > 1, linear
 filtering only, as WebGPU requires all three sampler filters linear for it) are sampler
@@ -22,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import BadInputError
+from wgpu_tex.errors import BadInputError
 
 FILTERS = ("nearest", "linear")
 WRAPS = ("repeat", "clamp", "mirror", "border")
@@ -188,13 +187,13 @@ def Texture3D(data, **kw) -> Texture:
 
 def texture_from_file(path, **kw) -> Texture:
     """A 2D texture from an image file (PPM, PNG, JPEG, ...)."""
-    from .io import load_image
+    from wgpu_tex.io import load_image
     return Texture2D(load_image(path), label=str(path), **kw)
 
 
 def volume_from_file(path, size=None, **kw) -> Texture:
     """A 3D texture from a headerless raw RGB volume."""
-    from .io import load_volume
+    from wgpu_tex.io import load_volume
     return Texture3D(load_volume(path, size), label=str(path), **kw)
 
 
@@ -228,34 +227,3 @@ def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
                 cur = np.moveaxis(np.tensordot(w, cur, axes=([1], [ax])), 0, ax)
         levels.append(np.ascontiguousarray(np.round(cur).astype(np.uint8)))
     return levels
-
-
-def upload(device, tex: Texture, limits: dict | None = None):
-    """Create the GPU texture for ``tex`` and write its texels; returns (texture, nbytes)."""
-    import wgpu
-    texels = tex.texels()
-    if tex.dimension == "3d":
-        d, h, w = texels.shape[:3]
-        limit = (limits or {}).get("max-texture-dimension-3d", 2048)
-        dim = "3d"
-    else:
-        (h, w), d = texels.shape[:2], 1
-        limit = (limits or {}).get("max-texture-dimension-2d", 8192)
-        dim = "2d"
-    if max(w, h, d) > limit:
-        raise BadInputError(f"texture {tex.label!r} is {w}x{h}x{d}, over this device's "
-                            f"{dim} limit of {limit} texels per side")
-    levels = mip_chain(texels) if tex.uses_mipmaps() else [texels]
-    gtex = device.create_texture(
-        label=tex.label, size=(w, h, d), dimension=dim, format="rgba8unorm",
-        mip_level_count=len(levels),
-        usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
-    nbytes = 0
-    for level, img in enumerate(levels):
-        lw, lh = img.shape[-2], img.shape[-3]
-        ld = img.shape[0] if img.ndim == 4 else 1
-        device.queue.write_texture(
-            {"texture": gtex, "mip_level": level, "origin": (0, 0, 0)}, img,
-            {"offset": 0, "bytes_per_row": 4 * lw, "rows_per_image": lh}, (lw, lh, ld))
-        nbytes += img.nbytes
-    return gtex, nbytes

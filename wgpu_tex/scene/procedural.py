@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BadInputError
+from wgpu_tex.errors import BadInputError
 
 # ----------------------------------------------------------------------------- noise
 

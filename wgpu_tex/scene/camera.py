@@ -10,11 +10,12 @@ Conventions, fixed once for the GPU path and the CPU reference alike:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import BadInputError
+from wgpu_tex.errors import BadInputError
 
 
 def rotation_matrix(rx: float = 0.0, ry: float = 0.0, rz: float = 0.0) -> np.ndarray:
@@ -153,6 +154,20 @@ class Camera:
         d = b - a
         d /= np.linalg.norm(d, axis=-1, keepdims=True)
         return a, d
+
+
+def pixels_per_unit(camera, height: int, centre=(0.0, 0.0, 0.0), radius: float = 0.0) -> float:
+    """Screen pixels per world unit for an object of bounding ``radius`` at ``centre``
+    seen by ``camera`` in an image ``height`` pixels
+    tall: for perspective H / (2 z tan(fovy / 2)) at the nearest depth z the object can
+    reach (its centre's distance minus ``radius``, at least the near plane), for ortho
+    H / (2 half-height)."""
+    if camera.projection == "ortho":
+        return height / (2.0 * camera.frame_radius * camera.margin / camera.zoom)
+    c = np.asarray(centre, dtype=np.float64)
+    z = float(np.linalg.norm(camera.eye - c)) - float(radius)
+    z = max(z, camera.near_far()[0])
+    return height / (2.0 * z * math.tan(math.radians(camera.fovy) / 2.0))
 
 
 def pixel_ndc(width: int, height: int):

@@ -1,0 +1,236 @@
+"""Runs a compiled plan: one step per pass kind, in the plan's order, on one encoder.
+
+Each pass kind of ``wgpu_tex.graph`` has a step here. Queue work (texture and mesh
+uploads, uniform writes) happens as its pass runs; encoder work (compute passes, the
+render pass, resolve, the readback copy) is recorded in order and submitted once at the
+end, after which the readback maps its buffer. Consecutive draws into the same
+attachments share one wgpu render pass: the first clears, and a resolve pass that reads
+its colour attachment becomes that render pass's resolve target (WebGPU resolves at the
+end of a render pass); the depth is kept only if a later pass reads it. Nothing here
+names a technique: the techniques' data (``wgpu_tex.techniques``) says what to bind.
+"""
+from __future__ import annotations
+
+from wgpu_tex import techniques
+from wgpu_tex.errors import BadInputError, GPUError
+from wgpu_tex.gpu import uniforms
+from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image
+from wgpu_tex.scene import geometry
+
+DRAW_SLOT, COMPUTE_SLOT = 0, 1    # PassTimer slots
+RENDER_KINDS = ("draw", "clear")  # recorded into the open render pass
+QUEUE_KINDS = ("make-texture", "upload-texture", "upload-mesh", "frame-uniforms")
+
+
+class FrameRun:
+    """The state of one plan's execution: the encoder, the open render pass, the
+    textures the passes produced (by resource name), and the outputs."""
+
+    def __init__(self, renderer, plan, scene, view, external: dict):
+        self.r = renderer
+        self.plan, self.scene, self.view = plan, scene, view
+        self.external = external
+        self.encoder = renderer.device.create_command_encoder()
+        self.textures: dict[str, object] = {}
+        self.render_pass = None
+        self.pass_writes = None
+        self.resolved: set = set()
+        self.cleared: set = set()
+        self.timed: list[int] = []
+        self.timestamps = renderer.timer is not None and bool(plan.find("readback"))
+        self.readback = None
+        self.outputs: dict[str, object] = {}
+
+    def view_of(self, attachment):
+        if attachment.name in self.external:
+            return self.external[attachment.name]
+        return self.r.targets.texture(attachment)[1]
+
+    def end_render_pass(self):
+        if self.render_pass is not None:
+            self.render_pass.end()
+            self.render_pass = self.pass_writes = None
+
+
+STEPS = {}
+
+
+def step(kind: str):
+    def register(fn):
+        STEPS[kind] = fn
+        return fn
+    return register
+
+
+def execute(renderer, plan, scene, view, external: dict | None = None) -> dict:
+    """Run ``plan`` for ``scene`` seen as ``view``; returns the host outputs by name.
+    ``external`` maps attachment names to views supplied by the caller (a window)."""
+    run = FrameRun(renderer, plan, scene, view, dict(external or {}))
+    for index, p in enumerate(plan.order):
+        fn = STEPS.get(p.kind)
+        if fn is None:
+            raise GPUError(f"pass {p.name!r} has kind {p.kind!r}, which no executor step runs")
+        if p.kind not in RENDER_KINDS and p.kind not in QUEUE_KINDS:
+            run.end_render_pass()
+        fn(run, p, index)
+    run.end_render_pass()
+    if run.readback is not None and run.timed:
+        buf, row, image = run.readback
+        for slot in run.timed:
+            renderer.timer.resolve(run.encoder, slot)
+            renderer.timer.copy(run.encoder, slot, buf, row * image.size[1])
+    renderer.device.queue.submit([run.encoder.finish()])
+    if run.readback is not None:
+        _map_readback(run)
+    return run.outputs
+
+
+def _map_readback(run):
+    buf, row, image = run.readback
+    img, mem = read_image(buf, row, image)
+    if run.timed:
+        passes = run.r.timer.read(mem, row * image.size[1], run.timed)
+        run.r.last_gpu_passes = passes
+        run.r.last_gpu_ms = sum(passes.values())
+    buf.unmap()
+    run.outputs[image.name] = img
+
+
+# -- queue work ---------------------------------------------------------------------
+@step("make-texture")
+def _make_texture(run, p, index):
+    run.textures[p.writes[0].name] = run.r.texture_state(techniques.default_texture(p.subject))
+
+
+@step("upload-texture")
+def _upload_texture(run, p, index):
+    run.textures[p.writes[0].name] = run.r.texture_state(run.scene.objects[p.subject].texture)
+
+
+@step("upload-mesh")
+def _upload_mesh(run, p, index):
+    obj = run.scene.objects[p.subject]
+    if obj.mesh is None:
+        raise BadInputError(f"object {p.subject} ({obj.technique}) has no mesh")
+    run.r.mesh_geometry(obj.mesh, geometry.prepared(obj.mesh), run.r.object_state(obj))
+
+
+@step("frame-uniforms")
+def _frame_uniforms(run, p, index):
+    run.r.write_uniform(run.r.frame_uniforms,
+                        uniforms.frame_bytes(run.view.camera, run.scene.light), "frame")
+
+
+# -- encoder work -------------------------------------------------------------------
+@step("compute")
+def _compute(run, p, index):
+    """The object's compute stage, sized for this view; skipped when the geometry it
+    would make is what the object's buffers hold."""
+    obj = run.scene.objects[p.subject]
+    stage = techniques.get(obj.technique).compute
+    st = run.r.object_state(obj)
+    dispatch = stage.plan(obj.params, run.r.device.limits,
+                          run.view.objects[p.subject].pixels_per_unit)
+    if st.geometry_key == ("compute", dispatch.key):
+        return
+    slot = COMPUTE_SLOT if run.timestamps else None
+    run.r.encode_compute(run.encoder, stage, dispatch, st, slot)
+    if slot is not None:
+        run.timed.append(slot)
+
+
+def _render_pass(run, p, index):
+    """The render pass ``p`` records into: the open one if it has ``p``'s attachments,
+    else a new one (clearing what this frame has not drawn into yet)."""
+    if run.render_pass is not None and run.pass_writes == p.writes:
+        return run.render_pass
+    run.end_render_pass()
+    color, depth = p.writes
+    resolve = next((q for q in run.plan.find("resolve") if q.reads[0] == color), None)
+    later = run.plan.order[index + 1:]
+    keep_depth = any(depth in q.reads and q.writes != p.writes for q in later)
+    attach = {"view": run.view_of(color),
+              "resolve_target": run.view_of(resolve.writes[0]) if resolve else None,
+              "clear_value": (*run.scene.background, 1.0),
+              "load_op": "load" if color in run.cleared else "clear", "store_op": "store"}
+    depth_attach = {"view": run.view_of(depth), "depth_clear_value": 1.0,
+                    "depth_load_op": "load" if depth in run.cleared else "clear",
+                    "depth_store_op": "store" if keep_depth else "discard"}
+    timing = {}
+    if run.timestamps and DRAW_SLOT not in run.timed:
+        timing = {"timestamp_writes": run.r.timer.writes(DRAW_SLOT)}
+        run.timed.insert(0, DRAW_SLOT)
+    run.render_pass = run.encoder.begin_render_pass(
+        color_attachments=[attach], depth_stencil_attachment=depth_attach, **timing)
+    run.pass_writes = p.writes
+    run.cleared.update((color, depth))
+    if resolve is not None:
+        run.resolved.add(resolve.name)
+    run.r.counters["passes_encoded"] += 1
+    return run.render_pass
+
+
+@step("clear")
+def _clear(run, p, index):
+    _render_pass(run, p, index)
+
+
+@step("draw")
+def _draw(run, p, index):
+    r, scene, cam = run.r, run.scene, run.view.camera
+    obj = scene.objects[p.subject]
+    tech = techniques.get(obj.technique)
+    st = r.object_state(obj)
+    rp = _render_pass(run, p, index)
+    rp.set_bind_group(0, r.frame_uniforms.bind_group)
+    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, cam, scene.light),
+                    "object")
+    texture = next(res for res in p.reads if res.name in run.textures)
+    constants = tech.constants_for(obj.params)
+    if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
+        constants["LIGHTING"] = 1 if scene.light.enabled else 0
+        constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
+    color = p.writes[0]
+    rp.set_pipeline(r.pipeline(tech, color.samples, constants, color.format,
+                               tech.entry_points_for(obj.params)))
+    rp.set_bind_group(1, run.textures[texture.name].bind_group)
+    rp.set_bind_group(2, st.uniform.bind_group)
+    for loc, attr in enumerate(tech.attributes):
+        if attr not in st.buffers:
+            raise BadInputError(f"the {tech.name} technique needs per-vertex {attr}s, "
+                                f"which object {p.subject} lacks")
+        rp.set_vertex_buffer(loc, st.buffers[attr])
+    rp.set_index_buffer(st.buffers["index"], "uint32")
+    rp.draw_indexed(st.index_count)
+    r.counters["draws"] += 1
+
+
+@step("resolve")
+def _resolve(run, p, index):
+    """Done by the render pass that drew the source, if it did; else a render pass that
+    only loads the samples and resolves them."""
+    if p.name in run.resolved:
+        return
+    src, dst = p.reads[0], p.writes[0]
+    rp = run.encoder.begin_render_pass(color_attachments=[{
+        "view": run.view_of(src), "resolve_target": run.view_of(dst),
+        "load_op": "load", "store_op": "store"}])
+    rp.end()
+    run.r.counters["passes_encoded"] += 1
+
+
+@step("readback")
+def _readback(run, p, index):
+    color, image = p.reads[0], p.writes[0]
+    if color.name in run.external:
+        raise GPUError(f"pass {p.name!r} cannot read back the caller's {color.name}")
+    tex = run.r.targets.texture(color)[0]
+    buf, row = run.r.targets.readback(image, run.r.timer is not None)
+    w, h = image.size
+    run.encoder.copy_texture_to_buffer(
+        {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
+        {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": h}, (w, h, 1))
+    run.readback = (buf, row, image)
+
+
+assert TIMESTAMP_BYTES >= 16 * 2  # two timed slots of (begin, end) u64 pairs fit

@@ -1,0 +1,399 @@
+"""The renderer: the GPU state that outlives a frame, and the entry points of a frame.
+
+``render(scene)`` (offscreen, image returned) and ``render_to(scene, view, format)`` (a
+window's texture) take the same path: the view step (``wgpu_tex.scene.view``), the
+frame's passes (``wgpu_tex.graph.frame``), the compiled plan (cached by the passes), and
+``wgpu_tex.gpu.executor`` running it. This class owns what the passes reuse across
+frames, keyed by what defines each thing: shader modules, pipelines, samplers, bind
+group layouts, uploaded textures (by texture version), per-object geometry and uniform
+buffers (weakly keyed by their object), the attachments and readback buffer
+(``targets``), and the GPU timer. ``counters`` records the work done so tests and
+benchmarks can read it.
+
+Benchmark hooks: ``Renderer(timestamps=True)`` times the render pass (and a compute pass)
+of ``render()`` on the GPU (``last_gpu_ms``, ``last_gpu_passes``);
+``Renderer(skip_unchanged=False)`` turns per-frame skipping off (every frame re-uploads,
+recomputes, rewrites and rebinds) for comparison.
+"""
+from __future__ import annotations
+
+import collections
+import functools
+import weakref
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from wgpu_tex.errors import BadInputError, GPUError
+from wgpu_tex.graph import Plan, compile_graph
+from wgpu_tex.graph.frame import DEPTH_FORMAT, Output, frame_passes
+from wgpu_tex.gpu import executor
+from wgpu_tex.gpu.device import get_gpu
+from wgpu_tex.gpu.shaders import shader_source, wgsl_dir  # noqa: F401 (re-exported)
+from wgpu_tex.gpu.targets import PIXEL, Targets
+from wgpu_tex.gpu.timers import PassTimer
+from wgpu_tex.gpu.uploads import upload
+from wgpu_tex.scene.view import FrameView, frame_view
+from wgpu_tex.techniques import ATTRIBUTE_FORMATS
+
+COLOR_FORMAT = "rgba8unorm"
+FLOAT_FORMAT = "rgba32float"   # render(scene, FLOAT_FORMAT): unclamped output, NaN/Inf visible
+PLAN_CACHE_SIZE = 64
+
+
+@dataclass
+class UniformSlot:
+    """A uniform buffer, its bind group, and the bytes last written to it."""
+
+    buffer: object = None
+    bind_group: object = None
+    data: bytes = b""
+
+
+@dataclass
+class ObjectState:
+    """GPU state of one scene object, kept across frames."""
+
+    geometry_key: tuple | None = None               # what the buffers were made from
+    buffers: dict = field(default_factory=dict)     # attribute name / "index" -> GPUBuffer
+    index_count: int = 0
+    unit_box: np.ndarray = field(default_factory=lambda: np.array([0, 0, 0, 1], np.float32))
+    uniform: UniformSlot = field(default_factory=UniformSlot)   # common.wgsl's Object
+
+
+@dataclass
+class TextureState:
+    version: int
+    texture: object
+    bind_group: object
+    sampler_key: tuple
+
+
+def _gpu_faults(method):
+    """Turn wgpu's errors from a lost device (or GPU memory running out) into GPUError
+    with a one-line message; other wgpu errors are bugs and propagate unchanged."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        import wgpu
+        try:
+            return method(self, *args, **kwargs)
+        except wgpu.GPUError as exc:
+            msg = " ".join(str(exc).split())
+            if isinstance(exc, wgpu.GPUOutOfMemoryError):
+                raise GPUError(f"GPU out of memory: {msg}") from None
+            if "lost" in msg.lower():
+                raise GPUError(f"GPU device lost, no further rendering is possible on it "
+                               f"({msg})") from None
+            raise
+    return wrapper
+
+
+class Renderer:
+    """Renders :class:`~wgpu_tex.scene.Scene` objects offscreen (``render``) or into a
+    window's texture (``render_to``).
+
+    ``timestamps``: time the GPU passes of ``render()`` (when the device has the
+    timestamp-query feature); ``skip_unchanged=False``: redo all per-frame work."""
+
+    def __init__(self, gpu=None, *, timestamps: bool = False, skip_unchanged: bool = True):
+        self.gpu = gpu or get_gpu()
+        self.device = self.gpu.device
+        self.counters = collections.Counter()
+        self._shaders: dict[tuple, object] = {}
+        self._pipelines: dict[tuple, object] = {}
+        self._samplers: dict[tuple, object] = {}
+        # keyed weakly by the Texture / SceneObject: a state (and its GPU objects) goes
+        # when its object does, so building new objects every frame does not leak
+        self._textures: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._objects: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self.targets = Targets(self.device, self.counters)
+        self.frame_uniforms = UniformSlot()   # common.wgsl's Frame
+        self._layouts = self._make_layouts()
+        self.last_plan: Plan | None = None
+        self.last_view: FrameView | None = None
+        self.skip_unchanged = bool(skip_unchanged)
+        self._plans: OrderedDict = OrderedDict()
+        self.timer = (PassTimer(self.device)
+                      if timestamps and "timestamp-query" in self.device.features else None)
+        self.last_gpu_ms: float | None = None          # GPU time of the last render()
+        self.last_gpu_passes: dict[str, float] = {}    # per pass, ms
+
+    @property
+    def last_camera(self):
+        return self.last_view.camera if self.last_view else None
+
+    # -- layouts, shaders, pipelines ----------------------------------------------
+    def _make_layouts(self) -> dict:
+        import wgpu
+        S = wgpu.ShaderStage
+        dev = self.device
+        uniform = {"type": "uniform"}
+        frame = dev.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
+        obj = dev.create_bind_group_layout(entries=[
+            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
+        tex = {}
+        for dim in ("2d", "3d"):
+            tex[dim] = dev.create_bind_group_layout(entries=[
+                {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform},
+                {"binding": 1, "visibility": S.FRAGMENT,
+                 "texture": {"sample_type": "float", "view_dimension": dim}},
+                {"binding": 2, "visibility": S.FRAGMENT, "sampler": {"type": "filtering"}}])
+        pl = {dim: dev.create_pipeline_layout(bind_group_layouts=[frame, tex[dim], obj])
+              for dim in ("2d", "3d")}
+        return {"frame": frame, "object": obj, "texture": tex, "pipeline": pl}
+
+    def shader_module(self, name: str, with_common: bool = True):
+        key = (name, with_common)
+        if key not in self._shaders:
+            src, offset = shader_source(name, with_common)
+            try:
+                self._shaders[key] = self.device.create_shader_module(label=name, code=src)
+            except Exception as exc:  # naga's message names the line in the joined source
+                note = (f" (line numbers count common.wgsl's {offset} lines first)"
+                        if offset else "")
+                raise GPUError(f"WGSL {name} failed to compile{note}:\n{exc}") from None
+            self.counters["shader_modules"] += 1
+        return self._shaders[key]
+
+    def pipeline(self, tech, msaa: int, constants: dict, color_format: str = COLOR_FORMAT,
+                 entry_points=("vs_main", "fs_main")):
+        """The render pipeline of ``tech`` for these samples, constants, colour format
+        and entry points (built once, then cached by exactly those)."""
+        key = (tech.name, tech.shader, msaa, tuple(sorted(constants.items())), color_format,
+               tuple(entry_points))
+        if key in self._pipelines:
+            return self._pipelines[key]
+        module = self.shader_module(tech.shader)
+        buffers = []
+        for loc, attr in enumerate(tech.attributes):
+            fmt, stride = ATTRIBUTE_FORMATS[attr]
+            buffers.append({"array_stride": stride, "step_mode": "vertex",
+                            "attributes": [{"format": fmt, "offset": 0, "shader_location": loc}]})
+        vertex = {"module": module, "entry_point": entry_points[0], "buffers": buffers}
+        fragment = {"module": module, "entry_point": entry_points[1],
+                    "targets": [{"format": color_format}]}
+        if constants:
+            vertex["constants"] = dict(constants)
+            fragment["constants"] = dict(constants)
+        try:
+            pipe = self.device.create_render_pipeline(
+                label=f"{tech.name} pipeline",
+                layout=self._layouts["pipeline"][tech.texture.dimension],
+                vertex=vertex,
+                primitive={"topology": "triangle-list", "cull_mode": "none", "front_face": "ccw"},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                               "depth_compare": "less"},
+                multisample={"count": msaa},
+                fragment=fragment)
+        except Exception as exc:
+            raise GPUError(f"could not build the {tech.name} pipeline: {exc}") from None
+        self._pipelines[key] = pipe
+        self.counters["pipelines_created"] += 1
+        self.counters[f"pipelines_created.{tech.name}"] += 1
+        return pipe
+
+    def compute_pipeline(self, stage):
+        key = ("compute", stage.shader, stage.entry_point)
+        if key not in self._pipelines:
+            module = self.shader_module(stage.shader, with_common=False)
+            self._pipelines[key] = self.device.create_compute_pipeline(
+                label=stage.shader, layout="auto",
+                compute={"module": module, "entry_point": stage.entry_point})
+            self.counters["pipelines_created"] += 1
+            self.counters[f"pipelines_created.{stage.shader}"] += 1
+        return self._pipelines[key]
+
+    def sampler(self, tex):
+        key = tex.sampler_key()
+        if key not in self._samplers:
+            self._samplers[key] = self.device.create_sampler(**tex.sampler_descriptor())
+        return self._samplers[key]
+
+    # -- resources ------------------------------------------------------------------
+    def buffer(self, data: np.ndarray, usage):
+        import wgpu
+        data = np.ascontiguousarray(data)
+        buf = self.device.create_buffer_with_data(data=data, usage=usage | wgpu.BufferUsage.COPY_DST)
+        self.counters["bytes_uploaded"] += data.nbytes
+        return buf
+
+    def texture_state(self, tex) -> TextureState:
+        """Upload ``tex`` if it is new or changed; rebuild its bind group only then."""
+        import wgpu
+        st = self._textures.get(tex)
+        if st is not None and st.version == tex.version and st.sampler_key == tex.sampler_key():
+            return st
+        if st is None or st.version != tex.version:
+            gtex, nbytes = upload(self.device, tex, dict(self.device.limits))
+            self.counters["bytes_uploaded"] += nbytes
+            self.counters["texture_uploads"] += 1
+        else:
+            gtex = st.texture
+        scale, offset = tex.coord_transform()
+        params = np.zeros(8, np.float32)
+        params[:3], params[4:7] = scale, offset
+        pbuf = self.buffer(params, wgpu.BufferUsage.UNIFORM)
+        bg = self.device.create_bind_group(
+            layout=self._layouts["texture"][tex.dimension],
+            entries=[{"binding": 0, "resource": {"buffer": pbuf}},
+                     {"binding": 1, "resource": gtex.create_view()},
+                     {"binding": 2, "resource": self.sampler(tex)}])
+        self.counters["bind_groups_created"] += 1
+        st = TextureState(tex.version, gtex, bg, tex.sampler_key())
+        self._textures[tex] = st
+        return st
+
+    def mesh_geometry(self, mesh, prep, st: ObjectState) -> bool:
+        """Upload the prepared arrays of ``mesh`` into ``st``'s buffers unless they hold
+        this mesh already; True if they were uploaded."""
+        import wgpu
+        key = ("mesh", mesh)
+        if st.geometry_key == key:
+            return False
+        V = wgpu.BufferUsage.VERTEX
+        st.buffers = {"position": self.buffer(prep.positions_rel, V),
+                      "normal": self.buffer(prep.normals, V),
+                      "index": self.buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
+        if prep.uvs is not None:
+            st.buffers["uv"] = self.buffer(prep.uvs, V)
+        st.index_count = prep.triangles.size
+        st.unit_box = np.array([*prep.box_offset, prep.box_scale], np.float32)
+        st.geometry_key = key
+        return True
+
+    def encode_compute(self, enc, stage, dispatch, st: ObjectState, timer_slot=None):
+        """Record ``stage`` writing fresh output buffers of ``dispatch``'s sizes into ``st``."""
+        import wgpu
+        B = wgpu.BufferUsage
+        st.buffers = {
+            name: self.device.create_buffer(
+                label=name, size=dispatch.buffer_bytes[name],
+                usage=(B.INDEX if name == "index" else B.VERTEX) | B.STORAGE | B.COPY_SRC)
+            for name in stage.outputs}
+        params = self.buffer(dispatch.uniform, B.UNIFORM)
+        pipe = self.compute_pipeline(stage)
+        entries = [{"binding": 0, "resource": {"buffer": params}}]
+        entries += [{"binding": k + 1, "resource": {"buffer": st.buffers[name]}}
+                    for k, name in enumerate(stage.outputs)]
+        bg = self.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=entries)
+        timing = {"timestamp_writes": self.timer.writes(timer_slot)} if timer_slot is not None else {}
+        cp = enc.begin_compute_pass(**timing)
+        cp.set_pipeline(pipe)
+        cp.set_bind_group(0, bg)
+        cp.dispatch_workgroups(*dispatch.workgroups)
+        cp.end()
+        self.counters["compute_passes"] += 1
+        self.counters["passes_encoded"] += 1
+        st.index_count = dispatch.index_count
+        st.unit_box = np.array([0, 0, 0, 1], np.float32)
+        st.geometry_key = ("compute", dispatch.key)
+
+    @_gpu_faults
+    def generate_geometry(self, obj) -> ObjectState:
+        """Run ``obj``'s compute stage into fresh buffers, not cached (export, tests)."""
+        from wgpu_tex import techniques
+        stage = techniques.get(obj.technique).compute
+        if stage is None:
+            raise BadInputError(f"the {obj.technique} technique has no compute stage")
+        st = ObjectState()
+        enc = self.device.create_command_encoder()
+        self.encode_compute(enc, stage, stage.plan(obj.params, self.device.limits, None), st)
+        self.device.queue.submit([enc.finish()])
+        return st
+
+    @_gpu_faults
+    def read_buffer(self, buf, dtype=np.uint8) -> np.ndarray:
+        """A copy of a GPU buffer (created with COPY_SRC) as a flat ``dtype`` array."""
+        data = self.device.queue.read_buffer(buf)
+        self.counters["bytes_read_back"] += buf.size
+        return np.frombuffer(data, dtype=dtype).copy()
+
+    def object_state(self, obj) -> ObjectState:
+        st = self._objects.get(obj)
+        if st is None:
+            st = ObjectState()
+            self._objects[obj] = st
+        return st
+
+    def write_uniform(self, slot: UniformSlot, data: bytes, layout: str):
+        """Create ``slot``'s buffer and bind group on first use; write ``data`` only when
+        it differs from what the buffer holds."""
+        import wgpu
+        if slot.buffer is None:
+            slot.buffer = self.device.create_buffer(
+                size=len(data), usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+            slot.bind_group = self.device.create_bind_group(
+                layout=self._layouts[layout], entries=[{"binding": 0, "resource": {"buffer": slot.buffer}}])
+            self.counters["bind_groups_created"] += 1
+        if data != slot.data:
+            self.device.queue.write_buffer(slot.buffer, 0, data)
+            slot.data = data
+            self.counters["uniform_writes"] += 1
+            self.counters["bytes_uploaded"] += len(data)
+
+    # -- plans ------------------------------------------------------------------------
+    def plan(self, scene, output: Output = Output()) -> Plan:
+        """The compiled plan of a frame of ``scene``, cached by its passes (a frame whose
+        scene structure, size and output did not change reuses it)."""
+        passes, outputs = frame_passes(scene, output)
+        key = (tuple(passes), outputs)
+        plan = self._plans.get(key) if self.skip_unchanged else None
+        if plan is None:
+            plan = compile_graph(passes, outputs)
+            self._plans[key] = plan
+            while len(self._plans) > PLAN_CACHE_SIZE:
+                self._plans.popitem(last=False)
+            self.counters["plans_compiled"] += 1
+        else:
+            self._plans.move_to_end(key)
+        return plan
+
+    def _forget_frame_state(self):
+        """For ``skip_unchanged=False``: drop the per-frame caches so this frame re-uploads
+        textures and meshes, reruns compute stages, rewrites uniforms and rebuilds bind
+        groups. Pipelines, shader modules and samplers stay (they are build-time state)."""
+        self._textures.clear()
+        for st in self._objects.values():
+            st.geometry_key = None
+            st.uniform = UniformSlot()
+        self.frame_uniforms = UniformSlot()
+
+    # -- a frame ------------------------------------------------------------------------
+    def _frame(self, scene, output: Output, external: dict):
+        if not self.skip_unchanged:
+            self._forget_frame_state()
+        view = frame_view(scene)
+        plan = self.plan(scene, output)
+        self.last_plan, self.last_view = plan, view
+        return executor.execute(self, plan, scene, view, external)
+
+    @_gpu_faults
+    def render(self, scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
+        """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
+        ``color_format=FLOAT_FORMAT`` (msaa 1 only): float32, the shaders' unclamped output."""
+        if color_format not in PIXEL or (color_format != COLOR_FORMAT and scene.msaa != 1):
+            raise BadInputError(f"render target {color_format!r} with msaa {scene.msaa}: use "
+                                f"{COLOR_FORMAT}, or {FLOAT_FORMAT} with msaa 1")
+        outputs = self._frame(scene, Output(color_format, readback=True), {})
+        self.counters["frames"] += 1
+        return outputs["image"]
+
+    @_gpu_faults
+    def render_to(self, scene, color_view, color_format: str) -> Plan:
+        """Render ``scene`` into ``color_view`` (a window's current texture, of
+        ``color_format``); nothing is read back. Returns the plan it ran."""
+        self._frame(scene, Output(color_format, readback=False), {"color": color_view})
+        return self.last_plan
+
+
+_default_renderer: Renderer | None = None
+
+
+def default_renderer() -> Renderer:
+    """The process-wide renderer of the API and the command line (made on first use)."""
+    global _default_renderer
+    if _default_renderer is None:
+        _default_renderer = Renderer()
+    return _default_renderer

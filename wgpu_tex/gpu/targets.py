@@ -1,0 +1,77 @@
+"""The attachments a plan renders into and the buffer its image is read back through.
+
+:class:`Targets` creates a GPU texture for each :class:`~wgpu_tex.graph.Attachment` a plan
+names, and keeps it while the next frame asks for the same one (a changed size, format or
+sample count replaces it); a colour attachment supplied from outside (a window's current
+texture) is used as given. The readback buffer is sized for the host image, rows padded
+to 256 bytes, plus room for the GPU timestamps copied next to it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from wgpu_tex.errors import BadInputError
+
+# bytes per pixel and numpy dtype of the colour formats an image can be read back from
+PIXEL = {"rgba8unorm": (4, np.uint8), "rgba32float": (16, np.float32)}
+TIMESTAMP_BYTES = 256
+
+
+class Targets:
+    def __init__(self, device, counters):
+        self.device = device
+        self.counters = counters
+        self._textures: dict[str, tuple] = {}    # name -> (attachment, texture, view)
+        self._readback = None                     # (key, buffer, row_bytes)
+
+    def texture(self, att):
+        """(GPU texture, view) for attachment ``att``, created when new or changed."""
+        have = self._textures.get(att.name)
+        if have is not None and have[0] == att:
+            return have[1], have[2]
+        import wgpu
+        w, h = att.size
+        lim = self.device.limits.get("max-texture-dimension-2d", 8192)
+        if max(w, h) > lim:
+            raise BadInputError(f"image size {w}x{h} is over this device's limit of {lim} "
+                                "pixels per side")
+        U = wgpu.TextureUsage
+        usage = U.RENDER_ATTACHMENT | (U.COPY_SRC if att.samples == 1 else 0)
+        tex = self.device.create_texture(label=att.name, size=(w, h, 1), format=att.format,
+                                         sample_count=att.samples, usage=usage)
+        view = tex.create_view()
+        self._textures[att.name] = (att, tex, view)
+        self.counters["targets_created"] += 1
+        return tex, view
+
+    def readback(self, image, timestamps: bool):
+        """(buffer, bytes per row) to copy host image ``image`` through."""
+        import wgpu
+        bpp = PIXEL[image.format][0]
+        w, h = image.size
+        row = (bpp * w + 255) // 256 * 256
+        key = (image, timestamps)
+        if self._readback is None or self._readback[0] != key:
+            size = row * h + (TIMESTAMP_BYTES if timestamps else 0)
+            buf = self.device.create_buffer(
+                label="readback", size=size,
+                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+            self._readback = (key, buf, row)
+        return self._readback[1], self._readback[2]
+
+    def clear(self):
+        self._textures.clear()
+        self._readback = None
+
+
+def read_image(buf, row_bytes: int, image) -> tuple[np.ndarray, memoryview]:
+    """Map ``buf`` and copy host image ``image`` out of it: ((H, W, 4) array, the mapped
+    memory for any timestamps behind the image). The caller unmaps ``buf``."""
+    w, h = image.size
+    bpp, dtype = PIXEL[image.format]
+    buf.map_sync(1)  # MapMode.READ
+    mem = buf.read_mapped(copy=False)  # a view of the mapping: one copy below
+    raw = np.frombuffer(mem, np.uint8, row_bytes * h).reshape(h, row_bytes)
+    img = raw[:, :bpp * w].copy().view(dtype).reshape(h, w, 4)
+    del raw  # no array may point into the mapping once it is unmapped
+    return img, mem

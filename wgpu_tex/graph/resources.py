@@ -1,0 +1,80 @@
+"""The typed resources a frame's passes read and write (plain, hashable data).
+
+A resource is named (the name is unique within a frame) and says what it is: a render
+attachment with its format, size and sample count, an object's geometry (vertex and index
+buffers), a texture sampled by draws with its dimension, the frame's uniform block, or the
+image read back to the host. The graph compares resources by value; ``describe()`` is what
+``--explain`` prints.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """A texture rendered into: colour or depth, ``samples`` > 1 for MSAA."""
+
+    name: str
+    format: str
+    size: tuple
+    samples: int = 1
+
+    def describe(self) -> str:
+        w, h = self.size
+        ms = f" x{self.samples}" if self.samples > 1 else ""
+        return f"{self.name} ({self.format} {w}x{h}{ms})"
+
+
+@dataclass(frozen=True)
+class SampledTexture:
+    """A texture read by draws through a sampler."""
+
+    name: str
+    dimension: str          # "2d" or "3d"
+
+    def describe(self) -> str:
+        return f"{self.name} ({self.dimension} texture)"
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """One object's vertex buffers (by attribute) and its index buffer."""
+
+    name: str
+    attributes: tuple = ()
+
+    def describe(self) -> str:
+        return f"{self.name} ({'+'.join(self.attributes)} + index buffers)"
+
+
+@dataclass(frozen=True)
+class FrameUniforms:
+    """The frame's uniform block (camera and light: ``common.wgsl``'s ``Frame``)."""
+
+    name: str = "frame"
+
+    def describe(self) -> str:
+        return f"{self.name} (uniform buffer)"
+
+
+@dataclass(frozen=True)
+class HostImage:
+    """Pixels copied back to the host: an (H, W, 4) array of ``dtype``."""
+
+    name: str
+    format: str
+    size: tuple
+
+    def describe(self) -> str:
+        w, h = self.size
+        return f"{self.name} (host {self.format} {w}x{h})"
+
+
+def describe(resource) -> str:
+    """What ``--explain`` prints for ``resource`` (a typed resource, or a plain name)."""
+    return resource.describe() if hasattr(resource, "describe") else str(resource)
+
+
+def name_of(resource) -> str:
+    return getattr(resource, "name", resource)
