@@ -1,7 +1,7 @@
 """Cold start of a one-shot render, next to the floor script, and per-frame skipping.
 
 1. Whole-process wall time of ``python -m wgpu_tex render TECHNIQUE -o x.png`` and of the
-   minimal floor script ``python bench/floor.py --technique TECHNIQUE --png y.png``
+   minimal floor script ``python wgpu_tex/bench/floor.py --technique TECHNIQUE --png y.png``
    (request adapter and device, build one pipeline, render one frame, write a PNG), run
    alternately ``--runs`` times each with warm caches; medians and their ratio.
 2. The same with cold caches: every run gets a fresh, empty ``XDG_CACHE_HOME``, so the
@@ -65,7 +65,7 @@ def _timed(cmd, env) -> float:
 def commands(tech: str, out: Path):
     py = sys.executable
     return ([py, "-m", "wgpu_tex", "render", tech, "-o", str(out / f"ours_{tech}.png")],
-            [py, str(REPO / "bench" / "floor.py"), "--technique", tech, "--png",
+            [py, str(REPO / "wgpu_tex" / "bench" / "floor.py"), "--technique", tech, "--png",
              str(out / f"floor_{tech}.png")])
 
 

@@ -1,4 +1,4 @@
-"""Stress report: every case of ``wgpu_tex.stress`` (the ones tests/test_stress.py asserts)
+"""Stress report: every case of ``wgpu_tex.bench.stress`` (the ones tests/test_stress.py asserts)
 with its worst error against float64, printed as a table and written to
 ``bench/stress_report.md``; ``--large`` adds tori at the device's buffer limits.
 

@@ -1,5 +1,5 @@
 """Time against error: every knob that trades frame time for accuracy, measured against the
-CPU ground truth (``wgpu_tex.reference``, 4x4 supersampled, analytic shapes).
+CPU ground truth (``wgpu_tex.truth.reference``, 4x4 supersampled, analytic shapes).
 
 Knobs (one at a time around each technique's defaults, at a 128 px display, perspective
 fovy 40, model rotated (30, 40, 10)):
@@ -161,7 +161,7 @@ class Builder:
             return None
         key = (tech, flt)
         if key not in self.textures:
-            base = default_texture(get_technique(tech).default_texture)
+            base = default_texture(get_technique(tech).texture.default)
             kw = dict(filter="linear", wrap=base.wrap, mipmaps=False, label=f"{base.label} {flt}")
             if flt == "nearest":
                 kw["filter"] = "nearest"
@@ -212,7 +212,7 @@ class Builder:
                                   **({"lookup": "reflect"} if tech == "mirror" else {}))
                 shape = Sphere(1.0)
             scene = make_scene([obj], size=size, fovy=fovy)
-            base = default_texture(get_technique(tech).default_texture)
+            base = default_texture(get_technique(tech).texture.default)
             self.refs[key] = render_reference(scene, shape, samples=self.samples, texture=base)
             self.ref_seconds += time.perf_counter() - t0
         return self.refs[key]

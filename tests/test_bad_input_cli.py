@@ -147,9 +147,9 @@ def test_malformed_file_from_a_real_process(tmp_path, name, data):
 def no_adapter(monkeypatch):
     import wgpu_tex.gpu.device
     import wgpu_tex.gpu.renderer
-    monkeypatch.setattr(wgpu_tex.device, "list_adapters", lambda: [])
-    monkeypatch.setattr(wgpu_tex.device, "_gpu", None)
-    monkeypatch.setattr(wgpu_tex.renderer, "_default_renderer", None)
+    monkeypatch.setattr(wgpu_tex.gpu.device, "list_adapters", lambda: [])
+    monkeypatch.setattr(wgpu_tex.gpu.device, "_gpu", None)
+    monkeypatch.setattr(wgpu_tex.gpu.renderer, "_default_renderer", None)
 
 
 @pytest.mark.parametrize("argv", [["render", "carve", "--size", "8", "-o", "x.png"],

@@ -3,6 +3,7 @@ planar-cut seam with repeat (and not with clamp), translation invariance, real m
 import numpy as np
 import pytest
 
+from wgpu_tex.scene.view import frame_view
 from wgpu_tex import make_object, make_scene
 from wgpu_tex.scene.camera import pixel_ndc
 from wgpu_tex.scene.mesh import Mesh
@@ -25,7 +26,7 @@ def test_carve_samples_volume_at_known_pixels(renderer):
     obj = make_object("carve", cube_mesh(h), Texture3D(vol, wrap="clamp", filter="linear"))
     scene = make_scene([obj], size=96, projection="ortho", light=False, msaa=1)
     img = renderer.render(scene)
-    cam = renderer.camera_for(scene, renderer.object_state(obj).radius)
+    cam = frame_view(scene).camera
     X, Y = pixel_ndc(96, 96)
     o, d = cam.ray(X, Y)
     t = (h - o[..., 2]) / d[..., 2]            # hit the front face z = +h
@@ -65,7 +66,7 @@ def test_planar_cut_seam_with_repeat_not_with_clamp(renderer):
         obj = _seam_scene(wrap)
         scene = make_scene([obj], size=128, projection="ortho", light=False, msaa=1)
         img = renderer.render(scene).astype(float)
-        cam = renderer.camera_for(scene, renderer.object_state(obj).radius)
+        cam = frame_view(scene).camera
         # the right face (x = +1 in object space) is rotated toward the viewer
         from wgpu_tex.scene.camera import rotation_matrix
         R = rotation_matrix(0, -35, 0)

@@ -1,11 +1,11 @@
-"""Tests for wgpu_tex.geometry: bbox, carving, normals, orientation, PreparedMesh, torus."""
+"""Tests for wgpu_tex.scene.geometry: bbox, carving, normals, orientation, PreparedMesh, torus."""
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.geometry import (
+from wgpu_tex.scene.geometry import (
     bounding_box, unit_box_coords, unit_box_transform, face_normals, is_closed, orient_outward,
     prepare_mesh, referenced_mask, signed_volume, torus_grid, torus_implicit_error,
     vertex_normals,

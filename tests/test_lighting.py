@@ -87,7 +87,7 @@ def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
     obj = make_object(technique)
     cam = Camera(radius=2.0, projection=projection)
     light = Light()
-    assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 128
+    assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 112
     obj_bytes = uniforms.object_bytes(obj, techniques.get(technique), np.zeros(4), cam, light)
     assert len(obj_bytes) == wgsl_struct_bytes("Object") == 192
     frame = np.frombuffer(uniforms.frame_bytes(cam, light), np.float32)
@@ -97,6 +97,8 @@ def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
         assert np.allclose(eye, [*cam.eye, 1.0])
     else:                                      # at infinity, toward the camera
         assert np.allclose(eye, [0, 0, 1, 0]) and np.allclose(frame[20:23], [0, 0, -1])
+    assert np.allclose(frame[24:28], [light.ambient, light.diffuse, light.specular,
+                                      light.shininess])
 
 
 def _lit_sphere(shininess, size=96):
@@ -155,8 +157,11 @@ def test_torus_normal_from_the_position_beats_interpolation_on_a_coarse_grid(ren
     analytic = _torus_vs_reference(renderer, (1.0, 0.4), (16, 32))
     interp = techniques.Technique(**{**vars(torus_mod.TECHNIQUE),
                                      "entry_points": lambda p: ("vs_spindle", "fs_spindle")})
-    monkeypatch.setattr(torus_mod, "TECHNIQUE", interp)
-    interpolated = _torus_vs_reference(renderer, (1.0, 0.4), (16, 32))
+    techniques.register(interp)
+    try:
+        interpolated = _torus_vs_reference(renderer, (1.0, 0.4), (16, 32))
+    finally:
+        techniques.register(torus_mod.TECHNIQUE)
     assert analytic["rms"] < 0.85 * interpolated["rms"], (analytic, interpolated)
 
 

@@ -19,6 +19,7 @@ import os
 import numpy as np
 import pytest
 
+from wgpu_tex.scene.view import frame_view
 from wgpu_tex.scene import procedural as resources
 from wgpu_tex.api import make_object, make_scene
 from wgpu_tex.scene.camera import Camera, pixel_ndc, rotation_matrix
@@ -90,7 +91,7 @@ def render(renderer, mesh, texture=None, *, lookup="reflect", projection="ortho"
     obj = make_object("mirror", mesh, texture, lookup=lookup, rotate=rotate)
     scene = make_scene([obj], size=size, projection=projection, zoom=zoom, light=False,
                        msaa=msaa, background=background)
-    return renderer.render(scene), renderer.camera_for(scene, renderer.object_state(obj).radius)
+    return renderer.render(scene), frame_view(scene).camera
 
 
 def unit_sphere_hits(cam, size=N, shift=(0.0, 0.0)):
@@ -167,7 +168,7 @@ def test_technique_constants():
     assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS"}
     assert t.constants_for({"lookup": "normal"})["LOOKUP"] == 0
     assert t.constants_for({"evaluate": "vertex"})["PER_VERTEX"] == 1
-    assert not t.lit and t.texture_dimension == "2d" and t.attributes == ("position", "normal")
+    assert not t.lit and t.texture.dimension == "2d" and t.attributes == ("position", "normal")
     with pytest.raises(BadInputError):
         t.constants_for({"lookup": "cube"})
 

@@ -27,7 +27,7 @@ def test_editable_install_imports_the_checkout_and_finds_wgsl():
             raise
         pytest.skip("wgpu-tex is not installed in this environment (run scripts/setup.sh)")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    code = ("import wgpu_tex, wgpu_tex.renderer as r; print(wgpu_tex.__file__); "
+    code = ("import wgpu_tex, wgpu_tex.gpu.renderer as r; print(wgpu_tex.__file__); "
             "print(r.wgsl_dir()); print(r.shader_source('carve.wgsl')[1])")
     out = subprocess.run([sys.executable, "-c", code], cwd="/", env=env, check=True,
                          capture_output=True, text=True, timeout=120).stdout.split()
@@ -47,7 +47,7 @@ def test_wheel_contains_shaders_and_renders(tmp_path):
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, timeout=300)
-    code = ("import wgpu_tex, wgpu_tex.renderer as r, imageio.v3 as iio;"
+    code = ("import wgpu_tex, wgpu_tex.gpu.renderer as r, imageio.v3 as iio;"
             f"assert str(r.wgsl_dir()).startswith({str(target)!r}), r.wgsl_dir();"
             "img = wgpu_tex.render('carve', size=32, msaa=1);"
             "assert img.shape == (32, 32, 4) and len(set(map(tuple, img.reshape(-1, 4)))) > 10;"

@@ -5,12 +5,13 @@ the measured errors bounded (0..255 units; numbers in the comments are lavapipe'
 import numpy as np
 import pytest
 
+from wgpu_tex.scene.view import frame_view
 from wgpu_tex import make_object, make_scene
 from wgpu_tex.scene.camera import pixel_ndc, rotation_matrix
 from wgpu_tex.scene.geometry import torus_implicit_error
 from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.truth.metrics import compare, erode, error_image, heat_ramp
-from wgpu_tex.reference import (Box, Sphere, Torus, camera_for, render_reference, sample_2d,
+from wgpu_tex.truth.reference import (Box, Sphere, Torus, camera_for, render_reference, sample_2d,
                                 sample_3d, sample_texture, subpixel_ndc, trace)
 from wgpu_tex.scene.procedural import icosphere
 from wgpu_tex.scene import Light
@@ -397,7 +398,7 @@ def gpu_vs_reference(renderer, obj, shape, size=128, msaa=4, samples=4, **scene_
     scene = make_scene([obj], size=size, msaa=msaa, **scene_kw)
     img = renderer.render(scene)
     ref = render_reference(scene, shape, samples=samples)
-    cam = renderer.camera_for(scene, renderer.object_state(obj).radius)
+    cam = frame_view(scene).camera
     assert np.allclose(cam.view_proj(), ref.camera.view_proj(), rtol=1e-12, atol=1e-12)
     return compare(img, ref.rgb, ref.coverage)
 

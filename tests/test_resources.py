@@ -1,4 +1,4 @@
-"""Tests for wgpu_tex.resources: marble (and its caches), brick tiling, the hills probe and
+"""Tests for wgpu_tex.scene.procedural: marble (and its caches), brick tiling, the hills probe and
 its equirect round trip, and the built-in meshes."""
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ def test_compiles(renderer, name):
 def test_broken_shader_names_file_and_line(gpu, tmp_path, monkeypatch):
     (tmp_path / "common.wgsl").write_text((wgsl_dir() / "common.wgsl").read_text())
     (tmp_path / "broken.wgsl").write_text("fn f() -> f32 {\n    return undefined_name;\n}\n")
-    monkeypatch.setattr("wgpu_tex.renderer.wgsl_dir", lambda: tmp_path)
+    monkeypatch.setattr("wgpu_tex.gpu.shaders.wgsl_dir", lambda: tmp_path)
     r = Renderer(gpu)
     with pytest.raises(GPUError) as info:
         r.shader_module("broken.wgsl", with_common=False)

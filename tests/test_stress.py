@@ -1,4 +1,4 @@
-"""Numerical stress: every case of wgpu_tex.stress within its bound (no NaN/Inf, no sample
+"""Numerical stress: every case of wgpu_tex.bench.stress within its bound (no NaN/Inf, no sample
 outside the texture's domain, error against float64 bounded), hypothesis over the
 parametric ones, and GPU faults: a lost device and leaks over many frames.
 
@@ -159,12 +159,12 @@ LOST_SCRIPT = textwrap.dedent("""
             else:
                 print("rendered on a lost device")
     else:                         # the CLI, the device lost between encoding and submit
-        real = Renderer.encode
-        def encode(self, *a, **k):
-            enc = real(self, *a, **k)
-            self.device.destroy()
-            return enc
-        Renderer.encode = encode
+        from wgpu_tex.gpu import executor
+        real = executor.STEPS["readback"]
+        def readback(run, p, index):  # the last pass recorded: lose the device before submit
+            real(run, p, index)
+            run.r.device.destroy()
+        executor.STEPS["readback"] = readback
         sys.exit(cli.main(["render", mode, "--size", "16", "--msaa", "1", "-o", sys.argv[2]]))
 """)
 

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from wgpu_tex.scene.view import frame_view
 from wgpu_tex.apps import cli
 from wgpu_tex.api import make_object, make_scene
 from wgpu_tex.scene.camera import rotation_matrix
@@ -160,8 +161,8 @@ def test_compute_output_is_the_torus(renderer, R, r, N, M, tiles):
 def test_two_dimensional_dispatch_writes_the_same_grid(renderer, monkeypatch):
     real = torus.compute_plan
 
-    def narrow(p, limits):  # force 9 workgroups per dimension: 75 groups -> 9 x 9
-        return real(p, {**dict(limits), "max-compute-workgroups-per-dimension": 9})
+    def narrow(p, limits, ppu=None):  # force 9 workgroups per dimension: 75 groups -> 9 x 9
+        return real(p, {**dict(limits), "max-compute-workgroups-per-dimension": 9}, ppu)
 
     monkeypatch.setattr(torus, "compute_plan", narrow)
     mesh = generate_torus(params(N=48, M=96), renderer)
@@ -282,7 +283,7 @@ def test_texture_orientation_u_around_tube_v_around_ring_top_row_first(renderer,
     ref = torus_grid(R, r, N, M)
     rot = rotation_matrix(*ROTATE)
     world, normal = ref.positions @ rot.T, ref.normals @ rot.T
-    cam = renderer.camera_for(scene, R + r)
+    cam = frame_view(scene).camera
     clip = np.c_[world, np.ones(len(world))] @ cam.view_proj().T
     ndc = clip[:, :2] / clip[:, 3:]
     col = np.floor((ndc[:, 0] + 1) / 2 * SIZE).astype(int)

@@ -17,7 +17,7 @@ import pytest
 
 from wgpu_tex.apps import window
 from wgpu_tex.scene.camera import rotation_matrix
-from wgpu_tex.viewer_state import (SPEED_STEP, WHEEL_STEP, WRAP_CYCLE, ZOOM_STEP, ViewerState,
+from wgpu_tex.apps.viewer_state import (SPEED_STEP, WHEEL_STEP, WRAP_CYCLE, ZOOM_STEP, ViewerState,
                                    arcball_point, axis_angle_matrix, euler_xyz_degrees, key_help)
 
 REPO = Path(__file__).resolve().parents[1]
@@ -256,7 +256,7 @@ def test_turntable_command_writes_gif(tmp_path):
 
 
 def test_headless_commands_do_not_import_window_libraries():
-    code = ("import sys; from wgpu_tex import cli, turntable, window, viewer_state; cli.build_parser();"
+    code = ("import sys; from wgpu_tex.apps import cli, turntable, window, viewer_state; cli.build_parser();"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('glfw', 'PySide6', 'PyQt6') "
             "or m.startswith('rendercanvas.glfw') or m.startswith('rendercanvas.qt')]; print(bad)")
     res = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,

@@ -34,7 +34,7 @@ def _parse_item(item: str):
     return tech, path or None
 
 
-def cmdscene_from_args(args):
+def cmd_scene(args):
     from wgpu_tex.api import layout_row, make_object
     from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output)
@@ -43,7 +43,7 @@ def cmdscene_from_args(args):
         tech, path = _parse_item(item)
         model = path if tech != "torus" else None
         tex = path if tech == "torus" else None
-        objects.append(makeobject_from_args(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
+        objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
     scene = scene_from_args(args, layout_row(objects))
     r = default_renderer()
     img = r.render(scene)
@@ -60,8 +60,8 @@ def cmd_demo(args):
     print(f"adapter: {r.gpu.summary()}")
     for tech in TECHNIQUES:
         t0 = time.perf_counter()
-        obj = makeobject_from_args(tech, rotate=(20.0, -30.0, 0.0) if tech != "mirror" else (0, 0, 0))
-        img = r.render(makescene_from_args([obj], size=args.size))
+        obj = make_object(tech, rotate=(20.0, -30.0, 0.0) if tech != "mirror" else (0, 0, 0))
+        img = r.render(make_scene([obj], size=args.size))
         save(out / f"{tech}.png", img)
         print(f"  {tech}: {time.perf_counter() - t0:.2f} s")
 

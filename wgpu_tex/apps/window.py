@@ -39,7 +39,7 @@ def _own_texture(obj):
     from wgpu_tex.techniques import default_texture
     from wgpu_tex.scene.textures import Texture
     if obj.texture is None:
-        base = default_texture(techniques.get(obj.technique).default_texture)
+        base = default_texture(techniques.get(obj.technique).texture.default)
         obj.texture = Texture(base.data, filter=base.filter, wrap=base.wrap,
                               border_color=base.border_color, mipmaps=base.mipmaps, label=base.label)
     return obj

@@ -2,7 +2,7 @@
 
 Owns: the workloads (each technique at several image sizes and triangle counts), the
 contenders timed side by side in one process (this renderer; the floor of
-``bench/floor.py``, a minimal wgpu-py program drawing the same triangles with the same
+``wgpu_tex/bench/floor.py``, a minimal wgpu-py program drawing the same triangles with the same
 texture; pygfx with the same mesh and texture), the interleaved timing loop (one frame of
 each contender per round, so the load of a shared machine falls on all of them alike),
 the result JSON, the printed table, the target checks and the plot; and the 100-frame
@@ -16,7 +16,6 @@ memory), and the process's peak RSS.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -40,15 +39,9 @@ TARGETS = {"vs_floor_max": 1.25, "vs_pygfx_min": 8.0, "growth_slope_max": 1.0}
 
 # ----------------------------------------------------------------------------- helpers
 def load_floor():
-    """bench/floor.py as a module (a source checkout), or None (an installed wheel)."""
-    here = Path(__file__).resolve().parent
-    for cand in (here.parent / "bench" / "floor.py", here / "bench_floor.py"):
-        if cand.is_file():
-            spec = importlib.util.spec_from_file_location("wgpu_tex_bench_floor", cand)
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
-            return mod
-    return None
+    """The floor program (``wgpu_tex.bench.floor``)."""
+    from wgpu_tex.bench import floor
+    return floor
 
 
 def rss_mb() -> float | None:
@@ -139,7 +132,7 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
     from wgpu_tex.techniques import default_texture
     from wgpu_tex.scene.mesh import Mesh
     tech = techniques.get(technique)
-    tex = default_texture(tech.default_texture)
+    tex = default_texture(tech.texture.default)
     if technique == "torus":
         from wgpu_tex.techniques.torus import compute_plan
         seg = torus_segments_for(triangles or 65_536)
@@ -392,7 +385,7 @@ def run(st: Settings, log=print) -> dict:
     floor_mod = load_floor() if st.floor else None
     model = st.model if st.model is not None else (str(BUNNY) if BUNNY.is_file() else None)
     result = {"meta": meta(gpu), "settings": {k: v for k, v in vars(st).items()}, "cases": []}
-    result["meta"]["floor"] = "bench/floor.py" if floor_mod else "not available (no bench/floor.py)"
+    result["meta"]["floor"] = "wgpu_tex/bench/floor.py" if floor_mod else "not run"
     t_start = time.perf_counter()
     for tech in st.techniques:
         wl = make_workload(tech, 65_536, None if tech == "torus" else model)

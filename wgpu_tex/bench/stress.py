@@ -1,5 +1,5 @@
 """Numerical stress cases: each is a pure function that builds an adversarial input, runs it
-(on the CPU, or through a :class:`~wgpu_tex.renderer.Renderer`) and returns a
+(on the CPU, or through a :class:`~wgpu_tex.gpu.renderer.Renderer`) and returns a
 :class:`CaseResult` with the worst error measured against float64, plus whether every
 output was finite and every texture sample stayed inside the texture's domain.
 

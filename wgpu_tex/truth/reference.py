@@ -7,13 +7,13 @@ centres at (i + 0.5) / n, nearest or (tri)linear, wraps repeat / clamp / mirror 
 the Phong model of ``wgsl/common.wgsl`` and :func:`render_reference`, which renders a
 :class:`~wgpu_tex.scene.Scene`'s first object with k x k supersampling (box filter).
 
-Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.camera.Camera` built
+Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.scene.camera.Camera` built
 as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
 equivalent mesh (its bounding sphere about the box centre; ``R + r`` for the torus);
 the object sits at ``offset`` rotated by ``camera.rotation_matrix(*rotation)`` about its
 centre; image row 0 is the top; texture row 0 (v = 0) is the first row of the data.
 Textures are sampled at mip level 0 only: with supersampling that is the anti-aliased
-truth a mipmapped GPU texture approximates. Error metrics live in :mod:`wgpu_tex.metrics`.
+truth a mipmapped GPU texture approximates. Error metrics live in :mod:`wgpu_tex.truth.metrics`.
 """
 from __future__ import annotations
 
@@ -99,7 +99,7 @@ def sample_3d(vol, uvw, filter="linear", wrap="clamp", border=None) -> np.ndarra
 
 
 def sample_texture(tex, coords) -> np.ndarray:
-    """Sample a :class:`~wgpu_tex.textures.Texture` at level 0 as the GPU does (RGB)."""
+    """Sample a :class:`~wgpu_tex.scene.textures.Texture` at level 0 as the GPU does (RGB)."""
     data = np.asarray(tex.data)[..., :3]
     border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
     return _sample(data, coords, tex.filter, tex.wrap, border)
@@ -443,7 +443,7 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
         if obj.technique != "torus":
             raise BadInputError(f"the reference needs an analytic shape for {obj.technique}")
         shape = Torus(*torus_technique.radii(obj.params))
-    tex = texture or obj.texture or default_texture(tech.default_texture)
+    tex = texture or obj.texture or default_texture(tech.texture.default)
     k = int(samples)
     if k < 1:
         raise BadInputError(f"samples must be >= 1, got {samples}")

@@ -17,7 +17,7 @@ mesh and texture data the one-shot ``wgpu-tex render TECHNIQUE`` uses).
 benchmark harness interleaves its frames with the renderer's). As a script it renders one
 frame and writes a PNG, for the cold-start comparison::
 
-    python bench/floor.py --png x.png [--technique carve|mirror|torus] [--size 512] [--msaa 4]
+    python wgpu_tex/bench/floor.py --png x.png [--technique carve|mirror|torus] [--size 512] [--msaa 4]
 """
 from __future__ import annotations
 
@@ -311,7 +311,7 @@ def main(argv=None) -> int:
     p.add_argument("--size", type=int, default=512)
     p.add_argument("--msaa", type=int, choices=(1, 4), default=4)
     a = p.parse_args(argv)
-    if not os.environ.get("XDG_RUNTIME_DIR"):  # as wgpu_tex.device does: quiet Mesa
+    if not os.environ.get("XDG_RUNTIME_DIR"):  # as wgpu_tex.gpu.device does: quiet Mesa
         d = os.path.join("/tmp", f"wgpu_tex-xdg-{os.getuid()}")
         os.makedirs(d, mode=0o700, exist_ok=True)
         os.environ["XDG_RUNTIME_DIR"] = d
