@@ -356,17 +356,12 @@ def run_case(gpu, floor_mod, wl: Workload, size: int, st: Settings, kind: str) -
 
 
 def meta(gpu) -> dict:
-    import wgpu
+    from wgpu_tex.gpu.device import versions
     m = {"adapter": gpu.name, "backend": gpu.backend, "adapter_type": gpu.adapter_type,
-         "driver": gpu.description, "wgpu": wgpu.__version__,
+         "driver": gpu.description, **versions(),
          "python": platform.python_version(), "platform": platform.platform(),
          "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
          "timestamps": "timestamp-query" in gpu.device.features}
-    try:
-        import wgpu.backends.wgpu_native as native
-        m["wgpu_native"] = native.__version__
-    except Exception:
-        pass
     if pygfx_available():
         import pygfx
         m["pygfx"] = pygfx.__version__

@@ -103,3 +103,15 @@ def get_gpu() -> GPU:
                backend=info.get("backend_type", "?"), adapter_type=info.get("adapter_type", "?"),
                description=info.get("description", ""))
     return _gpu
+
+
+def versions() -> dict:
+    """The versions of wgpu-py and of the wgpu-native library it loads."""
+    import wgpu
+    out = {"wgpu": wgpu.__version__}
+    try:
+        import wgpu.backends.wgpu_native as native
+        out["wgpu_native"] = native.__version__
+    except Exception:
+        pass
+    return out

@@ -147,8 +147,7 @@ def _render_pass(run, p, index):
     run.end_render_pass()
     color, depth = p.writes
     resolve = next((q for q in run.plan.find("resolve") if q.reads[0] == color), None)
-    later = run.plan.order[index + 1:]
-    keep_depth = any(depth in q.reads and q.writes != p.writes for q in later)
+    keep_depth = any(depth in q.reads for q in _after_render_pass(run.plan.order, index))
     attach = {"view": run.view_of(color),
               "resolve_target": run.view_of(resolve.writes[0]) if resolve else None,
               "clear_value": (*run.scene.background, 1.0),
@@ -168,6 +167,17 @@ def _render_pass(run, p, index):
         run.resolved.add(resolve.name)
     run.r.counters["passes_encoded"] += 1
     return run.render_pass
+
+
+def _after_render_pass(order, index):
+    """The passes after the render pass that the pass at ``index`` opens: it spans the
+    following draws into the same attachments and any queue work between them."""
+    writes = order[index].writes
+    end = index + 1
+    while end < len(order) and (order[end].kind in QUEUE_KINDS or
+                                (order[end].kind in RENDER_KINDS and order[end].writes == writes)):
+        end += 1
+    return order[end:]
 
 
 @step("clear")

@@ -18,9 +18,15 @@ def wgsl_dir() -> Path:
 
 
 def shader_source(name: str, with_common: bool = True) -> tuple[str, int]:
-    """WGSL source of ``name`` (common.wgsl prepended), and the number of lines prepended."""
+    """WGSL source of ``name`` (common.wgsl prepended), and the number of lines prepended.
+    ``name`` is a file in :func:`wgsl_dir`, or an absolute path (a technique that lives
+    outside the package)."""
     d = wgsl_dir()
-    src = (d / name).read_text()
+    path = Path(name) if Path(name).is_absolute() else d / name
+    try:
+        src = path.read_text()
+    except OSError as exc:
+        raise GPUError(f"WGSL {name}: cannot read {path}: {exc.strerror or exc}") from None
     if not with_common:
         return src, 0
     common = (d / "common.wgsl").read_text()

@@ -43,6 +43,7 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     target = (Attachment("color_msaa", output.color_format, size, scene.msaa)
               if scene.msaa > 1 else color)
     depth = Attachment("depth", DEPTH_FORMAT, size, scene.msaa)
+    draws = []
     first = True
     for i, obj in enumerate(scene.objects):
         tech = techniques.get(obj.technique)
@@ -61,10 +62,13 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
             passes.append(Pass(f"upload:mesh:{i}", "upload-mesh", writes=(geo,),
                                needed=obj.visible, subject=i))
         reads = (geo, tex, frame) + (() if first or not obj.visible else (target, depth))
-        passes.append(Pass(f"draw:{i}:{tech.name}", "draw", reads=reads,
-                           writes=(target, depth), needed=obj.visible, subject=i))
+        draws.append(Pass(f"draw:{i}:{tech.name}", "draw", reads=reads,
+                          writes=(target, depth), needed=obj.visible, subject=i))
         if obj.visible:
             first = False
+    # every producer is declared before the first draw, so the draws run back to back
+    # (the executor records them into one render pass)
+    passes += draws
     if first:  # nothing visible: a clear pass still produces the image
         passes.append(Pass("clear", "clear", writes=(target, depth)))
     if scene.msaa > 1:
