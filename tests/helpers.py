@@ -1,8 +1,9 @@
-"""Small test helpers: simple meshes and a numpy trilinear sampler with WebGPU's texel
-conventions (texel centres at (i + 0.5) / n)."""
+"""Small test helpers: simple meshes and a clamp-to-edge trilinear sampler (the shared
+``wgpu_tex.sampling`` one, in the volume's own units)."""
 import numpy as np
 
 from wgpu_tex.mesh import Mesh
+from wgpu_tex.sampling import sample
 
 
 def cube_mesh(h=1.0, center=(0.0, 0.0, 0.0)) -> Mesh:
@@ -17,21 +18,6 @@ def cube_mesh(h=1.0, center=(0.0, 0.0, 0.0)) -> Mesh:
 
 
 def sample_clamp_linear(vol: np.ndarray, tc: np.ndarray) -> np.ndarray:
-    """Trilinear sample of a (Z, Y, X, C) volume at tc (..., 3) = (u, v, w), clamp-to-edge."""
-    vol = vol.astype(np.float64)
-    Z, Y, X = vol.shape[:3]
-    n = np.array([X, Y, Z], float)
-    t = tc * n - 0.5
-    i0 = np.floor(t).astype(int)
-    f = t - i0
-    out = 0.0
-    for dz in (0, 1):
-        for dy in (0, 1):
-            for dx in (0, 1):
-                ix = np.clip(i0[..., 0] + dx, 0, X - 1)
-                iy = np.clip(i0[..., 1] + dy, 0, Y - 1)
-                iz = np.clip(i0[..., 2] + dz, 0, Z - 1)
-                w = ((f[..., 0] if dx else 1 - f[..., 0]) * (f[..., 1] if dy else 1 - f[..., 1])
-                     * (f[..., 2] if dz else 1 - f[..., 2]))
-                out = out + w[..., None] * vol[iz, iy, ix]
-    return out
+    """Trilinear sample of a (Z, Y, X, C) volume at tc (..., 3) = (u, v, w), clamp-to-edge,
+    in the volume's own units (0..255 for uint8): ``wgpu_tex.sampling.sample``."""
+    return sample(vol, tc, "linear", "clamp")

@@ -2,10 +2,10 @@
 the GPU path's formulas, textures sampled with WebGPU's conventions.
 
 It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
-intersection, :class:`Box`), the samplers :func:`sample_2d` / :func:`sample_3d` (texel
-centres at (i + 0.5) / n, nearest or (tri)linear, wraps repeat / clamp / mirror / border),
-the Phong model of ``wgsl/common.wgsl`` and :func:`render_reference`, which renders a
-:class:`~wgpu_tex.scene.Scene`'s first object with k x k supersampling (box filter).
+intersection, :class:`Box`), the Phong model of ``wgsl/common.wgsl`` and
+:func:`render_reference`, which renders a :class:`~wgpu_tex.scene.Scene`'s first object
+with k x k supersampling (box filter). Textures are sampled by :mod:`wgpu_tex.sampling`
+(``sample_2d``, ``sample_3d``, ``sample_texture`` are re-exported here).
 
 Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.camera.Camera` built
 as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
@@ -25,84 +25,8 @@ from . import techniques
 from .camera import Camera, rotation_matrix
 from .defaults import default_texture
 from .errors import BadInputError
+from .sampling import sample_2d, sample_3d, sample_texture  # noqa: F401 (re-exported)
 from .techniques import torus as torus_technique
-
-
-# -- texture sampling (WebGPU conventions) --------------------------------------------
-def _axis_taps(coord, n, filter, wrap):
-    """[(index, weight, inside)] along one axis: 1 tap (nearest) or 2 (linear)."""
-    if filter == "nearest":
-        taps = [(np.floor(coord * n), 1.0)]
-    else:
-        x = coord * n - 0.5
-        i0 = np.floor(x)
-        f = x - i0
-        taps = [(i0, 1.0 - f), (i0 + 1.0, f)]
-    out = []
-    for i, w in taps:
-        i = i.astype(np.int64)
-        inside = np.ones(i.shape, bool)
-        if wrap == "repeat":
-            i = np.mod(i, n)
-        elif wrap == "mirror":
-            m = np.mod(i, 2 * n)
-            i = np.where(m >= n, 2 * n - 1 - m, m)
-        elif wrap in ("clamp", "border"):
-            inside = (i >= 0) & (i < n)
-            i = np.clip(i, 0, n - 1)
-        else:
-            raise BadInputError(f"wrap must be repeat, clamp, mirror or border, not {wrap!r}")
-        out.append((i, w, inside))
-    return out
-
-
-def _sample(tex, coords, filter, wrap, border):
-    tex = np.asarray(tex)
-    tex = tex.astype(np.float64) / 255.0 if tex.dtype == np.uint8 else tex.astype(np.float64)
-    coords = np.asarray(coords, dtype=np.float64)
-    d = coords.shape[-1]
-    if filter not in ("nearest", "linear"):
-        raise BadInputError(f"filter must be nearest or linear, not {filter!r}")
-    # coordinate k addresses data axis d-1-k: (u, v) -> (row, col) = (v, u)
-    axes = [_axis_taps(coords[..., k], tex.shape[d - 1 - k], filter, wrap) for k in range(d)]
-    bc = np.zeros(tex.shape[-1])
-    if border is not None:
-        b = np.asarray(border, dtype=np.float64)
-        bc[:min(len(b), len(bc))] = b[:len(bc)]
-        if len(b) < len(bc):
-            bc[len(b):] = 1.0
-    out = np.zeros(coords.shape[:-1] + (tex.shape[-1],))
-    for combo in np.ndindex(*(len(a) for a in axes)):
-        taps = [axes[k][c] for k, c in enumerate(combo)]
-        w = np.ones(coords.shape[:-1])
-        inside = np.ones(coords.shape[:-1], bool)
-        for _, wk, ik in taps:
-            w = w * wk
-            inside &= ik
-        idx = tuple(taps[k][0] for k in reversed(range(d)))
-        val = tex[idx]
-        if wrap == "border":
-            val = np.where(inside[..., None], val, bc)
-        out += w[..., None] * val
-    return out
-
-
-def sample_2d(img, uv, filter="linear", wrap="repeat", border=None) -> np.ndarray:
-    """Sample a (H, W, C) image (uint8 -> /255, or float) at uv (..., 2); u runs along a row,
-    v down the rows (v = 0 is row 0). Returns float64 (..., C)."""
-    return _sample(img, uv, filter, wrap, border)
-
-
-def sample_3d(vol, uvw, filter="linear", wrap="clamp", border=None) -> np.ndarray:
-    """Sample a (D, H, W, C) volume (x fastest) at uvw (..., 3) -> float64 (..., C)."""
-    return _sample(vol, uvw, filter, wrap, border)
-
-
-def sample_texture(tex, coords) -> np.ndarray:
-    """Sample a :class:`~wgpu_tex.textures.Texture` at level 0 as the GPU does (RGB)."""
-    data = np.asarray(tex.data)[..., :3]
-    border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
-    return _sample(data, coords, tex.filter, tex.wrap, border)
 
 
 # -- analytic shapes -----------------------------------------------------------------------

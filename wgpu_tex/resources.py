@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BadInputError
+from .sampling import sample
 
 # ----------------------------------------------------------------------------- noise
 
@@ -389,21 +390,10 @@ def equirect_to_spheremap(pano: np.ndarray, size: int = 256) -> np.ndarray:
     if pano.dtype != np.uint8:
         raise BadInputError(f"panorama must be uint8, got {pano.dtype}")
     size = _check_size(size)
-    H, W = pano.shape[:2]
-    img = pano[..., :3].astype(np.float32)
     d, inside = sphere_map_direction(*sphere_map_pixel_st(size))
     lon, lat = lon_lat(d)
-    fx = (lon / (2 * np.pi) + 0.5) * W - 0.5
-    fy = np.clip((0.5 - lat / np.pi) * H - 0.5, 0.0, H - 1.0)
-    x0, y0 = np.floor(fx), np.floor(fy)
-    wx, wy = (fx - x0)[..., None], (fy - y0)[..., None]
-    x0 = x0.astype(np.int64) % W
-    x1 = (x0 + 1) % W
-    y0 = y0.astype(np.int64)
-    y1 = np.minimum(y0 + 1, H - 1)
-    top = img[y0, x0] * (1 - wx) + img[y0, x1] * wx
-    bot = img[y1, x0] * (1 - wx) + img[y1, x1] * wx
-    out = top * (1 - wy) + bot * wy
+    uv = np.stack([lon / (2 * np.pi) + 0.5, 0.5 - lat / np.pi], -1)
+    out = sample(pano[..., :3], uv, "linear", ("repeat", "clamp"))
     out = np.where(inside[..., None], out, 0.0)
     return np.round(np.clip(out, 0, 255)).astype(np.uint8)
 

@@ -1,0 +1,117 @@
+"""CPU float64 texture sampling: the conventions the GPU samples with, in one place, shared
+by the ground truth (:mod:`wgpu_tex.reference`, :mod:`wgpu_tex.stress`), the resource
+builders and the tests.
+
+It owns:
+
+- :func:`sample`: nearest or (bi/tri)linear filtering of a float array at level 0, texel
+  centres at (i + 0.5) / n, coordinate k addressing data axis d - 1 - k ((u, v) -> (row,
+  col) = (v, u); (u, v, w) -> (depth, row, col)), wrap repeat / clamp / mirror / border
+  (one mode, or one per coordinate) and the border colour (missing channels 1);
+- the uint8 convention on top of it: :func:`sample_2d` / :func:`sample_3d` read uint8 as
+  ``/ 255``; :func:`sample_texture` samples a :class:`~wgpu_tex.textures.Texture` as its
+  sampler does (RGB, border colour rounded to 8 bits as the padded texels store it).
+
+Pure numpy: no GPU module is imported here.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import BadInputError
+
+WRAPS = ("repeat", "clamp", "mirror", "border")
+
+
+# -- nearest / bilinear / trilinear -----------------------------------------------------------
+def _axis_taps(coord, n, filter, wrap):
+    """[(index, weight, inside)] along one axis: 1 tap (nearest) or 2 (linear)."""
+    if filter == "nearest":
+        taps = [(np.floor(coord * n), 1.0)]
+    else:
+        x = coord * n - 0.5
+        i0 = np.floor(x)
+        f = x - i0
+        taps = [(i0, 1.0 - f), (i0 + 1.0, f)]
+    out = []
+    for i, w in taps:
+        i = i.astype(np.int64)
+        inside = np.ones(i.shape, bool)
+        if wrap == "repeat":
+            i = np.mod(i, n)
+        elif wrap == "mirror":
+            m = np.mod(i, 2 * n)
+            i = np.where(m >= n, 2 * n - 1 - m, m)
+        elif wrap in ("clamp", "border"):
+            inside = (i >= 0) & (i < n)
+            i = np.clip(i, 0, n - 1)
+        else:
+            raise BadInputError(f"wrap must be repeat, clamp, mirror or border, not {wrap!r}")
+        out.append((i, w, inside))
+    return out
+
+
+def _border_colour(border, channels: int) -> np.ndarray:
+    bc = np.zeros(channels)
+    if border is not None:
+        b = np.asarray(border, dtype=np.float64)
+        bc[:min(len(b), channels)] = b[:channels]
+        if len(b) < channels:
+            bc[len(b):] = 1.0
+    return bc
+
+
+def sample(values, coords, filter="linear", wrap="clamp", border=None) -> np.ndarray:
+    """Sample the float array ``values`` (d data axes, then channels: (H, W, C) or
+    (D, H, W, C)) at ``coords`` (..., d), values taken as they are (no 8-bit scaling).
+    ``wrap`` is one mode or a sequence of d, one per coordinate; where a coordinate's mode
+    is "border", a tap outside along it reads ``border``. Returns float64 (..., C)."""
+    tex = np.asarray(values, dtype=np.float64)
+    coords = np.asarray(coords, dtype=np.float64)
+    d = coords.shape[-1]
+    if filter not in ("nearest", "linear"):
+        raise BadInputError(f"filter must be nearest or linear, not {filter!r}")
+    wraps = (wrap,) * d if isinstance(wrap, str) else tuple(wrap)
+    if len(wraps) != d:
+        raise BadInputError(f"need one wrap mode per coordinate ({d}), got {wrap!r}")
+    axes = [_axis_taps(coords[..., k], tex.shape[d - 1 - k], filter, wraps[k]) for k in range(d)]
+    bordered = [k for k in range(d) if wraps[k] == "border"]
+    bc = _border_colour(border, tex.shape[-1])
+    out = np.zeros(coords.shape[:-1] + (tex.shape[-1],))
+    for combo in np.ndindex(*(len(a) for a in axes)):
+        taps = [axes[k][c] for k, c in enumerate(combo)]
+        w = np.ones(coords.shape[:-1])
+        for _, wk, _ in taps:
+            w = w * wk
+        val = tex[tuple(taps[k][0] for k in reversed(range(d)))]
+        if bordered:
+            inside = np.ones(coords.shape[:-1], bool)
+            for k in bordered:
+                inside &= taps[k][2]
+            val = np.where(inside[..., None], val, bc)
+        out += w[..., None] * val
+    return out
+
+
+def _unit(data) -> np.ndarray:
+    """Texel values as the shader reads them: uint8 -> / 255, anything else as float64."""
+    data = np.asarray(data)
+    return data.astype(np.float64) / 255.0 if data.dtype == np.uint8 else data.astype(np.float64)
+
+
+def sample_2d(img, uv, filter="linear", wrap="repeat", border=None) -> np.ndarray:
+    """Sample a (H, W, C) image (uint8 -> /255, or float) at uv (..., 2); u runs along a row,
+    v down the rows (v = 0 is row 0). Returns float64 (..., C)."""
+    return sample(_unit(img), uv, filter, wrap, border)
+
+
+def sample_3d(vol, uvw, filter="linear", wrap="clamp", border=None) -> np.ndarray:
+    """Sample a (D, H, W, C) volume (x fastest) at uvw (..., 3) -> float64 (..., C)."""
+    return sample(_unit(vol), uvw, filter, wrap, border)
+
+
+def sample_texture(tex, coords) -> np.ndarray:
+    """Sample a :class:`~wgpu_tex.textures.Texture` at level 0 as the GPU does (RGB)."""
+    data = np.asarray(tex.data)[..., :3]
+    border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
+    return sample(_unit(data), coords, tex.filter, tex.wrap, border)
