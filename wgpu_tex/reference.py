@@ -4,8 +4,9 @@ the GPU path's formulas, textures sampled with WebGPU's conventions.
 It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
 intersection, :class:`Box`), the Phong model of ``wgsl/common.wgsl`` and
 :func:`render_reference`, which renders a :class:`~wgpu_tex.scene.Scene`'s first object
-with k x k supersampling (box filter). Textures are sampled by :mod:`wgpu_tex.sampling`
-(``sample_2d``, ``sample_3d``, ``sample_texture`` are re-exported here).
+with k x k supersampling (box filter). Textures are sampled, and the mirror's sphere map
+looked up, by :mod:`wgpu_tex.sampling` (``sample_2d``, ``sample_3d``, ``sample_texture``
+are re-exported here).
 
 Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.camera.Camera` built
 as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
@@ -26,6 +27,7 @@ from .camera import Camera, rotation_matrix
 from .defaults import default_texture
 from .errors import BadInputError
 from .sampling import sample_2d, sample_3d, sample_texture  # noqa: F401 (re-exported)
+from .sampling import sphere_map_tc
 from .techniques import torus as torus_technique
 
 
@@ -284,27 +286,6 @@ def phong(base, n, p, cam: Camera, light) -> np.ndarray:
             + (light.specular * spec)[..., None])
 
 
-def sphere_map_coords(n, u=None, texels: int | None = None) -> np.ndarray:
-    """Sphere-map (s, t), t up, of unit normals n facing the viewer: the normal formula
-    ((1 + nx)/2, (1 + ny)/2) when ``u`` is None, else GL_SPHERE_MAP of the reflected eye
-    ray r = u - 2 n (n.u), tc = r.xy / m + 1/2, m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2).
-    With ``texels`` (the map's size) tc is pulled radially to within 1/2 - 1.5/texels of
-    the centre, as mirror.wgsl does so that no bilinear tap reads outside the disk."""
-    if u is None:
-        tc = np.stack([(1 + n[..., 0]) / 2, (1 + n[..., 1]) / 2], -1)
-    else:
-        r = u - 2.0 * n * np.einsum("...i,...i", n, u)[..., None]
-        m = 2.0 * np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2 + (r[..., 2] + 1) ** 2)
-        m = np.maximum(m, 1e-12)
-        tc = np.stack([r[..., 0] / m + 0.5, r[..., 1] / m + 0.5], -1)
-    if texels:
-        rmax = max(0.5 - 1.5 / texels, 0.0)
-        off = tc - 0.5
-        rad = np.linalg.norm(off, axis=-1, keepdims=True)
-        tc = np.where(rad > rmax, 0.5 + off * rmax / np.maximum(rad, 1e-300), tc)
-    return tc
-
-
 def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None) -> np.ndarray:
     """Colour (..., 3) in [0, 1] of each hit, as the technique's shader computes it."""
     params = params or {}
@@ -313,14 +294,12 @@ def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params
         tc = (hits.p_obj - lo) / np.max(hi - lo)
         return np.clip(phong(sample_texture(texture, tc), hits.n, hits.p, cam, light), 0, 1)
     if technique == "mirror":
-        u = None
-        if params.get("lookup", "reflect") == "reflect":
-            if cam.projection == "perspective":
-                u = hits.p - cam.eye
-                u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-            else:
-                u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
-        st = sphere_map_coords(hits.n, u, texels=min(texture.size[:2]))
+        if cam.projection == "perspective":
+            u = hits.p - cam.eye
+            u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+        else:
+            u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
+        st = sphere_map_tc(hits.n, u, params.get("lookup", "reflect"), texels=min(texture.size[:2]))
         uv = np.stack([st[..., 0], 1.0 - st[..., 1]], -1)    # image row 0 = top = t 1
         return np.clip(sample_texture(texture, uv), 0, 1)
     if technique == "torus":

@@ -1,6 +1,6 @@
 """CPU float64 texture sampling: the conventions the GPU samples with, in one place, shared
-by the ground truth (:mod:`wgpu_tex.reference`, :mod:`wgpu_tex.stress`), the resource
-builders and the tests.
+by the ground truth (:mod:`wgpu_tex.reference`, :mod:`wgpu_tex.stress`), the mirror
+technique's CPU lookup, the resource builders and the tests.
 
 It owns:
 
@@ -10,7 +10,10 @@ It owns:
   (one mode, or one per coordinate) and the border colour (missing channels 1);
 - the uint8 convention on top of it: :func:`sample_2d` / :func:`sample_3d` read uint8 as
   ``/ 255``; :func:`sample_texture` samples a :class:`~wgpu_tex.textures.Texture` as its
-  sampler does (RGB, border colour rounded to 8 bits as the padded texels store it).
+  sampler does (RGB, border colour rounded to 8 bits as the padded texels store it);
+- the sphere-map lookup of ``wgsl/mirror.wgsl``: :func:`sphere_map_tc` ("normal" and
+  "reflect") with its rim rule, and :func:`sample_bilinear`, the level-0 read of a map at
+  ``(s, 1 - t)``.
 
 Pure numpy: no GPU module is imported here.
 """
@@ -21,6 +24,9 @@ import numpy as np
 from .errors import BadInputError
 
 WRAPS = ("repeat", "clamp", "mirror", "border")
+
+# tc is kept this many texels inside the sphere map's disk (mirror.wgsl: rmax)
+RIM_MARGIN_TEXELS = 1.5
 
 
 # -- nearest / bilinear / trilinear -----------------------------------------------------------
@@ -115,3 +121,55 @@ def sample_texture(tex, coords) -> np.ndarray:
     data = np.asarray(tex.data)[..., :3]
     border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
     return sample(_unit(data), coords, tex.filter, tex.wrap, border)
+
+
+# -- the sphere-map lookup (wgsl/mirror.wgsl) ---------------------------------------------------
+def _rim_dir(xy: np.ndarray) -> np.ndarray:
+    """Unit 2D vector, or (1, 0) where xy is (nearly) zero (mirror.wgsl's safe_dir2)."""
+    length = np.linalg.norm(xy, axis=-1, keepdims=True)
+    ok = length > 1e-15
+    return np.where(ok, xy / np.where(ok, length, 1.0), np.array([1.0, 0.0]))
+
+
+def sphere_map_tc(normals, rays, lookup: str = "reflect", texels: int | None = None) -> np.ndarray:
+    """Sphere-map coordinates (..., 2), t up, of world normals seen along unit eye rays
+    ``rays`` (both (..., 3), broadcast), as ``sphere_map_tc`` and ``fs_main`` of
+    mirror.wgsl compute them:
+
+    - normals are normalised; a zero normal is taken as -ray;
+    - "normal": ``((1 + nx) / 2, (1 + ny) / 2)``; a normal facing away (nz < 0) maps to
+      the rim point toward n.xy;
+    - "reflect": ``r = u - 2 n min(n.u, 0)`` (a normal facing away reflects like one on
+      the silhouette), ``m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2)``, ``tc = r.xy / m + 1/2``;
+      r straight back (m < 1e-4) maps to the rim point toward n.xy;
+    - rim clamp, with ``texels`` (the map's size): tc is pulled radially to within
+      ``1/2 - 1.5 / texels`` of the centre so no bilinear tap reads a texel outside the
+      disk."""
+    n = np.asarray(normals, dtype=np.float64)
+    u = np.broadcast_to(np.asarray(rays, dtype=np.float64), n.shape)
+    length = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = np.where(length > 1e-15, n / np.where(length > 1e-15, length, 1.0), -u)
+    rim = 0.5 + 0.5 * _rim_dir(n[..., :2])
+    if lookup == "normal":
+        tc = np.where(n[..., 2:] < 0, rim, 0.5 + 0.5 * n[..., :2])
+    elif lookup == "reflect":
+        d = np.minimum(np.einsum("...i,...i->...", n, u), 0.0)[..., None]
+        r = u - 2.0 * d * n
+        m = 2.0 * np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2 + (r[..., 2] + 1.0) ** 2)[..., None]
+        tc = np.where(m < 1e-4, rim, r[..., :2] / np.maximum(m, 1e-6) + 0.5)
+    else:
+        raise BadInputError(f"lookup must be 'normal' or 'reflect', not {lookup!r}")
+    if texels:
+        rmax = max(0.5 - RIM_MARGIN_TEXELS / texels, 0.0)
+        off = tc - 0.5
+        rad = np.linalg.norm(off, axis=-1, keepdims=True)
+        tc = np.where(rad > rmax, 0.5 + off * (rmax / np.maximum(rad, 1e-300)), tc)
+    return tc
+
+
+def sample_bilinear(image, tc) -> np.ndarray:
+    """Bilinear, clamp-to-edge sample (float64, in the image's units: 0..255 for uint8) of
+    ``image`` (H, W, C) at sphere-map coordinates ``tc`` (..., 2) with t up (read at
+    (s, 1 - t)): level 0, as a sampler with linear filtering and no mipmaps does."""
+    tc = np.asarray(tc, dtype=np.float64)
+    return sample(image, np.stack([tc[..., 0], 1.0 - tc[..., 1]], -1), "linear", "clamp")
