@@ -240,11 +240,27 @@ def test_sample_3d_hand_computed_trilinear():
     assert sample_3d(vol, np.array([0.9, 0.1, 0.9]), filter="nearest")[0] == 25.0  # (1, 0, 1)
 
 
-def test_sample_3d_matches_the_test_helper_clamp_sampler():
+def test_sample_3d_clamp_is_the_eight_texel_blend_of_its_definition():
+    # an independent, point-by-point trilinear clamp-to-edge blend (texel centres at
+    # (i + 0.5) / n; tc x addresses the fastest axis)
     rng = np.random.default_rng(0)
     vol = rng.integers(0, 256, size=(5, 6, 7, 3), dtype=np.uint8)
-    tc = rng.uniform(-0.2, 1.2, size=(500, 3))
-    assert np.allclose(sample_3d(vol, tc, wrap="clamp") * 255, sample_clamp_linear(vol, tc), atol=1e-9)
+    tc = rng.uniform(-0.2, 1.2, size=(200, 3))
+    want = []
+    for p in tc:
+        acc = np.zeros(3)
+        pos = [p[k] * vol.shape[2 - k] - 0.5 for k in range(3)]     # x, y, z
+        base = [int(np.floor(c)) for c in pos]
+        for corner in np.ndindex(2, 2, 2):
+            w, idx = 1.0, []
+            for k in range(3):
+                f = pos[k] - base[k]
+                w *= f if corner[k] else 1.0 - f
+                idx.append(min(max(base[k] + corner[k], 0), vol.shape[2 - k] - 1))
+            acc += w * vol[idx[2], idx[1], idx[0]]
+        want.append(acc)
+    assert np.allclose(sample_3d(vol, tc, wrap="clamp") * 255, np.array(want), atol=1e-9)
+    assert np.allclose(sample_clamp_linear(vol, tc), np.array(want), atol=1e-9)
 
 
 @pytest.mark.parametrize("filter", ["nearest", "linear"])

@@ -2,10 +2,11 @@
 the GPU path's formulas, textures sampled with WebGPU's conventions.
 
 It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
-intersection, :class:`Box`), the samplers :func:`sample_2d` / :func:`sample_3d` (texel
-centres at (i + 0.5) / n, nearest or (tri)linear, wraps repeat / clamp / mirror / border),
-the Phong model of ``wgsl/common.wgsl`` and :func:`render_reference`, which renders a
-:class:`~wgpu_tex.scene.Scene`'s first object with k x k supersampling (box filter).
+intersection, :class:`Box`), the Phong model of ``wgsl/common.wgsl`` and
+:func:`render_reference`, which renders a :class:`~wgpu_tex.scene.Scene`'s first object
+with k x k supersampling (box filter). Textures are sampled, and the mirror's sphere map
+looked up, by :mod:`wgpu_tex.truth.sampling` (``sample_2d``, ``sample_3d``, ``sample_texture``
+are re-exported here).
 
 Conventions shared with the GPU path: the camera is :class:`~wgpu_tex.scene.camera.Camera` built
 as ``Renderer.camera_for`` does, framing the radius the renderer would compute for the
@@ -22,87 +23,12 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from wgpu_tex import techniques
+from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.camera import Camera, rotation_matrix
 from wgpu_tex.techniques import default_texture
-from wgpu_tex.errors import BadInputError
 from wgpu_tex.techniques import torus as torus_technique
-
-
-# -- texture sampling (WebGPU conventions) --------------------------------------------
-def _axis_taps(coord, n, filter, wrap):
-    """[(index, weight, inside)] along one axis: 1 tap (nearest) or 2 (linear)."""
-    if filter == "nearest":
-        taps = [(np.floor(coord * n), 1.0)]
-    else:
-        x = coord * n - 0.5
-        i0 = np.floor(x)
-        f = x - i0
-        taps = [(i0, 1.0 - f), (i0 + 1.0, f)]
-    out = []
-    for i, w in taps:
-        i = i.astype(np.int64)
-        inside = np.ones(i.shape, bool)
-        if wrap == "repeat":
-            i = np.mod(i, n)
-        elif wrap == "mirror":
-            m = np.mod(i, 2 * n)
-            i = np.where(m >= n, 2 * n - 1 - m, m)
-        elif wrap in ("clamp", "border"):
-            inside = (i >= 0) & (i < n)
-            i = np.clip(i, 0, n - 1)
-        else:
-            raise BadInputError(f"wrap must be repeat, clamp, mirror or border, not {wrap!r}")
-        out.append((i, w, inside))
-    return out
-
-
-def _sample(tex, coords, filter, wrap, border):
-    tex = np.asarray(tex)
-    tex = tex.astype(np.float64) / 255.0 if tex.dtype == np.uint8 else tex.astype(np.float64)
-    coords = np.asarray(coords, dtype=np.float64)
-    d = coords.shape[-1]
-    if filter not in ("nearest", "linear"):
-        raise BadInputError(f"filter must be nearest or linear, not {filter!r}")
-    # coordinate k addresses data axis d-1-k: (u, v) -> (row, col) = (v, u)
-    axes = [_axis_taps(coords[..., k], tex.shape[d - 1 - k], filter, wrap) for k in range(d)]
-    bc = np.zeros(tex.shape[-1])
-    if border is not None:
-        b = np.asarray(border, dtype=np.float64)
-        bc[:min(len(b), len(bc))] = b[:len(bc)]
-        if len(b) < len(bc):
-            bc[len(b):] = 1.0
-    out = np.zeros(coords.shape[:-1] + (tex.shape[-1],))
-    for combo in np.ndindex(*(len(a) for a in axes)):
-        taps = [axes[k][c] for k, c in enumerate(combo)]
-        w = np.ones(coords.shape[:-1])
-        inside = np.ones(coords.shape[:-1], bool)
-        for _, wk, ik in taps:
-            w = w * wk
-            inside &= ik
-        idx = tuple(taps[k][0] for k in reversed(range(d)))
-        val = tex[idx]
-        if wrap == "border":
-            val = np.where(inside[..., None], val, bc)
-        out += w[..., None] * val
-    return out
-
-
-def sample_2d(img, uv, filter="linear", wrap="repeat", border=None) -> np.ndarray:
-    """Sample a (H, W, C) image (uint8 -> /255, or float) at uv (..., 2); u runs along a row,
-    v down the rows (v = 0 is row 0). Returns float64 (..., C)."""
-    return _sample(img, uv, filter, wrap, border)
-
-
-def sample_3d(vol, uvw, filter="linear", wrap="clamp", border=None) -> np.ndarray:
-    """Sample a (D, H, W, C) volume (x fastest) at uvw (..., 3) -> float64 (..., C)."""
-    return _sample(vol, uvw, filter, wrap, border)
-
-
-def sample_texture(tex, coords) -> np.ndarray:
-    """Sample a :class:`~wgpu_tex.scene.textures.Texture` at level 0 as the GPU does (RGB)."""
-    data = np.asarray(tex.data)[..., :3]
-    border = np.round(np.asarray(tex.border_color, dtype=np.float64)[:3] * 255) / 255
-    return _sample(data, coords, tex.filter, tex.wrap, border)
+from wgpu_tex.truth.sampling import sample_2d, sample_3d, sample_texture  # noqa: F401 (re-exported)
+from wgpu_tex.truth.sampling import sphere_map_tc
 
 
 # -- analytic shapes -----------------------------------------------------------------------
@@ -360,27 +286,6 @@ def phong(base, n, p, cam: Camera, light) -> np.ndarray:
             + (light.specular * spec)[..., None])
 
 
-def sphere_map_coords(n, u=None, texels: int | None = None) -> np.ndarray:
-    """Sphere-map (s, t), t up, of unit normals n facing the viewer: the normal formula
-    ((1 + nx)/2, (1 + ny)/2) when ``u`` is None, else GL_SPHERE_MAP of the reflected eye
-    ray r = u - 2 n (n.u), tc = r.xy / m + 1/2, m = 2 sqrt(rx^2 + ry^2 + (rz + 1)^2).
-    With ``texels`` (the map's size) tc is pulled radially to within 1/2 - 1.5/texels of
-    the centre, as mirror.wgsl does so that no bilinear tap reads outside the disk."""
-    if u is None:
-        tc = np.stack([(1 + n[..., 0]) / 2, (1 + n[..., 1]) / 2], -1)
-    else:
-        r = u - 2.0 * n * np.einsum("...i,...i", n, u)[..., None]
-        m = 2.0 * np.sqrt(r[..., 0] ** 2 + r[..., 1] ** 2 + (r[..., 2] + 1) ** 2)
-        m = np.maximum(m, 1e-12)
-        tc = np.stack([r[..., 0] / m + 0.5, r[..., 1] / m + 0.5], -1)
-    if texels:
-        rmax = max(0.5 - 1.5 / texels, 0.0)
-        off = tc - 0.5
-        rad = np.linalg.norm(off, axis=-1, keepdims=True)
-        tc = np.where(rad > rmax, 0.5 + off * rmax / np.maximum(rad, 1e-300), tc)
-    return tc
-
-
 def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None) -> np.ndarray:
     """Colour (..., 3) in [0, 1] of each hit, as the technique's shader computes it."""
     params = params or {}
@@ -389,14 +294,12 @@ def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params
         tc = (hits.p_obj - lo) / np.max(hi - lo)
         return np.clip(phong(sample_texture(texture, tc), hits.n, hits.p, cam, light), 0, 1)
     if technique == "mirror":
-        u = None
-        if params.get("lookup", "reflect") == "reflect":
-            if cam.projection == "perspective":
-                u = hits.p - cam.eye
-                u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-            else:
-                u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
-        st = sphere_map_coords(hits.n, u, texels=min(texture.size[:2]))
+        if cam.projection == "perspective":
+            u = hits.p - cam.eye
+            u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+        else:
+            u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
+        st = sphere_map_tc(hits.n, u, params.get("lookup", "reflect"), texels=min(texture.size[:2]))
         uv = np.stack([st[..., 0], 1.0 - st[..., 1]], -1)    # image row 0 = top = t 1
         return np.clip(sample_texture(texture, uv), 0, 1)
     if technique == "torus":
