@@ -12,6 +12,7 @@ from wgpu_tex.apps import export, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_common, add_technique_options,
                                    check_output, object_from_args, save, scene_from_args,
                                    size_arg, triple)
+from wgpu_tex import techniques
 from wgpu_tex.bench import benchmark
 from wgpu_tex.errors import BadInputError, GPUError
 
@@ -41,8 +42,8 @@ def cmd_scene(args):
     objects = []
     for item in args.items:
         tech, path = _parse_item(item)
-        model = path if tech != "torus" else None
-        tex = path if tech == "torus" else None
+        generated = techniques.get(tech).compute is not None  # PATH is then its texture
+        model, tex = (None, path) if generated else (path, None)
         objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
     scene = scene_from_args(args, layout_row(objects))
     r = default_renderer()

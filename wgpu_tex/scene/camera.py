@@ -118,7 +118,7 @@ class Camera:
     def view(self) -> np.ndarray:
         """``look_at(eye, origin)`` in closed form: the eye sits on +z looking down -z with
         y up, so the view is a translation by -distance along z (called several times a
-        frame; look_at's numpy calls cost ~0.3 ms each)."""
+        frame; look_at's numpy calls cost more)."""
         V = np.eye(4)
         V[2, 3] = -self.distance
         return V

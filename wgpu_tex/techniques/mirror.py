@@ -18,7 +18,7 @@ Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defa
 ``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
 lavapipe, and no more accurate); ``lod_bias`` (default -0.25: a trilinear tap blurs about
 twice the pixel footprint; with the sphere framed by its bounding sphere at 128 px, -0.25
-matches a box-filtered pixel best, interior RMS 2.24 at bias 0 -> 1.98).
+matches a box-filtered pixel best).
 """
 from __future__ import annotations
 

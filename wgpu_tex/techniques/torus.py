@@ -17,7 +17,7 @@ renderer does this per frame; without a camera (export, ``compute_plan`` without
 ``pixels_per_unit``) auto means DEFAULT_SEGMENTS.
 
 Texture filtering: ``lod_bias`` (default -1: the brick minified ~8x at 128 px is matched
-best by a mip level one finer than the footprint's; RMS 8.4 -> 3.1).
+best by a mip level one finer than the footprint's; bench/TIME_VS_ERROR.md).
 
 Shading normals: for a ring torus (r < R) the fragment stage takes the normal from the
 shaded point itself (away from the nearest point of the ring circle), which is the
@@ -30,7 +30,7 @@ gives it; the generated normal is always the analytic unit normal (cos psi cos p
 cos psi sin phi, sin psi), finite even where dP/dphi vanishes. A tiny r is allowed and NaN-free, but the
 float32 positions carry an absolute error of up to about two float32 ulps of R + r
 (2^-22 (R + r)), so the tube's relative error grows like (R + r) / r: below 1e-5 for
-r > 0.03 R, about 1e-2 at r = 1e-5 R (measured 0.0094).
+r > 0.03 R, about 1e-2 at r = 1e-5 R (bench/stress_report.md).
 """
 from __future__ import annotations
 
@@ -52,7 +52,7 @@ MAX_TILES = 4096                   # float32 uv still resolves ~1/4 texel of a 5
 ASPECT_TOLERANCE = 0.05            # default tiles: accepted |log(surface / texture aspect)|
 MAX_SEGMENTS = 1 << 24             # the shader's integer angle reduction stays exact
 AUTO_TARGET_PX = 0.1               # auto: the largest chord error on screen, in pixels
-                                   # (measured: tessellation adds < ~1 level RMS at any size)
+                                   # (bench/TIME_VS_ERROR.md: its error at each size)
 AUTO_SEGMENT_RANGE = (8, 1024)     # auto: per direction, before the device limits
 _LIMIT_DEFAULTS = {"max-storage-buffer-binding-size": 134217728,
                    "max-buffer-size": 268435456,
