@@ -28,8 +28,18 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-BUNNY = REPO.parent / "shared" / "data" / "models" / "bunny.t"
+MODEL_ENV = "WGPU_TEX_BENCH_MODEL"
+
+
+def default_model() -> str | None:
+    """The benchmark's default mesh: ``$WGPU_TEX_BENCH_MODEL``, else the course's bunny
+    beside a source checkout (``../shared/data/models/bunny.t``), else None (the built-in
+    torus knot). Looked up when a benchmark runs, not at import."""
+    if os.environ.get(MODEL_ENV):
+        return os.environ[MODEL_ENV]
+    checkout = Path(__file__).resolve().parents[2]
+    bunny = checkout.parent / "shared" / "data" / "models" / "bunny.t"
+    return str(bunny) if bunny.is_file() else None
 TECHNIQUES = ("carve", "mirror", "torus")
 SIZES = (256, 512, 1024, 2048)
 TRIANGLES = (1_000, 10_000, 100_000, 1_000_000, 2_000_000)
@@ -378,7 +388,7 @@ def run(st: Settings, log=print) -> dict:
     from wgpu_tex.gpu.device import get_gpu
     gpu = get_gpu()
     floor_mod = load_floor() if st.floor else None
-    model = st.model if st.model is not None else (str(BUNNY) if BUNNY.is_file() else None)
+    model = st.model if st.model is not None else default_model()
     result = {"meta": meta(gpu), "settings": {k: v for k, v in vars(st).items()}, "cases": []}
     result["meta"]["floor"] = "wgpu_tex/bench/floor.py" if floor_mod else "not run"
     t_start = time.perf_counter()
