@@ -285,7 +285,7 @@ def write_png(path, img: np.ndarray) -> None:
 def default_inputs(technique: str):
     """The built-in mesh and texture (mip chain) ``wgpu-tex render TECHNIQUE`` uses:
     (positions, normals, triangles, texture levels, texcoords, lod bias)."""
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     from wgpu_tex.scene import procedural as resources
     from wgpu_tex import techniques
     from wgpu_tex.scene.textures import mip_chain, to_rgba8
