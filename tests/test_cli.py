@@ -71,3 +71,40 @@ def test_unwritable_output_suffix_is_refused_before_rendering(tmp_path, capsys):
     assert default_renderer().counters["frames"] == frames
     assert cli.main(["render", "carve", "--size", "16", "--msaa", "1", "-o", str(tmp_path / "x.png")]) == 0
     assert default_renderer().counters["frames"] == frames + 1
+
+
+NO_POSIX = """
+import os, sys
+sys.modules["resource"] = None      # as on Windows: import resource raises ImportError
+sys.modules["fcntl"] = None
+if hasattr(os, "getuid"):
+    del os.getuid
+os.environ.pop("XDG_RUNTIME_DIR", None)
+from wgpu_tex.apps import cli
+from wgpu_tex.bench import benchmark
+assert benchmark.peak_rss_mb() >= 0.0
+sys.exit(cli.main(["render", "carve", "--size", "8", "--msaa", "1", "-o", sys.argv[1]]))
+"""
+
+
+def test_cli_renders_without_posix_only_modules(tmp_path):
+    out = tmp_path / "x.png"
+    res = subprocess.run([sys.executable, "-c", NO_POSIX, str(out)], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert out.is_file() and out.stat().st_size > 0
+
+
+def test_version_and_a_closed_pipe_end_without_traceback(tmp_path):
+    from wgpu_tex import __version__
+    res = subprocess.run([sys.executable, "-m", "wgpu_tex", "--version"], capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == f"wgpu-tex {__version__}"
+    proc = subprocess.Popen([sys.executable, "-m", "wgpu_tex", "render", "carve", "--size", "8",
+                             "--msaa", "1", "--explain", "-o", str(tmp_path / "y.png")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()                  # the reader is gone before anything is printed
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err
+    assert (tmp_path / "y.png").stat().st_size > 0   # the image was written first

@@ -4,6 +4,7 @@ status 3; never a traceback."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,9 +23,9 @@ def cmd_render(args):
     scene = scene_from_args(args, [object_from_args(args, args.technique)])
     r = default_renderer()
     img = r.render(scene)
+    save(args.output, img)   # first: a closed stdout must not lose the image
     if args.explain:
         print(r.last_plan.explain())
-    save(args.output, img)
 
 
 def _parse_item(item: str):
@@ -48,9 +49,9 @@ def cmd_scene(args):
     scene = scene_from_args(args, layout_row(objects))
     r = default_renderer()
     img = r.render(scene)
+    save(args.output, img)   # first: a closed stdout must not lose the image
     if args.explain:
         print(r.last_plan.explain())
-    save(args.output, img)
 
 
 def cmd_demo(args):
@@ -99,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Texture 3D models with WebGPU: carve (solid 3D texture), mirror "
                     "(sphere-map reflection), torus (compute-generated, tileable texture). "
                     "Set WGPU_TEX_ADAPTER to a part of an adapter's name to force it.")
+    from wgpu_tex import __version__
+    p.add_argument("--version", action="version", version=f"wgpu-tex {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("render", help="render one technique to an image file",
@@ -160,4 +163,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("wgpu-tex: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`... --explain | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     return 0

@@ -20,7 +20,6 @@ import json
 import math
 import os
 import platform
-import resource
 import sys
 import time
 from dataclasses import dataclass, field
@@ -79,6 +78,17 @@ def trim_memory() -> None:
 
 
 def peak_rss_mb() -> float:
+    """Peak resident memory of this process in MB: from ``resource`` (POSIX), else
+    psutil's (Windows: the peak working set), else 0 when neither is there."""
+    try:
+        import resource
+    except ImportError:
+        try:
+            import psutil
+        except ImportError:
+            return 0.0
+        info = psutil.Process().memory_info()
+        return getattr(info, "peak_wset", info.rss) / 2**20
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / 2**20 if sys.platform == "darwin" else peak / 1024
 

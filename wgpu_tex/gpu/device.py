@@ -9,6 +9,7 @@ install.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 from dataclasses import dataclass
 
@@ -51,8 +52,9 @@ _gpu: GPU | None = None
 
 def _quiet_mesa():
     # Mesa warns when XDG_RUNTIME_DIR is unset; give it a private folder.
-    if not os.environ.get("XDG_RUNTIME_DIR"):
-        d = os.path.join(tempfile.gettempdir(), f"wgpu_tex-xdg-{os.getuid()}")
+    if sys.platform.startswith("linux") and not os.environ.get("XDG_RUNTIME_DIR"):
+        user = os.getuid() if hasattr(os, "getuid") else os.getpid()
+        d = os.path.join(tempfile.gettempdir(), f"wgpu_tex-xdg-{user}")
         os.makedirs(d, mode=0o700, exist_ok=True)
         os.environ["XDG_RUNTIME_DIR"] = d
 
