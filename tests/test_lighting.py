@@ -20,6 +20,7 @@ from wgpu_tex.gpu.renderer import wgsl_dir
 from wgpu_tex.gpu.uniforms import lighting_space, shininess_constant
 from wgpu_tex.scene.procedural import icosphere
 from wgpu_tex.scene import Light
+from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.textures import Texture2D, Texture3D
 
 from test_reference import smooth_tile, smooth_volume
@@ -87,7 +88,7 @@ def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
     obj = make_object(technique)
     cam = Camera(radius=2.0, projection=projection)
     light = Light()
-    assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 112
+    assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 144
     obj_bytes = uniforms.object_bytes(obj, techniques.get(technique), np.zeros(4), cam, light)
     assert len(obj_bytes) == wgsl_struct_bytes("Object") == 192
     frame = np.frombuffer(uniforms.frame_bytes(cam, light), np.float32)
@@ -97,8 +98,8 @@ def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
         assert np.allclose(eye, [*cam.eye, 1.0])
     else:                                      # at infinity, toward the camera
         assert np.allclose(eye, [0, 0, 1, 0]) and np.allclose(frame[20:23], [0, 0, -1])
-    assert np.allclose(frame[24:28], [light.ambient, light.diffuse, light.specular,
-                                      light.shininess])
+    assert np.allclose(frame[24:36], [*[light.ambient] * 3, 0, *[light.diffuse] * 3, 0,
+                                      *[light.specular] * 3, light.shininess])
 
 
 def _lit_sphere(shininess, size=96):
@@ -172,3 +173,29 @@ def test_spindle_torus_matches_the_reference(renderer):
     c = _torus_vs_reference(renderer, (0.5, 0.7), (64, 128))
     assert c["covered"] > 5000
     assert c["rms"] < 0.8, c
+
+
+def test_light_is_validated_naming_the_field():
+    for kw, word in (({"direction": (0, 0, 0)}, "direction"), ({"direction": (1, np.nan, 0)}, "direction"),
+                     ({"ambient": -0.1}, "ambient"), ({"diffuse": (1, 2)}, "diffuse"),
+                     ({"specular": np.inf}, "specular"), ({"shininess": -1}, "shininess"),
+                     ({"shininess": np.nan}, "shininess")):
+        with pytest.raises(BadInputError, match=word):
+            Light(**kw)
+
+
+@pytest.mark.gpu
+def test_coloured_light_matches_the_reference_and_grey_equals_scalar(renderer):
+    obj = make_object("carve", Mesh(*icosphere(4)), Texture3D(smooth_volume()), rotate=(30, 40, 10))
+    scene = make_scene([obj], size=64, msaa=1)
+    grey = renderer.render(scene)
+    scene.light = Light(ambient=(0.25, 0.25, 0.25), diffuse=0.65, specular=(0.35,) * 3)
+    assert np.array_equal(renderer.render(scene), grey)
+    scene.light = Light(direction=(-1.0, 0.5, 1.0), ambient=(0.3, 0.1, 0.0),
+                        diffuse=(0.2, 0.9, 0.4), specular=(0.5, 0.5, 0.0), shininess=12)
+    img = renderer.render(scene)
+    ref = render_reference(scene, Sphere(1.0), samples=1)
+    c = compare(img, ref.rgb, ref.coverage)
+    assert c["rms"] < 1.0, c
+    # the red channel carries no specular and the blue no ambient: channels differ
+    assert np.abs(img[..., 0].astype(int) - img[..., 2]).max() > 40

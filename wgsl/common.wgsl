@@ -7,7 +7,9 @@ struct Frame {
     view_proj: mat4x4f,
     eye: vec4f,        // the eye, homogeneous (world): (eye, 1) perspective, (-view_dir, 0) ortho
     view_dir: vec4f,   // xyz: unit camera forward (world)
-    phong: vec4f,      // ambient, diffuse, specular, shininess
+    ambient: vec4f,    // rgb: ambient colour (Light.ambient)
+    diffuse: vec4f,    // rgb: diffuse colour of the light
+    specular: vec4f,   // rgb: specular colour; w: shininess
 };
 
 struct Object {
@@ -51,12 +53,12 @@ fn toward_eye(eye: vec4f, pos: vec3f, fallback: vec3f) -> vec3f {
 // SHININESS: the specular exponent when it is a whole number 1..255 (the renderer sets
 // it from the light): x^SHININESS by repeated squaring, which the shader compiler folds
 // to the few multiplications the exponent's bits need (on llvmpipe pow() is exp2(log2)
-// in software, a tenth of the lit frame). 0: pow(x, frame.phong.w) for any exponent.
+// in software, a tenth of the lit frame). 0: pow(x, frame.specular.w) for any exponent.
 override SHININESS: u32 = 0u;
 
 fn specular_power(x: f32) -> f32 {
     if (SHININESS == 0u) {
-        return pow(x, frame.phong.w);
+        return pow(x, frame.specular.w);
     }
     var b = x;
     var r = select(1.0, b, (SHININESS & 1u) != 0u);
@@ -83,5 +85,5 @@ fn phong(base: vec3f, normal: vec3f, pos: vec3f) -> vec3f {
     let ndl = dot(n, l);
     let rdv = 2.0 * ndl * abs(ndv) - dot(l, v);
     let specular = select(0.0, specular_power(max(rdv, 0.0)), ndl > 0.0);
-    return base * (frame.phong.x + frame.phong.y * max(ndl, 0.0)) + vec3f(frame.phong.z * specular);
+    return base * (frame.ambient.rgb + frame.diffuse.rgb * max(ndl, 0.0)) + frame.specular.rgb * specular;
 }

@@ -27,13 +27,15 @@ def _toward_camera(cam: Camera) -> np.ndarray:
 
 def frame_bytes(cam: Camera, light) -> bytes:
     """Frame: view_proj, the homogeneous eye ((eye, 1), or (toward the camera, 0) for an
-    orthographic view), view_dir, phong (ambient, diffuse, specular,
-    shininess)."""
+    orthographic view), view_dir, the ambient, diffuse and specular colours (specular's w:
+    the shininess).
+    """
     back = _toward_camera(cam)
     eye = [*cam.eye, 1.0] if cam.projection == "perspective" else [*back, 0.0]
     return np.concatenate([
         cam.view_proj().T.ravel(), eye, [*-back, 0.0],
-        [light.ambient, light.diffuse, light.specular, light.shininess]]).astype(np.float32).tobytes()
+        [*light.rgb("ambient"), 0.0], [*light.rgb("diffuse"), 0.0],
+        [*light.rgb("specular"), light.shininess]]).astype(np.float32).tobytes()
 
 
 def lighting_space(tech, unit_box, obj, R, cam: Camera, light) -> np.ndarray:

@@ -13,21 +13,55 @@ from wgpu_tex.scene.textures import Texture
 
 @dataclass
 class Light:
-    """Directional light above the scene (no attenuation) and Phong coefficients."""
+    """A directional light (no attenuation) and the Phong terms it lights with.
 
-    direction: tuple = (0.3, 1.0, 0.6)   # toward the light, world space
-    ambient: float = 0.25
-    diffuse: float = 0.65
-    specular: float = 0.35
+    ``direction`` points toward the light in the camera's frame (x right, y up, z toward
+    the viewer; the default is above the scene, as the course has it). ``ambient``,
+    ``diffuse`` and ``specular`` are a grey level or an (R, G, B) colour, each >= 0;
+    ``shininess`` is the specular exponent, >= 0. Checked when made: a zero or non-finite
+    direction, negative or non-finite terms are refused, naming the field."""
+
+    direction: tuple = (0.3, 1.0, 0.6)
+    ambient: float | tuple = 0.25
+    diffuse: float | tuple = 0.65
+    specular: float | tuple = 0.35
     shininess: float = 32.0
     enabled: bool = True
 
+    def __post_init__(self):
+        self.unit_direction()
+        for name in ("ambient", "diffuse", "specular"):
+            self.rgb(name)
+        s = self.shininess
+        if isinstance(s, bool) or not isinstance(s, (int, float, np.floating, np.integer)) \
+                or not (np.isfinite(s) and s >= 0):
+            raise BadInputError(f"light shininess must be a finite number >= 0, got {s!r}")
+
     def unit_direction(self) -> np.ndarray:
-        d = np.asarray(self.direction, dtype=np.float64)
-        n = np.linalg.norm(d)
-        if not np.isfinite(n) or n == 0:
-            raise BadInputError(f"light direction must be a non-zero vector, got {self.direction}")
+        try:
+            d = np.asarray(self.direction, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            raise BadInputError(f"light direction must be three numbers, got "
+                                f"{self.direction!r}") from None
+        n = float(np.sqrt(np.sum(d * d))) if np.all(np.isfinite(d)) else np.nan
+        if not np.isfinite(n) or n == 0 or np.max(np.abs(d)) > 1e150:
+            raise BadInputError(f"light direction must be a finite non-zero vector, got "
+                                f"{self.direction!r}")
         return d / n
+
+    def rgb(self, name: str) -> np.ndarray:
+        """The ``ambient``, ``diffuse`` or ``specular`` term as an RGB triple (float64)."""
+        value = getattr(self, name)
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = np.array([np.nan])
+        if arr.ndim == 0:
+            arr = np.repeat(arr, 3)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise BadInputError(f"light {name} must be a grey level or R,G,B, each finite and "
+                                f">= 0, got {value!r}")
+        return arr
 
 
 @dataclass(eq=False)

@@ -282,8 +282,8 @@ def phong(base, n, p, cam: Camera, light) -> np.ndarray:
     ndl = n @ lvec
     r = -lvec + 2.0 * ndl[..., None] * n                       # reflect(-l, n)
     spec = np.where(ndl > 0, np.maximum(np.einsum("...i,...i", r, v), 0.0) ** light.shininess, 0.0)
-    return (base * (light.ambient + light.diffuse * np.maximum(ndl, 0.0))[..., None]
-            + (light.specular * spec)[..., None])
+    return (base * (light.rgb("ambient") + light.rgb("diffuse") * np.maximum(ndl, 0.0)[..., None])
+            + light.rgb("specular") * spec[..., None])
 
 
 def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None) -> np.ndarray:
