@@ -38,7 +38,7 @@ def renderer(gpu):
 
 
 # -- image log: WGPU_TEX_IMAGE_LOG=path records a digest of every offscreen render -------
-# (test id, index within the test, shape, dtype, sha256 of the pixels), so two runs of the
+# (test id, index within the test, shape, dtype, sha256 of the colour pixels), so two runs of the
 # suite -- before and after a refactor -- can be compared image by image.
 _IMAGE_LOG = os.environ.get("WGPU_TEX_IMAGE_LOG")
 
@@ -51,20 +51,22 @@ def _image_log(request):
     import hashlib
     import json
     from wgpu_tex.gpu.renderer import Renderer
-    original = Renderer.render
+    original = Renderer.render_outputs      # render() and the CLI come through here
     count = [0]
 
     def logged(self, *args, **kwargs):
-        img = original(self, *args, **kwargs)
-        digest = hashlib.sha256(img.tobytes()).hexdigest()
-        with open(_IMAGE_LOG, "a") as f:
-            f.write(json.dumps([request.node.nodeid, count[0], list(img.shape), str(img.dtype),
-                                digest]) + "\n")
-        count[0] += 1
-        return img
+        got = original(self, *args, **kwargs)
+        img = got.get("color")
+        if img is not None:
+            digest = hashlib.sha256(img.tobytes()).hexdigest()
+            with open(_IMAGE_LOG, "a") as f:
+                f.write(json.dumps([request.node.nodeid, count[0], list(img.shape),
+                                    str(img.dtype), digest]) + "\n")
+            count[0] += 1
+        return got
 
-    Renderer.render = logged
+    Renderer.render_outputs = logged
     try:
         yield
     finally:
-        Renderer.render = original
+        Renderer.render_outputs = original

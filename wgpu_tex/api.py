@@ -8,7 +8,7 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.view import object_radius
 from wgpu_tex.scene.mesh import Mesh
-from wgpu_tex.scene import Light, Scene, SceneObject
+from wgpu_tex.scene import CameraSpec, Light, Scene, SceneObject
 from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D, texture_from_file, volume_from_file
 
 BUILTIN_MODELS = ("knot", "sphere", "tetrahedron")
@@ -93,27 +93,96 @@ def make_object(technique: str, model=None, texture=None, *, volume_size=None,
                        offset=tuple(offset), params=params)
 
 
+def _light(light) -> Light:
+    if isinstance(light, Light):
+        return light
+    if isinstance(light, dict):
+        return Light(**light)
+    return Light(enabled=bool(light))
+
+
+def _camera(camera) -> CameraSpec | None:
+    if camera is None or isinstance(camera, CameraSpec):
+        return camera
+    if isinstance(camera, dict):
+        return CameraSpec(**camera)
+    raise BadInputError(f"camera must be a CameraSpec, a dict of its fields or None, not "
+                        f"{type(camera).__name__}")
+
+
 def make_scene(objects, *, size=512, projection="perspective", fovy=40.0, zoom=1.0,
-               light=True, background=(0.1, 0.1, 0.12), msaa=4) -> Scene:
+               light=True, background=(0.1, 0.1, 0.12), msaa=4, camera=None) -> Scene:
+    """A scene of ``objects``. ``light``: True/False (the default light on or off), a
+    :class:`Light` or a dict of its fields; ``camera``: None (the course's camera: on +z,
+    framing everything), a :class:`CameraSpec` or a dict of its fields."""
     if isinstance(size, (int, np.integer)):
         size = (int(size), int(size))
     return Scene(list(objects), size=tuple(size), projection=projection, fovy=fovy, zoom=zoom,
-                 background=background, light=Light(enabled=bool(light)), msaa=msaa)
+                 background=background, light=_light(light), msaa=msaa, camera=_camera(camera))
+
+
+class RenderResult(dict):
+    """The requested outputs by name (color, coverage, depth, normal), also as attributes."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f"{name!r} was not requested; this result has "
+                                 f"{', '.join(self)}") from None
+
+
+def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
+    """A colour image rendered with coverage in its alpha, over ``background``, as straight
+    (not premultiplied) RGBA: rgb = (c - (1 - a) bg) / a, 0 where nothing covers; returned
+    as ``dtype`` (default: the input's; uint8 rounds once, at the end)."""
+    dtype = np.dtype(dtype or color.dtype)
+    c = color.astype(np.float64) / (255.0 if color.dtype == np.uint8 else 1.0)
+    a = c[..., 3:4]
+    bg = np.asarray(background, dtype=np.float64)[:3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rgb = np.where(a > 0, (c[..., :3] - (1.0 - a) * bg) / np.where(a > 0, a, 1.0), 0.0)
+    out = np.concatenate([np.clip(rgb, 0.0, 1.0) if dtype == np.uint8 else rgb, a], axis=-1)
+    return np.round(out * 255).astype(np.uint8) if dtype == np.uint8 else out.astype(dtype)
 
 
 def render(technique: str, model=None, texture=None, *, size=512, projection="perspective",
-           fovy=40.0, zoom=1.0, light=True, background=(0.1, 0.1, 0.12), msaa=4,
-           renderer=None, **object_options) -> np.ndarray:
+           fovy=40.0, zoom=1.0, light=True, background=(0.1, 0.1, 0.12), msaa=None,
+           camera=None, outputs=None, dtype=np.uint8, transparent=False, renderer=None,
+           **object_options):
     """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
 
-    ``model``: a path (.t, .obj, .ply, .stl, .off), a Mesh, or None for the built-in one.
-    ``texture``: a path, an array or a Texture (a raw volume for carve), None for the
-    built-in default. Other options: see :func:`make_object`."""
-    from wgpu_tex.gpu.renderer import default_renderer
+    ``model``: a path (.t, .obj, .ply, .stl, .off, glTF), a Mesh, or None for the built-in
+    one. ``texture``: a path, an array or a Texture (a raw volume for carve), None for the
+    built-in default. ``camera``: a :class:`CameraSpec` (or dict); ``light``: True/False or
+    a :class:`Light`. ``dtype=np.float32``: the unclamped float image (msaa 1).
+    ``transparent``: the background's alpha is 0 and edge pixels carry their coverage, as
+    straight alpha. ``outputs``: a tuple of color, coverage, depth, normal: returns a
+    :class:`RenderResult` of just those (see ``Renderer.render_outputs``). Other options:
+    see :func:`make_object`."""
+    from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT, default_renderer
+    floating = np.dtype(dtype) == np.float32
+    if not floating and np.dtype(dtype) != np.uint8:
+        raise BadInputError(f"dtype must be uint8 or float32, not {np.dtype(dtype)}")
+    if msaa is None:
+        msaa = 1 if floating else 4
+    if floating and msaa != 1:
+        raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
     obj = make_object(technique, model, texture, **object_options)
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
-                       light=light, background=background, msaa=msaa)
-    return (renderer or default_renderer()).render(scene)
+                       light=light, background=background, msaa=msaa, camera=camera)
+    wanted = ("color",) if outputs is None else tuple(outputs)
+    if transparent and "coverage" not in wanted:
+        wanted += ("coverage",)
+    # a transparent image is resolved in half floats: straight alpha from 8-bit values
+    # would lose up to 2 levels on faint edges
+    fmt = FLOAT_FORMAT if floating else (HALF_FORMAT if transparent else COLOR_FORMAT)
+    got = (renderer or default_renderer()).render_outputs(scene, wanted, fmt)
+    if transparent and "color" in got:
+        got["color"] = straight_alpha(got["color"], scene.background, dtype)
+    if outputs is None:
+        return got["color"]
+    return RenderResult({k: got[k] for k in outputs})
 
 
 def layout_row(objects, spacing: float = 2.1) -> list:

@@ -9,8 +9,11 @@ import sys
 import time
 from pathlib import Path
 
-from wgpu_tex.apps import export, turntable, window
-from wgpu_tex.apps.options import (TECHNIQUES, add_common, add_technique_options,
+import numpy as np
+
+from wgpu_tex.apps import export, outputs, turntable, window
+from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
+                                   add_technique_options,
                                    check_output, object_from_args, save, scene_from_args,
                                    size_arg, triple)
 from wgpu_tex import techniques
@@ -20,12 +23,34 @@ from wgpu_tex.errors import BadInputError, GPUError
 def cmd_render(args):
     from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output)
+    outputs.check_paths(args)
     scene = scene_from_args(args, [object_from_args(args, args.technique)])
-    r = default_renderer()
-    img = r.render(scene)
+    _render_and_save(args, scene, default_renderer())
+
+
+def _render_and_save(args, scene, r):
+    """Render ``scene`` with the outputs the flags ask for; save the image (straight alpha
+    with --transparent) and every extra output; print the plan with --explain."""
+    from wgpu_tex.api import straight_alpha
+    from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT
+    # transparent: resolved in half floats, so straight alpha loses nothing on faint edges
+    got = r.render_outputs(scene, outputs.requested(args),
+                           HALF_FORMAT if args.transparent else COLOR_FORMAT)
+    plan = r.last_plan
+    img = got["color"]
+    if args.transparent:
+        img = straight_alpha(img, scene.background, np.uint8)
+    elif "coverage" in got:
+        img = img.copy()
+        img[..., 3] = 255
+    float_image = None
+    if args.float_image:
+        scene.msaa = 1
+        float_image = r.render_outputs(scene, ("color",), FLOAT_FORMAT)["color"]
     save(args.output, img)   # first: a closed stdout must not lose the image
+    outputs.write(args, got, float_image)
     if args.explain:
-        print(r.last_plan.explain())
+        print(plan.explain())
 
 
 def _parse_item(item: str):
@@ -40,6 +65,7 @@ def cmd_scene(args):
     from wgpu_tex.api import layout_row, make_object
     from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output)
+    outputs.check_paths(args)
     objects = []
     for item in args.items:
         tech, path = _parse_item(item)
@@ -47,11 +73,7 @@ def cmd_scene(args):
         model, tex = (None, path) if generated else (path, None)
         objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
     scene = scene_from_args(args, layout_row(objects))
-    r = default_renderer()
-    img = r.render(scene)
-    save(args.output, img)   # first: a closed stdout must not lose the image
-    if args.explain:
-        print(r.last_plan.explain())
+    _render_and_save(args, scene, default_renderer())
 
 
 def cmd_demo(args):
@@ -110,6 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-o", "--output", required=True, help="output image (.png, .ppm, .jpg)")
     add_technique_options(r)
     add_common(r)
+    add_camera_light_outputs(r)
     r.set_defaults(func=cmd_render)
 
     sc = sub.add_parser(
@@ -122,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--lookup", choices=("normal", "reflect"), default=None,
                     help="mirror lookup (default reflect)")
     add_common(sc)
+    add_camera_light_outputs(sc)
     sc.set_defaults(func=cmd_scene, size=(1024, 400))
 
     d = sub.add_parser("demo", help="render every technique from built-in resources into out/")

@@ -11,14 +11,22 @@ from wgpu_tex.errors import BadInputError
 TECHNIQUES = ("carve", "mirror", "torus")
 
 
-def triple(text: str):
-    parts = text.split(",")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}")
-    try:
-        return tuple(float(p) for p in parts)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+def numbers(count: int, what: str):
+    """An argparse type: ``count`` comma-separated numbers (``what`` names them)."""
+    def parse(text: str):
+        parts = text.split(",")
+        if len(parts) != count:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        try:
+            return tuple(float(p) for p in parts)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+    parse.__name__ = f"{count} numbers"
+    return parse
+
+
+triple = numbers(3, "three comma-separated numbers")
+pair = numbers(2, "two comma-separated numbers")
 
 
 def size_arg(text: str):
@@ -29,6 +37,83 @@ def size_arg(text: str):
         return (int(text), int(text))
     except ValueError:
         raise argparse.ArgumentTypeError(f"size is W or WxH in pixels, got {text!r}") from None
+
+
+def grey_or_rgb(text: str):
+    """A light term: one number (grey) or R,G,B."""
+    parts = text.split(",")
+    if len(parts) not in (1, 3):
+        raise argparse.ArgumentTypeError(f"expected a number or R,G,B, got {text!r}")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
+def add_camera_light_outputs(p: argparse.ArgumentParser):
+    """Camera, light and extra-output options (render, scene, turntable, batch)."""
+    g = p.add_argument_group("camera (default: the course's, on +z, framing the scene)")
+    g.add_argument("--view", type=pair, default=None, metavar="AZ,EL",
+                   help="orbit the camera: azimuth (from +z toward +x) and elevation, degrees, "
+                        "about the scene's centre")
+    g.add_argument("--distance", type=float, default=None,
+                   help="eye distance from the centre, with or without --view (default: fit)")
+    g.add_argument("--look-at", type=triple, nargs=3, default=None,
+                   metavar=("EX,EY,EZ", "TX,TY,TZ", "UX,UY,UZ"),
+                   help="full control: the eye, the target and the up vector (world)")
+    fit = g.add_mutually_exclusive_group()
+    fit.add_argument("--fit", action="store_true",
+                     help="frame the objects' bounding spheres (the default)")
+    fit.add_argument("--radius", type=float, default=None,
+                     help="frame a sphere of this radius about the centre instead")
+    g = p.add_argument_group("light (carve, torus; in the camera's frame)")
+    g.add_argument("--light-dir", type=triple, default=None, metavar="X,Y,Z",
+                   help="direction toward the light (default 0.3,1,0.6: above the scene)")
+    g.add_argument("--ambient", type=grey_or_rgb, default=None, metavar="V|R,G,B",
+                   help="ambient term (default 0.25)")
+    g.add_argument("--diffuse", type=grey_or_rgb, default=None, metavar="V|R,G,B",
+                   help="diffuse term (default 0.65)")
+    g.add_argument("--specular", type=grey_or_rgb, default=None, metavar="V|R,G,B",
+                   help="specular term (default 0.35)")
+    g.add_argument("--shininess", type=float, default=None, help="specular exponent (default 32)")
+    g = p.add_argument_group("outputs besides the image (each made only when asked for)")
+    g.add_argument("--transparent", action="store_true",
+                   help="alpha 0 where nothing is drawn, coverage on the edges (straight alpha)")
+    g.add_argument("--depth", metavar="FILE", default=None,
+                   help="linear eye-space depth: .npy (float32, inf where empty) or a 16-bit "
+                        ".png with FILE.json giving near/far")
+    g.add_argument("--normals", metavar="FILE", default=None,
+                   help="camera-space unit normals: .npy (float32) or an 8-bit .png")
+    g.add_argument("--coverage", metavar="FILE", default=None,
+                   help="per-pixel coverage in [0, 1]: .npy (float32) or an 8-bit .png")
+    g.add_argument("--float", metavar="FILE.npy", default=None, dest="float_image",
+                   help="the unclamped float32 image (rendered with msaa 1)")
+
+
+def camera_from_args(args):
+    from wgpu_tex.scene import CameraSpec
+    view, look, dist, radius = (getattr(args, k, None) for k in ("view", "look_at", "distance", "radius"))
+    if view is None and look is None and dist is None and radius is None:
+        return None
+    return CameraSpec(view=view, look_at=tuple(look) if look else None, distance=dist,
+                      radius=radius)
+
+
+def light_from_args(args):
+    from wgpu_tex.scene import Light
+    if getattr(args, "no_light", False):
+        return Light(enabled=False)
+    given = {field: getattr(args, flag, None) for field, flag in (
+        ("direction", "light_dir"), ("ambient", "ambient"), ("diffuse", "diffuse"),
+        ("specular", "specular"), ("shininess", "shininess"))}
+    try:
+        return Light(**{k: v for k, v in given.items() if v is not None})
+    except BadInputError as exc:   # name the flag, not the field
+        flag = next((f for k, f in (("direction", "--light-dir"), ("ambient", "--ambient"),
+                                    ("diffuse", "--diffuse"), ("specular", "--specular"),
+                                    ("shininess", "--shininess")) if k in str(exc)), None)
+        raise BadInputError(f"{flag}: {exc}" if flag else str(exc)) from None
 
 
 def add_common(p: argparse.ArgumentParser):
@@ -86,8 +171,8 @@ def object_from_args(args, technique):
 def scene_from_args(args, objects):
     from wgpu_tex.api import make_scene
     return make_scene(objects, size=args.size, projection=args.projection, fovy=args.fov,
-                      zoom=args.zoom, light=not args.no_light, background=args.background,
-                      msaa=args.msaa)
+                      zoom=args.zoom, light=light_from_args(args), background=args.background,
+                      msaa=args.msaa, camera=camera_from_args(args))
 
 
 IMAGE_SUFFIXES = (".png", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")

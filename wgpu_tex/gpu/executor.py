@@ -3,13 +3,16 @@
 Each pass kind of ``wgpu_tex.graph`` has a step here. Queue work (texture and mesh
 uploads, uniform writes) happens as its pass runs; encoder work (compute passes, the
 render pass, resolve, the readback copy) is recorded in order and submitted once at the
-end, after which the readback maps its buffer. Consecutive draws into the same
+end, after which the readbacks map their buffers and the host passes (coverage, depth,
+normals: arithmetic on what came back) run, in plan order. Consecutive draws into the same
 attachments share one wgpu render pass: the first clears, and a resolve pass that reads
 its colour attachment becomes that render pass's resolve target (WebGPU resolves at the
 end of a render pass); the depth is kept only if a later pass reads it. Nothing here
 names a technique: the techniques' data (``wgpu_tex.techniques``) says what to bind.
 """
 from __future__ import annotations
+
+import numpy as np
 
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError, GPUError
@@ -18,8 +21,10 @@ from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image
 from wgpu_tex.scene import geometry
 
 DRAW_SLOT, COMPUTE_SLOT = 0, 1    # PassTimer slots
-RENDER_KINDS = ("draw", "clear")  # recorded into the open render pass
+AUX_ATTRIBUTES = ("position", "normal")   # what wgsl/aux.wgsl takes
+RENDER_KINDS = ("draw", "draw-aux", "clear")  # recorded into the open render pass
 QUEUE_KINDS = ("make-texture", "upload-texture", "upload-mesh", "frame-uniforms")
+HOST_KINDS = ("coverage", "linear-depth", "normals")     # run on the host after the submit
 
 
 class FrameRun:
@@ -38,7 +43,7 @@ class FrameRun:
         self.cleared: set = set()
         self.timed: list[int] = []
         self.timestamps = renderer.timer is not None and bool(plan.find("readback"))
-        self.readback = None
+        self.readbacks: list[tuple] = []     # (buffer, bytes per row, host image)
         self.outputs: dict[str, object] = {}
 
     def view_of(self, attachment):
@@ -66,30 +71,35 @@ def execute(renderer, plan, scene, view, external: dict | None = None) -> dict:
     """Run ``plan`` for ``scene`` seen as ``view``; returns the host outputs by name.
     ``external`` maps attachment names to views supplied by the caller (a window)."""
     run = FrameRun(renderer, plan, scene, view, dict(external or {}))
+    host = []
     for index, p in enumerate(plan.order):
         fn = STEPS.get(p.kind)
         if fn is None:
             raise GPUError(f"pass {p.name!r} has kind {p.kind!r}, which no executor step runs")
+        if p.kind in HOST_KINDS:
+            host.append((index, p))
+            continue
         if p.kind not in RENDER_KINDS and p.kind not in QUEUE_KINDS:
             run.end_render_pass()
         fn(run, p, index)
     run.end_render_pass()
-    if run.readback is not None and run.timed:
-        buf, row, image = run.readback
+    if run.readbacks and run.timed:     # the timestamps travel behind the first image
+        buf, row, image = run.readbacks[0]
         for slot in run.timed:
             renderer.timer.resolve(run.encoder, slot)
             renderer.timer.copy(run.encoder, slot, buf, row * image.size[1])
     renderer.device.queue.submit([run.encoder.finish()])
-    if run.readback is not None:
-        _map_readback(run)
+    for k, readback in enumerate(run.readbacks):
+        _map_readback(run, *readback, timed=run.timed if k == 0 else ())
+    for index, p in host:
+        STEPS[p.kind](run, p, index)
     return run.outputs
 
 
-def _map_readback(run):
-    buf, row, image = run.readback
+def _map_readback(run, buf, row, image, timed=()):
     img, mem = read_image(buf, row, image)
-    if run.timed:
-        passes = run.r.timer.read(mem, row * image.size[1], run.timed)
+    if timed:
+        passes = run.r.timer.read(mem, row * image.size[1], timed)
         run.r.last_gpu_passes = passes
         run.r.last_gpu_ms = sum(passes.values())
     buf.unmap()
@@ -150,7 +160,7 @@ def _render_pass(run, p, index):
     keep_depth = any(depth in q.reads for q in _after_render_pass(run.plan.order, index))
     attach = {"view": run.view_of(color),
               "resolve_target": run.view_of(resolve.writes[0]) if resolve else None,
-              "clear_value": (*run.scene.background, 1.0),
+              "clear_value": color.clear,
               "load_op": "load" if color in run.cleared else "clear", "store_op": "store"}
     depth_attach = {"view": run.view_of(depth), "depth_clear_value": 1.0,
                     "depth_load_op": "load" if depth in run.cleared else "clear",
@@ -185,34 +195,49 @@ def _clear(run, p, index):
     _render_pass(run, p, index)
 
 
-@step("draw")
-def _draw(run, p, index):
-    r, scene, cam = run.r, run.scene, run.view.camera
+def _draw_object(run, p, index, pipeline, group1, attributes, lacks: str):
+    """Record one object's draw of pass ``p``: its Object uniform (written only when it
+    changed), ``pipeline``, bind groups (frame, ``group1``, object), the vertex buffers of
+    ``attributes`` in location order, and the indexed draw."""
+    r, scene = run.r, run.scene
     obj = scene.objects[p.subject]
     tech = techniques.get(obj.technique)
     st = r.object_state(obj)
     rp = _render_pass(run, p, index)
-    rp.set_bind_group(0, r.frame_uniforms.bind_group)
-    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, cam, scene.light),
+    ov = run.view.objects[p.subject]
+    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, run.view.camera,
+                                                      scene.light, (ov.rotation, ov.offset)),
                     "object")
+    rp.set_pipeline(pipeline)
+    rp.set_bind_group(0, r.frame_uniforms.bind_group)
+    rp.set_bind_group(1, group1)
+    rp.set_bind_group(2, st.uniform.bind_group)
+    for loc, attr in enumerate(attributes):
+        if attr not in st.buffers:
+            raise BadInputError(f"{lacks} per-vertex {attr}s, which object {p.subject} "
+                                f"({tech.name}) lacks")
+        rp.set_vertex_buffer(loc, st.buffers[attr])
+    rp.set_index_buffer(st.buffers["index"], "uint32")
+    rp.draw_indexed(st.index_count)
+
+
+@step("draw")
+def _draw(run, p, index):
+    """One object with its technique's pipeline, reading the texture its pass names."""
+    scene = run.scene
+    obj = scene.objects[p.subject]
+    tech = techniques.get(obj.technique)
     texture = next(res for res in p.reads if res.name in run.textures)
     constants = tech.constants_for(obj.params)
     if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
         constants["LIGHTING"] = 1 if scene.light.enabled else 0
         constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
     color = p.writes[0]
-    rp.set_pipeline(r.pipeline(tech, color.samples, constants, color.format,
-                               tech.entry_points_for(obj.params)))
-    rp.set_bind_group(1, run.textures[texture.name].bind_group)
-    rp.set_bind_group(2, st.uniform.bind_group)
-    for loc, attr in enumerate(tech.attributes):
-        if attr not in st.buffers:
-            raise BadInputError(f"the {tech.name} technique needs per-vertex {attr}s, "
-                                f"which object {p.subject} lacks")
-        rp.set_vertex_buffer(loc, st.buffers[attr])
-    rp.set_index_buffer(st.buffers["index"], "uint32")
-    rp.draw_indexed(st.index_count)
-    r.counters["draws"] += 1
+    pipeline = run.r.pipeline(tech, color.samples, constants, color.format,
+                              tech.entry_points_for(obj.params))
+    _draw_object(run, p, index, pipeline, run.textures[texture.name].bind_group,
+                 tech.attributes, f"the {tech.name} technique needs")
+    run.r.counters["draws"] += 1
 
 
 @step("resolve")
@@ -235,12 +260,53 @@ def _readback(run, p, index):
     if color.name in run.external:
         raise GPUError(f"pass {p.name!r} cannot read back the caller's {color.name}")
     tex = run.r.targets.texture(color)[0]
-    buf, row = run.r.targets.readback(image, run.r.timer is not None)
+    buf, row = run.r.targets.readback(image, run.r.timer is not None and not run.readbacks)
     w, h = image.size
     run.encoder.copy_texture_to_buffer(
         {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
         {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": h}, (w, h, 1))
-    run.readback = (buf, row, image)
+    run.readbacks.append((buf, row, image))
+
+
+@step("draw-aux")
+def _draw_aux(run, p, index):
+    """One object into the aux attachments with the engine's aux shader: its normal and
+    its camera-aligned z, whatever its technique draws."""
+    _draw_object(run, p, index, run.r.aux_pipeline(p.writes[0].format), run.r.empty_bind_group,
+                 AUX_ATTRIBUTES, "depth and normal outputs need")
+    run.r.counters["draws.aux"] += 1
+
+
+# -- host work after the submit -----------------------------------------------------
+@step("coverage")
+def _coverage(run, p, index):
+    """The colour image's alpha (cleared to 0, 1 where drawn, resolved: coverage)."""
+    img = run.outputs[p.reads[0].name]
+    alpha = img[..., 3]
+    run.outputs[p.writes[0].name] = (alpha.astype(np.float32) / 255.0 if alpha.dtype == np.uint8
+                                     else np.clip(alpha, 0.0, 1.0).astype(np.float32))
+
+
+def _aux_covered(aux):
+    return np.any(aux[..., :3] != 0.0, axis=-1)
+
+
+@step("linear-depth")
+def _linear_depth(run, p, index):
+    """Eye-space depth along the view axis: the eye's distance minus the camera-aligned
+    z; inf where no object is."""
+    aux = run.outputs[p.reads[0].name]
+    depth = (np.float64(run.view.camera.distance) - aux[..., 3]).astype(np.float32)
+    depth[~_aux_covered(aux)] = np.inf
+    run.outputs[p.writes[0].name] = depth
+
+
+@step("normals")
+def _normals(run, p, index):
+    """Camera-space unit normals; zero where no object is."""
+    aux = run.outputs[p.reads[0].name]
+    n = aux[..., :3].astype(np.float32)
+    run.outputs[p.writes[0].name] = np.where(_aux_covered(aux)[..., None], n, 0.0).astype(np.float32)
 
 
 assert TIMESTAMP_BYTES >= 16 * 2  # two timed slots of (begin, end) u64 pairs fit

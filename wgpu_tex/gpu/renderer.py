@@ -39,7 +39,10 @@ from wgpu_tex.techniques import ATTRIBUTE_FORMATS
 
 COLOR_FORMAT = "rgba8unorm"
 FLOAT_FORMAT = "rgba32float"   # render(scene, FLOAT_FORMAT): unclamped output, NaN/Inf visible
+HALF_FORMAT = "rgba16float"    # multisampled float colour: straight alpha without 8-bit loss
+MSAA_FORMATS = (COLOR_FORMAT, HALF_FORMAT)
 PLAN_CACHE_SIZE = 64
+AUX_SHADER = "aux.wgsl"       # the engine's normal/depth shader
 
 
 @dataclass
@@ -142,6 +145,9 @@ class Renderer:
                 {"binding": 2, "visibility": S.FRAGMENT, "sampler": {"type": "filtering"}}])
         pl = {dim: dev.create_pipeline_layout(bind_group_layouts=[frame, tex[dim], obj])
               for dim in ("2d", "3d")}
+        empty = dev.create_bind_group_layout(entries=[])
+        self.empty_bind_group = dev.create_bind_group(layout=empty, entries=[])
+        pl["aux"] = dev.create_pipeline_layout(bind_group_layouts=[frame, empty, obj])
         return {"frame": frame, "object": obj, "texture": tex, "pipeline": pl}
 
     def shader_module(self, name: str, with_common: bool = True):
@@ -193,6 +199,29 @@ class Renderer:
         self.counters["pipelines_created"] += 1
         self.counters[f"pipelines_created.{tech.name}"] += 1
         return pipe
+
+    def aux_pipeline(self, color_format: str):
+        """The engine's aux pipeline (``wgsl/aux.wgsl``): normals and camera-aligned z of
+        any object with positions and normals, single-sample."""
+        key = ("aux", color_format)
+        if key not in self._pipelines:
+            module = self.shader_module(AUX_SHADER)
+            buffers = [{"array_stride": ATTRIBUTE_FORMATS[a][1], "step_mode": "vertex",
+                        "attributes": [{"format": ATTRIBUTE_FORMATS[a][0], "offset": 0,
+                                        "shader_location": loc}]}
+                       for loc, a in enumerate(("position", "normal"))]
+            self._pipelines[key] = self.device.create_render_pipeline(
+                label="aux pipeline", layout=self._layouts["pipeline"]["aux"],
+                vertex={"module": module, "entry_point": "vs_main", "buffers": buffers},
+                primitive={"topology": "triangle-list", "cull_mode": "none"},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                               "depth_compare": "less"},
+                multisample={"count": 1},
+                fragment={"module": module, "entry_point": "fs_main",
+                          "targets": [{"format": color_format}]})
+            self.counters["pipelines_created"] += 1
+            self.counters["pipelines_created.aux"] += 1
+        return self._pipelines[key]
 
     def compute_pipeline(self, stage):
         key = ("compute", stage.shader, stage.entry_point)
@@ -373,12 +402,36 @@ class Renderer:
     def render(self, scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
         """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
         ``color_format=FLOAT_FORMAT`` (msaa 1 only): float32, the shaders' unclamped output."""
-        if color_format not in PIXEL or (color_format != COLOR_FORMAT and scene.msaa != 1):
+        if color_format not in PIXEL or (color_format not in MSAA_FORMATS and scene.msaa != 1):
             raise BadInputError(f"render target {color_format!r} with msaa {scene.msaa}: use "
-                                f"{COLOR_FORMAT}, or {FLOAT_FORMAT} with msaa 1")
-        outputs = self._frame(scene, Output(color_format, readback=True), {})
+                                f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
+        return self.render_outputs(scene, ("color",), color_format)["color"]
+
+    OUTPUTS = ("color", "coverage", "depth", "normal")
+    HOST_IMAGES = {"color": "image", "coverage": "coverage", "depth": "linear_depth",
+                   "normal": "normals"}   # each output's host image in the graph
+
+    @_gpu_faults
+    def render_outputs(self, scene, outputs=("color",), color_format: str = COLOR_FORMAT) -> dict:
+        """Render ``scene`` offscreen producing only ``outputs`` (any of color, coverage,
+        depth, normal); returns {name: array}: color (H, W, 4) uint8 (float32 with
+        FLOAT_FORMAT; its alpha is the coverage when coverage is asked for), coverage
+        (H, W) float32 in [0, 1], depth (H, W) float32 linear eye-space depth (inf where
+        empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty)."""
+        wanted = tuple(outputs)
+        unknown = [o for o in wanted if o not in self.OUTPUTS]
+        if unknown or not wanted:
+            raise BadInputError(f"outputs must be some of {', '.join(self.OUTPUTS)}, got "
+                                f"{', '.join(map(repr, unknown)) or 'none'}")
+        if color_format not in PIXEL or (color_format not in MSAA_FORMATS and scene.msaa != 1):
+            raise BadInputError(f"render target {color_format!r} with msaa {scene.msaa}: use "
+                                f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
+        output = Output(color_format, readback=True, color="color" in wanted,
+                        coverage="coverage" in wanted, depth="depth" in wanted,
+                        normal="normal" in wanted)
+        got = self._frame(scene, output, {})
         self.counters["frames"] += 1
-        return outputs["image"]
+        return {name: got[self.HOST_IMAGES[name]] for name in wanted}
 
     @_gpu_faults
     def render_to(self, scene, color_view, color_format: str) -> Plan:

@@ -13,7 +13,8 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 
 # bytes per pixel and numpy dtype of the colour formats an image can be read back from
-PIXEL = {"rgba8unorm": (4, np.uint8), "rgba32float": (16, np.float32)}
+PIXEL = {"rgba8unorm": (4, np.uint8), "rgba16float": (8, np.float16),
+         "rgba32float": (16, np.float32)}
 TIMESTAMP_BYTES = 256
 
 
@@ -22,12 +23,12 @@ class Targets:
         self.device = device
         self.counters = counters
         self._textures: dict[str, tuple] = {}    # name -> (attachment, texture, view)
-        self._readback = None                     # (key, buffer, row_bytes)
+        self._readbacks: dict[str, tuple] = {}    # host image name -> (key, buffer, row_bytes)
 
     def texture(self, att):
         """(GPU texture, view) for attachment ``att``, created when new or changed."""
         have = self._textures.get(att.name)
-        if have is not None and have[0] == att:
+        if have is not None and have[0].same_texture(att):
             return have[1], have[2]
         import wgpu
         w, h = att.size
@@ -51,17 +52,18 @@ class Targets:
         w, h = image.size
         row = (bpp * w + 255) // 256 * 256
         key = (image, timestamps)
-        if self._readback is None or self._readback[0] != key:
+        have = self._readbacks.get(image.name)
+        if have is None or have[0] != key:
             size = row * h + (TIMESTAMP_BYTES if timestamps else 0)
             buf = self.device.create_buffer(
-                label="readback", size=size,
+                label=f"readback {image.name}", size=size,
                 usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
-            self._readback = (key, buf, row)
-        return self._readback[1], self._readback[2]
+            have = self._readbacks[image.name] = (key, buf, row)
+        return have[1], have[2]
 
     def clear(self):
         self._textures.clear()
-        self._readback = None
+        self._readbacks.clear()
 
 
 def read_image(buf, row_bytes: int, image) -> tuple[np.ndarray, memoryview]:

@@ -38,14 +38,15 @@ def frame_bytes(cam: Camera, light) -> bytes:
         [*light.rgb("specular"), light.shininess]]).astype(np.float32).tobytes()
 
 
-def lighting_space(tech, unit_box, obj, R, cam: Camera, light) -> np.ndarray:
+def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None) -> np.ndarray:
     """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
     lighting space. Object space: p = R^T (world - offset) / scale; the unit box:
     tc = p * unit_box[3] + unit_box[:3]. The eye is homogeneous: (eye, 1) under perspective;
     under ortho (unit vector toward the camera, 0), an eye at infinity (a direction: the
     uniform scales do not touch it)."""
     if cam.projection == "perspective":
-        eye = R.T @ ((np.asarray(cam.eye, float) - np.asarray(obj.offset, float)) / float(obj.scale))
+        offset = np.asarray(obj.offset if offset is None else offset, float)
+        eye = R.T @ ((np.asarray(cam.eye, float) - offset) / float(obj.scale))
         if tech.lighting_space == "unit_box":
             eye = eye * float(unit_box[3]) + np.asarray(unit_box[:3], float)
         eye_h = [*eye, 1.0]
@@ -54,16 +55,21 @@ def lighting_space(tech, unit_box, obj, R, cam: Camera, light) -> np.ndarray:
     return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
 
 
-def object_bytes(obj, tech, unit_box, cam: Camera, light) -> bytes:
+def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None) -> bytes:
     """Object: model (rotation about the centre, uniform scale, then the offset),
     normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's),
-    lit_eye, lit_light."""
-    R = rotation_matrix(*obj.rotation)
+    lit_eye, lit_light. ``place``: the object's (rotation, offset) in the camera-aligned
+    world (the view step's); None: its own rotation and offset."""
+    if place is None:
+        R, offset = rotation_matrix(*obj.rotation), np.asarray(obj.offset, float)
+    else:
+        R, offset = place
     model = np.eye(4)
     model[:3, :3] = R * float(obj.scale)
-    model[:3, 3] = obj.offset
+    model[:3, 3] = offset
     nmat = np.eye(4)
     nmat[:3, :3] = R
     return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(unit_box, float),
                            np.asarray(tech.shader_params_for(obj.params), float),
-                           lighting_space(tech, unit_box, obj, R, cam, light)]).astype(np.float32).tobytes()
+                           lighting_space(tech, unit_box, obj, R, cam, light, offset)]
+                          ).astype(np.float32).tobytes()

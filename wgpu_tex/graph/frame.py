@@ -20,13 +20,23 @@ from wgpu_tex.graph.resources import (Attachment, FrameUniforms, Geometry, HostI
 DEPTH_FORMAT = "depth32float"
 
 
+AUX_FORMAT = "rgba32float"   # the aux pass: camera-space normal (xyz), camera-aligned z (w)
+
+
 @dataclass(frozen=True)
 class Output:
-    """What a frame produces: ``readback`` (offscreen: the image comes back to the host)
-    or not (a window: the colour attachment is the window's texture)."""
+    """What a frame produces. ``readback``: offscreen (images come back to the host) or
+    not (a window: the colour attachment is the window's texture). Offscreen, each of
+    ``color``, ``coverage`` (alpha: the fraction of each pixel the objects cover),
+    ``depth`` (linear eye-space depth) and ``normal`` (camera-space unit normals) is made
+    only when asked for; the graph culls the passes no requested output needs."""
 
     color_format: str = "rgba8unorm"
     readback: bool = True
+    color: bool = True
+    coverage: bool = False
+    depth: bool = False
+    normal: bool = False
 
 
 def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
@@ -39,12 +49,14 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
                            subject=name))
     frame = FrameUniforms()
     passes.append(Pass("frame-uniforms", "frame-uniforms", writes=(frame,)))
-    color = Attachment("color", output.color_format, size)
-    target = (Attachment("color_msaa", output.color_format, size, scene.msaa)
+    clear = (*scene.background, 0.0 if output.coverage else 1.0)
+    color = Attachment("color", output.color_format, size, clear=clear)
+    target = (Attachment("color_msaa", output.color_format, size, scene.msaa, clear)
               if scene.msaa > 1 else color)
     depth = Attachment("depth", DEPTH_FORMAT, size, scene.msaa)
-    draws = []
-    first = True
+    aux = Attachment("aux", AUX_FORMAT, size)
+    aux_depth = Attachment("aux_depth", DEPTH_FORMAT, size)
+    draws, aux_draws = [], []
     for i, obj in enumerate(scene.objects):
         tech = techniques.get(obj.technique)
         dim = tech.texture.dimension
@@ -61,20 +73,40 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
         else:
             passes.append(Pass(f"upload:mesh:{i}", "upload-mesh", writes=(geo,),
                                needed=obj.visible, subject=i))
-        reads = (geo, tex, frame) + (() if first or not obj.visible else (target, depth))
-        draws.append(Pass(f"draw:{i}:{tech.name}", "draw", reads=reads,
+        later = bool(draws) and obj.visible
+        draws.append(Pass(f"draw:{i}:{tech.name}", "draw",
+                          reads=(geo, tex, frame) + ((target, depth) if later else ()),
                           writes=(target, depth), needed=obj.visible, subject=i))
-        if obj.visible:
-            first = False
+        aux_draws.append(Pass(f"aux:{i}:{tech.name}", "draw-aux",
+                              reads=(geo, frame) + ((aux, aux_depth) if later else ()),
+                              writes=(aux, aux_depth), needed=obj.visible, subject=i))
+        if not obj.visible:
+            draws.pop(), aux_draws.pop()
+            passes += [Pass(f"draw:{i}:{tech.name}", "draw", needed=False, subject=i)]
     # every producer is declared before the first draw, so the draws run back to back
     # (the executor records them into one render pass)
-    passes += draws
-    if first:  # nothing visible: a clear pass still produces the image
-        passes.append(Pass("clear", "clear", writes=(target, depth)))
+    passes += draws or [Pass("clear", "clear", writes=(target, depth))]
     if scene.msaa > 1:
         passes.append(Pass("resolve", "resolve", reads=(target,), writes=(color,)))
     if not output.readback:
         return passes, (color,)
+    wanted = []
     image = HostImage("image", output.color_format, size)
     passes.append(Pass("readback", "readback", reads=(color,), writes=(image,)))
-    return passes, (image,)
+    if output.color:
+        wanted.append(image)
+    if output.coverage:
+        coverage = HostImage("coverage", "r32float", size)
+        passes.append(Pass("coverage", "coverage", reads=(image,), writes=(coverage,)))
+        wanted.append(coverage)
+    if output.depth or output.normal:
+        passes += aux_draws or [Pass("clear-aux", "clear", writes=(aux, aux_depth))]
+        aux_image = HostImage("aux_readback", AUX_FORMAT, size)
+        passes.append(Pass("readback:aux", "readback", reads=(aux,), writes=(aux_image,)))
+        for name, kind, fmt, on in (("linear_depth", "linear-depth", "r32float", output.depth),
+                                    ("normals", "normals", "rgb32float", output.normal)):
+            if on:
+                res = HostImage(name, fmt, size)
+                passes.append(Pass(name, kind, reads=(aux_image,), writes=(res,)))
+                wanted.append(res)
+    return passes, tuple(wanted)

@@ -13,17 +13,24 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Attachment:
-    """A texture rendered into: colour or depth, ``samples`` > 1 for MSAA."""
+    """A texture rendered into: colour or depth, ``samples`` > 1 for MSAA. ``clear`` is
+    the RGBA a colour attachment starts the frame with (alpha 0 where coverage is an
+    output: the resolved alpha is then each pixel's coverage)."""
 
     name: str
     format: str
     size: tuple
     samples: int = 1
+    clear: tuple = (0.0, 0.0, 0.0, 0.0)
 
     def describe(self) -> str:
         w, h = self.size
         ms = f" x{self.samples}" if self.samples > 1 else ""
         return f"{self.name} ({self.format} {w}x{h}{ms})"
+
+    def same_texture(self, other) -> bool:
+        """Whether ``other`` can use this attachment's texture (the clear is per frame)."""
+        return (self.format, self.size, self.samples) == (other.format, other.size, other.samples)
 
 
 @dataclass(frozen=True)

@@ -88,6 +88,7 @@ class Camera:
     margin: float = 1.05
     aspect: float = 1.0
     frame: float | None = None   # half-height to fit in view (default: radius)
+    eye_distance: float | None = None   # fixed eye distance (before zoom); None: fit
 
     def __post_init__(self):
         if self.projection not in ("perspective", "ortho"):
@@ -106,6 +107,8 @@ class Camera:
     @property
     def distance(self) -> float:
         """Eye distance from the origin along +z."""
+        if self.eye_distance is not None:
+            return self.eye_distance / self.zoom
         if self.projection == "ortho":
             return 3.0 * self.radius * self.margin
         d = self.frame_radius * self.margin / np.sin(np.radians(self.fovy) / 2.0)

@@ -64,6 +64,83 @@ class Light:
         return arr
 
 
+def _finite(value, name: str, count: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(count)
+    except (TypeError, ValueError):
+        raise BadInputError(f"camera {name} takes {count} numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)) or np.max(np.abs(arr)) > 1e150:
+        raise BadInputError(f"camera {name} must be finite, got {value!r}")
+    return arr
+
+
+@dataclass
+class CameraSpec:
+    """Where the camera is, when not the course's (on +z, looking at the scene's centre).
+
+    ``view``: (azimuth, elevation) in degrees about the centre: azimuth turns the camera
+    from +z toward +x, elevation lifts it toward +y. ``look_at``: (eye, target, up) in
+    world coordinates, for full control. ``distance``: eye to centre (with ``view``);
+    None fits the scene, as does the default. ``radius``: the radius to frame, instead of
+    the objects' bounding spheres (``fit``). Whatever the view, the world is shown in the
+    camera's frame: the light direction is given in it, and a mirror's environment stays
+    fixed to the camera (the course's convention)."""
+
+    view: tuple | None = None
+    look_at: tuple | None = None
+    distance: float | None = None
+    radius: float | None = None
+
+    def __post_init__(self):
+        if self.view is not None and self.look_at is not None:
+            raise BadInputError("camera: give view (azimuth, elevation) or look_at, not both")
+        if self.look_at is not None and self.distance is not None:
+            raise BadInputError("camera: look_at fixes the distance; leave distance unset")
+        if self.view is not None:
+            self.view = tuple(_finite(self.view, "view (azimuth, elevation)", 2))
+        if self.look_at is not None:
+            try:
+                eye, target, up = self.look_at
+            except (TypeError, ValueError):
+                raise BadInputError(f"camera look_at takes (eye, target, up), got "
+                                    f"{self.look_at!r}") from None
+            eye, target, up = (_finite(v, f"look_at {n}", 3)
+                               for v, n in ((eye, "eye"), (target, "target"), (up, "up")))
+            if not np.linalg.norm(eye - target) > 0:
+                raise BadInputError("camera look_at: the eye and the target coincide")
+            if not np.linalg.norm(up) > 0:
+                raise BadInputError("camera look_at: the up vector is zero")
+            self.look_at = (tuple(eye), tuple(target), tuple(up))
+        for name in ("distance", "radius"):
+            v = getattr(self, name)
+            if v is not None:
+                v = float(_finite(v, name, 1)[0])
+                if not v > 0:
+                    raise BadInputError(f"camera {name} must be > 0, got {v!r}")
+                setattr(self, name, v)
+
+    def transform(self):
+        """(R, t): world -> the camera-aligned world the renderer draws in (camera on +z
+        looking at the origin, y up), p' = R p + t; None for the course's camera."""
+        from wgpu_tex.scene.camera import look_at
+        if self.look_at is not None:
+            eye, target, up = (np.asarray(v) for v in self.look_at)
+            R = look_at(eye, target, up)[:3, :3]
+            return R, -R @ target
+        if self.view is not None:
+            az, el = np.radians(self.view)
+            direction = np.array([np.sin(az) * np.cos(el), np.sin(el), np.cos(az) * np.cos(el)])
+            return look_at(direction, np.zeros(3), (0.0, 1.0, 0.0))[:3, :3], np.zeros(3)
+        return None
+
+    def eye_distance(self) -> float | None:
+        """The eye's distance from the origin of the camera-aligned world, when fixed."""
+        if self.look_at is not None:
+            eye, target, _ = (np.asarray(v) for v in self.look_at)
+            return float(np.linalg.norm(eye - target))
+        return self.distance
+
+
 @dataclass(eq=False)
 class SceneObject:
     """One object. ``mesh`` is None for generated geometry (the torus); ``texture`` None
@@ -95,6 +172,7 @@ class Scene:
     background: tuple = (0.1, 0.1, 0.12)
     light: Light = field(default_factory=Light)
     msaa: int = 4
+    camera: CameraSpec | None = None
 
     def __post_init__(self):
         w, h = self.size

@@ -1,9 +1,12 @@
 """The view step: everything a frame derives from the scene before the graph runs.
 
-One pure function, :func:`frame_view`: each visible object's framing radius (its bounding
-sphere about its centre: the prepared mesh's, or the technique's ``bounding_radius`` for
-generated geometry), the camera that frames them all, and per object the screen pixels per
-object-space unit at its nearest depth (what automatic tessellation sizes its grid from).
+One pure function, :func:`frame_view`: each visible object's placement in the
+camera-aligned world the renderer draws in (its rotation and offset, composed with the
+scene's :class:`~wgpu_tex.scene.objects.CameraSpec` when it has one), its framing radius
+(its bounding sphere about its centre: the prepared mesh's, or the technique's
+``bounding_radius`` for generated geometry), the camera that frames them all, and per
+object the screen pixels per object-space unit at its nearest depth (what automatic
+tessellation sizes its grid from).
 The graph's passes read these; nothing here touches the GPU.
 """
 from __future__ import annotations
@@ -15,14 +18,17 @@ import numpy as np
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene import geometry
-from wgpu_tex.scene.camera import Camera, pixels_per_unit
+from wgpu_tex.scene.camera import Camera, pixels_per_unit, rotation_matrix
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ObjectView:
-    """One object as the frame sees it: its framing radius before its scale, and screen
-    pixels per object-space unit (scale included) at its nearest possible depth."""
+    """One object as the frame sees it: its rotation (3x3) and offset in the camera-aligned
+    world, its framing radius before its scale, and screen pixels per object-space unit
+    (scale included) at its nearest possible depth."""
 
+    rotation: np.ndarray
+    offset: np.ndarray
     radius: float
     pixels_per_unit: float
 
@@ -45,31 +51,54 @@ def object_radius(obj) -> float:
 
 def camera_for(scene, radius: float, extent=None) -> Camera:
     """The camera for ``scene``: encloses a sphere of ``radius``; fits ``extent``
-    (half-width, half-height of what is drawn; default: the sphere) in the view."""
+    (half-width, half-height of what is drawn; default: the sphere) in the view, or the
+    scene camera's explicit ``radius``; its distance fixed where the scene camera fixes it."""
     w, h = scene.size
     ex, ey = extent if extent is not None else (radius, radius)
+    frame = max(ey, ex * h / w)
+    spec = getattr(scene, "camera", None)
+    eye_distance = None
+    if spec is not None:
+        if spec.radius is not None:
+            frame = spec.radius
+            radius = max(radius, spec.radius)
+        eye_distance = spec.eye_distance()
     return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
-                  zoom=scene.zoom, aspect=w / h, frame=max(ey, ex * h / w))
+                  zoom=scene.zoom, aspect=w / h, frame=frame, eye_distance=eye_distance)
+
+
+def placement(obj, transform=None) -> tuple[np.ndarray, np.ndarray]:
+    """``obj``'s rotation and offset in the camera-aligned world (``transform``: the scene
+    camera's (R, t), or None)."""
+    rot = rotation_matrix(*obj.rotation)
+    offset = np.asarray(obj.offset, dtype=np.float64)
+    if transform is None:
+        return rot, offset
+    R, t = transform
+    return R @ rot, R @ offset + t
 
 
 def frame_view(scene) -> FrameView:
     """The camera framing every visible object of ``scene``, and each object's view."""
+    spec = getattr(scene, "camera", None)
+    transform = spec.transform() if spec is not None else None
     radii = [object_radius(o) if o.visible else None for o in scene.objects]
+    places = [placement(o, transform) for o in scene.objects]
     radius, ext = 1e-30, np.zeros(2)
-    for obj, r0 in zip(scene.objects, radii):
+    for obj, r0, (_, offset) in zip(scene.objects, radii, places):
         if r0 is None:
             continue
         r = r0 * float(obj.scale)
-        radius = max(radius, r + float(np.linalg.norm(obj.offset)))
-        ext = np.maximum(ext, np.abs(np.asarray(obj.offset, float)[:2]) + r)
+        radius = max(radius, r + float(np.linalg.norm(offset)))
+        ext = np.maximum(ext, np.abs(offset[:2]) + r)
     drawn = any(r is not None for r in radii)
     cam = camera_for(scene, radius, tuple(ext)) if drawn else camera_for(scene, 1.0)
     views = []
-    for obj, r0 in zip(scene.objects, radii):
+    for obj, r0, (rot, offset) in zip(scene.objects, radii, places):
         if r0 is None:
             views.append(None)
             continue
         s = float(obj.scale)
-        ppu = s * pixels_per_unit(cam, scene.size[1], obj.offset, r0 * s)
-        views.append(ObjectView(radius=r0, pixels_per_unit=ppu))
+        ppu = s * pixels_per_unit(cam, scene.size[1], offset, r0 * s)
+        views.append(ObjectView(rotation=rot, offset=offset, radius=r0, pixels_per_unit=ppu))
     return FrameView(camera=cam, objects=tuple(views))

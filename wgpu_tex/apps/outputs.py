@@ -1,0 +1,108 @@
+"""The command line's extra outputs: which the flags ask for, and their files.
+
+``--depth`` (linear eye-space depth), ``--normals`` (camera-space unit normals),
+``--coverage`` (per-pixel coverage) each go to ``.npy`` (float32, as rendered) or an
+image: depth as a 16-bit PNG whose 0..65534 span near..far (65535: nothing there), with
+``FILE.json`` beside it giving near, far and that convention; normals as an 8-bit PNG of
+(n + 1) / 2; coverage as an 8-bit grey PNG. ``--float FILE.npy`` is the unclamped float32
+image. Every file is written to a temporary name in its folder and renamed into place.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from wgpu_tex.errors import BadInputError
+
+ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
+                  "coverage": (".npy", ".png"), "float_image": (".npy",)}
+FLAGS = {"depth": "--depth", "normals": "--normals", "coverage": "--coverage",
+         "float_image": "--float"}
+OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage"}
+
+
+def check_paths(args):
+    """Refuse an extra output whose suffix cannot hold it, before any rendering."""
+    for dest, suffixes in ARRAY_SUFFIXES.items():
+        path = getattr(args, dest, None)
+        if path is not None and Path(path).suffix.lower() not in suffixes:
+            raise BadInputError(f"{FLAGS[dest]} must end in {' or '.join(suffixes)}", path)
+
+
+def requested(args) -> tuple:
+    """The renderer outputs the flags ask for: color, plus coverage (``--transparent``,
+    ``--coverage``), depth, normal."""
+    out = ["color"]
+    if getattr(args, "transparent", False) or getattr(args, "coverage", None):
+        out.append("coverage")
+    for dest in ("depth", "normals"):
+        if getattr(args, dest, None):
+            out.append(OUTPUT_OF[dest])
+    return tuple(out)
+
+
+def _atomic(path: Path, write):
+    """Call ``write(temporary path)``, then rename it to ``path`` (removed on failure)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)     # as an ordinary new file, not mkstemp's 0600
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def save_array(path, arr: np.ndarray):
+    _atomic(Path(path), lambda tmp: np.save(tmp, arr, allow_pickle=False))
+
+
+def _save_png(path, img: np.ndarray):
+    import imageio.v3 as iio
+    _atomic(Path(path), lambda tmp: iio.imwrite(tmp, img, extension=".png"))
+
+
+def depth_png(depth: np.ndarray) -> tuple[np.ndarray, dict]:
+    """uint16 depth image and its sidecar: 0..65534 span near..far, 65535 empty."""
+    finite = np.isfinite(depth)
+    near = float(depth[finite].min()) if finite.any() else 0.0
+    far = float(depth[finite].max()) if finite.any() else 1.0
+    span = far - near if far > near else 1.0
+    q = np.full(depth.shape, 65535, np.uint16)
+    q[finite] = np.round((depth[finite] - near) / span * 65534).astype(np.uint16)
+    return q, {"near": near, "far": far, "empty": 65535,
+               "depth": "near + value / 65534 * (far - near); linear eye-space depth along "
+                        "the view axis"}
+
+
+def write(args, got: dict, float_image=None):
+    """Write the extra outputs the flags name from ``got`` (the renderer's outputs)."""
+    for dest, name in OUTPUT_OF.items():
+        path = getattr(args, dest, None)
+        if path is None:
+            continue
+        arr = got[name]
+        if Path(path).suffix.lower() == ".npy":
+            save_array(path, arr)
+        elif name == "depth":
+            q, meta = depth_png(arr)
+            _save_png(path, q)
+            sidecar = Path(str(path) + ".json")
+            _atomic(sidecar, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
+        elif name == "normal":
+            _save_png(path, np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8))
+        else:
+            _save_png(path, np.round(np.clip(arr, 0, 1) * 255).astype(np.uint8))
+        print(f"wrote {path} ({name})")
+    if float_image is not None:
+        save_array(args.float_image, float_image)
+        print(f"wrote {args.float_image} (float32 image)")
