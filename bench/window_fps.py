@@ -87,7 +87,8 @@ def run(seconds: float, size: int) -> dict:
     if viewer.error is not None:
         raise viewer.error
     return {"meta": benchmark.meta(viewer.renderer.gpu), "size": size, "msaa": scene.msaa,
-            "surface_format": viewer.format, "techniques": results}
+            "surface_format": viewer.surface.format, "draw_format": viewer.format,
+            "techniques": results}
 
 
 def main(argv=None) -> int:
@@ -95,7 +96,13 @@ def main(argv=None) -> int:
     p.add_argument("--seconds", type=float, default=4.0, help="timed seconds per technique")
     p.add_argument("--size", type=int, default=512, help="window size in pixels (square)")
     p.add_argument("--json", help="write the results here")
+    p.add_argument("--surface-format", default=None, metavar="FORMAT",
+                   help="try this surface format first (e.g. bgra8unorm-srgb, as Windows and "
+                        "macOS adapters prefer); default: the viewer's order")
     a = p.parse_args(argv)
+    if a.surface_format:
+        from wgpu_tex.gpu import surface
+        surface.SURFACE_FORMATS = (a.surface_format, *surface.SURFACE_FORMATS)
     res = run(a.seconds, a.size)
     print(f"{res['meta']['adapter']} ({res['meta']['backend']}), window {a.size}px, msaa 4, "
           f"surface {res['surface_format']}")

@@ -119,8 +119,9 @@ class Viewer:
         return loop
 
     def _configure(self) -> str:
-        fmt, self.can_screenshot = surface.configure(self.context, self.renderer.gpu)
-        return fmt
+        self.surface = surface.configure(self.context, self.renderer.gpu)
+        self.can_screenshot = self.surface.can_read
+        return self.surface.draw_format
 
     # -- events ---------------------------------------------------------------------
     def on_key(self, ev):
@@ -185,7 +186,7 @@ class Viewer:
         scene = self.scene
         scene.size = (w, h)
         self.state.apply(scene, self.object(self.state.technique))
-        tex, view = surface.current_view(self.context)
+        tex, view = self.surface.current_view()
         r = self.renderer
         plan = r.render_to(scene, view, self.format)
         # Frame time: the interval between frames while animating (what the user sees),
