@@ -69,9 +69,8 @@ def test_unit_box_coords_formula():
 def test_carve_single_point():
     offset, scale = unit_box_transform([1, 2, 3], [1, 2, 3])
     assert scale == 1.0
-    pm = prepare_mesh(Mesh(np.full((3, 3), 5.0), [[0, 1, 2]]))
-    assert pm.box_scale == 1.0 and pm.radius == 1.0
-    assert np.all(np.isfinite(pm.normals)) and np.all(pm.normals == 0)
+    with pytest.raises(BadInputError, match="all vertices are equal"):
+        prepare_mesh(Mesh(np.full((3, 3), 5.0), [[0, 1, 2]]))
 
 
 def test_face_and_vertex_normals():
@@ -225,6 +224,7 @@ def test_carve_invariant_under_translation_and_scaling(p, shift, k):
     lo, hi = p.min(0), p.max(0)
     assume(np.max(hi - lo) >= 1.0)
     tris = [[0, 1, 2], [3, 4, 5]]
+    assume(np.abs(face_normals(p, tris)).max() > 1e-6)   # else refused: nothing to draw
     base = unit_box_coords(p, *bounding_box(Mesh(p, tris)))
     moved = p * k + shift
     tc = unit_box_coords(moved, *bounding_box(Mesh(moved, tris)))

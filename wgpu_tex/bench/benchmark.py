@@ -176,7 +176,8 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
     else:  # the sphere-map normal lookup, t = 1 at the top of the map
         n = prep.normals / np.maximum(np.linalg.norm(prep.normals, axis=1, keepdims=True), 1e-30)
         tc = np.stack([0.5 + 0.5 * n[:, 0], 0.5 - 0.5 * n[:, 1]], 1)
-    return Workload(technique, label, len(prep.triangles), obj, prep.positions_rel,
+    return Workload(technique, label, len(prep.triangles), obj,
+                    prep.positions_rel * np.float32(prep.unit),   # model units, centred
                     prep.normals, prep.triangles, tex.texels(), _levels(tex), tc.astype(np.float32), None,
                     lod_bias=_bias(obj))
 

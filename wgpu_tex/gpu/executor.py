@@ -117,8 +117,8 @@ def _upload_mesh(run, p, index):
 
 @step("frame-uniforms")
 def _frame_uniforms(run, p, index):
-    run.r.write_uniform(run.r.frame_uniforms,
-                        uniforms.frame_bytes(run.view.camera, run.scene.light), "frame")
+    cam, _ = geometry.gpu_space(run.view.camera, ())
+    run.r.write_uniform(run.r.frame_uniforms, uniforms.frame_bytes(cam, run.scene.light), "frame")
 
 
 # -- encoder work -------------------------------------------------------------------
@@ -193,7 +193,9 @@ def _draw(run, p, index):
     st = r.object_state(obj)
     rp = _render_pass(run, p, index)
     rp.set_bind_group(0, r.frame_uniforms.bind_group)
-    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, cam, scene.light),
+    unit = geometry.prepared(obj.mesh).unit if obj.mesh is not None else 1.0
+    cam, (placed,) = geometry.gpu_space(cam, [(obj, unit)])   # scale-free: see gpu_space
+    r.write_uniform(st.uniform, uniforms.object_bytes(placed, tech, st.unit_box, cam, scene.light),
                     "object")
     texture = next(res for res in p.reads if res.name in run.textures)
     constants = tech.constants_for(obj.params)

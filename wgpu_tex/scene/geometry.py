@@ -131,54 +131,136 @@ def orient_outward(mesh: Mesh) -> Mesh:
                 normals=vertex_normals(rel, tris), uvs=mesh.uvs, name=mesh.name)
 
 
+def pow2_near(x: float) -> float:
+    """The power of two nearest ``x`` (> 0, finite) in the log: scaling by it is exact."""
+    m, e = math.frexp(x)
+    return math.ldexp(1.0, e - 1 if m < math.sqrt(0.5) else e)
+
+
+@dataclass
+class Normalised:
+    """A mesh's referenced geometry, scale-free (see :func:`normalise`): ``q = (p -
+    centre) / unit``; ``lo_s``/``hi_s``/``centre_s`` are the box in the exactly
+    pre-scaled space the arithmetic ran in (finite whatever the extent)."""
+
+    q: np.ndarray           # float64 (V, 3)
+    unit: float             # model units per q unit (a power of two)
+    unit_s: float           # the same in the pre-scaled space
+    reach: float            # the framing radius in q units, in [0.7, 1.5)
+    centre: np.ndarray      # model units
+    lo: np.ndarray
+    hi: np.ndarray
+    lo_s: np.ndarray
+    hi_s: np.ndarray
+
+
+def normalise(mesh: Mesh, where=None) -> Normalised:
+    """Normalise ``mesh`` in float64 before anything reaches float32: the positions are
+    first scaled by a power of two into [-1, 1] (exact), centred on the bounding box of
+    the referenced vertices and divided by ``unit``, the power of two nearest the framing
+    radius (the bounding sphere about the box centre). Powers of two keep ordinary meshes
+    bit for bit what they were (float32(q) == float32(p - centre) / unit), and any finite
+    extent (1e-300 .. 1e300) reaches the GPU as numbers near 1. Refuses, naming ``where``
+    (a path; default the mesh's name): no triangles, non-finite coordinates, a framing
+    radius beyond float64, and meshes with no triangle of non-zero area."""
+    where = where if where is not None else f"mesh {mesh.name!r}"
+    pos = mesh.positions
+    finite = np.isfinite(pos).all(axis=1)
+    if not finite.all():
+        bad = int(np.argmin(finite))
+        raise BadInputError(f"vertex {bad} has a non-finite coordinate {pos[bad].tolist()}",
+                            where, f"vertex {bad}")
+    if mesh.n_triangles == 0:
+        raise BadInputError("the mesh has no triangles", where)
+    used = referenced_mask(mesh)
+    big = float(np.abs(pos[used]).max())
+    e = math.frexp(big)[1]                      # p * 2**-e lies in [-1, 1], exactly
+    p = np.ldexp(pos, -e)
+    lo_s, hi_s = p[used].min(axis=0), p[used].max(axis=0)
+    centre_s = lo_s * 0.5 + hi_s * 0.5
+    rel = p - centre_s
+    d2 = np.einsum("ij,ij->i", rel[used], rel[used])
+    reach_s = float(np.sqrt(np.max(d2)))
+    if reach_s == 0:
+        raise BadInputError("all vertices are equal: nothing to draw", where)
+    unit_s = pow2_near(reach_s)
+    q = rel / unit_s
+    if not (np.abs(face_normals(q, mesh.triangles)) > 0).any():
+        raise BadInputError("no triangle has a non-zero area (all vertices collinear): "
+                            "nothing to draw", where)
+    unit = float(np.ldexp(unit_s, e))
+    if not math.isfinite(unit * 2.0):
+        raise BadInputError(f"coordinates up to {big:.3g} overflow float64 once framed",
+                            where)
+    def back(x):
+        return np.ldexp(x, e)
+
+    return Normalised(q=q, unit=unit, unit_s=unit_s, reach=reach_s / unit_s,
+                      centre=back(centre_s), lo=back(lo_s), hi=back(hi_s), lo_s=lo_s, hi_s=hi_s)
+
+
 @dataclass
 class PreparedMesh:
-    """GPU-ready arrays, relative to the bbox centre (float32 keeps precision far away).
+    """GPU-ready arrays, scale-free: ``positions_rel`` are relative to the bbox centre and
+    divided by ``unit`` (a power of two near the framing radius, so they lie within 1.5
+    whatever the model's extent); the renderer's model matrix multiplies by ``unit``.
     tc = positions_rel * box_scale + box_offset equals (p - lo) / max extent."""
 
-    center: np.ndarray          # float64 (3,)
-    lo: np.ndarray              # float64 (3,)
-    hi: np.ndarray              # float64 (3,)
-    radius: float               # half the bbox diagonal, 1.0 for a single point
-    positions_rel: np.ndarray   # float32 (V, 3)
+    center: np.ndarray          # float64 (3,), model units
+    lo: np.ndarray              # float64 (3,), model units
+    hi: np.ndarray              # float64 (3,), model units
+    radius: float               # the framing radius, model units
+    positions_rel: np.ndarray   # float32 (V, 3): (p - center) / unit
     normals: np.ndarray         # float32 (V, 3)
     triangles: np.ndarray       # uint32 (T, 3)
     box_offset: np.ndarray    # float32 (3,)
     box_scale: float
     uvs: np.ndarray | None      # float32 (V, 2) or None
     name: str = "mesh"
+    unit: float = 1.0           # model units per uploaded unit (a power of two)
 
 
-def prepare_mesh(mesh: Mesh) -> PreparedMesh:
-    """Validate, orient outward and centre a mesh. Normals supplied by the mesh are kept,
-    made unit length by :func:`unit_normals` (triangles are still oriented); otherwise they
-    come from vertex_normals."""
-    if not np.all(np.isfinite(mesh.positions)):
-        bad = int(np.argmax(~np.all(np.isfinite(mesh.positions), axis=1)))
-        raise BadInputError(f"vertex {bad} has a non-finite position", position=f"vertex {bad}")
+def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
+    """Validate, orient outward (as :func:`orient_outward`), centre and normalise a mesh
+    (:func:`normalise`; ``where`` names it in errors). Normals supplied by the mesh are
+    kept, made unit length by :func:`unit_normals` (triangles are still oriented);
+    otherwise they come from vertex_normals."""
     for attr, width in (("normals", 3), ("uvs", 2)):
         arr = getattr(mesh, attr)
         if arr is not None and arr.shape != (mesh.n_vertices, width):
             raise BadInputError(f"{attr} have shape {arr.shape}, expected "
-                                f"({mesh.n_vertices}, {width})")
+                                f"({mesh.n_vertices}, {width})", where)
     if mesh.n_vertices >= 2**32:
-        raise BadInputError("too many vertices for uint32 indices")
-    oriented = orient_outward(mesh)           # validates triangles, indices and bbox
-    lo, hi = bounding_box(mesh)
-    center = (lo + hi) * 0.5
-    used = mesh.positions[referenced_mask(mesh)] - center
-    # the framing radius: the bounding sphere about the box centre (tighter than the box's
-    # half-diagonal, and still enclosing the model under any rotation about the centre)
-    reach = float(np.sqrt(np.max(np.einsum("ij,ij->i", used, used))))
-    offset, scale = unit_box_transform(lo, hi)
-    normals = unit_normals(mesh.normals) if mesh.normals is not None else oriented.normals
+        raise BadInputError("too many vertices for uint32 indices", where)
+    nm = normalise(mesh, where)
+    tris = mesh.triangles
+    if signed_volume(nm.q, tris) < 0:
+        tris = tris[:, [0, 2, 1]]
+    normals = unit_normals(mesh.normals) if mesh.normals is not None else vertex_normals(nm.q, tris)
+    inv_ext = 1.0 / float(np.max(nm.hi_s - nm.lo_s))   # pre-scaled: finite
+    centre_s = nm.lo_s * 0.5 + nm.hi_s * 0.5
     return PreparedMesh(
-        center=center, lo=lo, hi=hi, radius=reach if reach > 0 else 1.0,
-        positions_rel=(mesh.positions - center).astype(np.float32),
+        center=nm.centre, lo=nm.lo, hi=nm.hi, radius=nm.reach * nm.unit,
+        positions_rel=nm.q.astype(np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
-        triangles=oriented.triangles.astype(np.uint32),
-        box_offset=((center - offset) * scale).astype(np.float32),
-        box_scale=float(scale), uvs=mesh.uvs, name=mesh.name)
+        triangles=np.ascontiguousarray(tris, dtype=np.uint32),
+        box_offset=((centre_s - nm.lo_s) * inv_ext).astype(np.float32),
+        box_scale=inv_ext * nm.unit_s,
+        uvs=mesh.uvs, name=mesh.name, unit=nm.unit)
+
+
+def gpu_space(camera, objects_units):
+    """The camera and per-object placements as the GPU gets them: the world divided by a
+    power of two near the camera's radius (exact, so ordinary scenes are unchanged) and
+    each object's scale multiplied by its mesh's ``unit``. ``objects_units``: (object,
+    unit) pairs; returns (camera, [object copies])."""
+    from dataclasses import replace
+    w = pow2_near(camera.radius)
+    cam = replace(camera, radius=camera.radius / w,
+                  frame=None if camera.frame is None else camera.frame / w)
+    objs = [replace(o, scale=float(o.scale) * unit / w,
+                    offset=tuple(float(c) / w for c in o.offset)) for o, unit in objects_units]
+    return cam, objs
 
 
 @dataclass

@@ -55,7 +55,7 @@ def camera_for(scene, radius: float, extent=None) -> Camera:
 def frame_view(scene) -> FrameView:
     """The camera framing every visible object of ``scene``, and each object's view."""
     radii = [object_radius(o) if o.visible else None for o in scene.objects]
-    radius, ext = 1e-30, np.zeros(2)
+    radius, ext = 0.0, np.zeros(2)
     for obj, r0 in zip(scene.objects, radii):
         if r0 is None:
             continue
@@ -65,11 +65,14 @@ def frame_view(scene) -> FrameView:
     drawn = any(r is not None for r in radii)
     cam = camera_for(scene, radius, tuple(ext)) if drawn else camera_for(scene, 1.0)
     views = []
+    gcam, _ = geometry.gpu_space(cam, ())     # scale-free (exact powers of two)
+    w = cam.radius / gcam.radius
     for obj, r0 in zip(scene.objects, radii):
         if r0 is None:
             views.append(None)
             continue
         s = float(obj.scale)
-        ppu = s * pixels_per_unit(cam, scene.size[1], obj.offset, r0 * s)
+        off = tuple(float(c) / w for c in obj.offset)
+        ppu = s * pixels_per_unit(gcam, scene.size[1], off, r0 * s / w) / w
         views.append(ObjectView(radius=r0, pixels_per_unit=ppu))
     return FrameView(camera=cam, objects=tuple(views))
