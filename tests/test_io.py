@@ -153,7 +153,7 @@ def test_t_missing_file(tmp_path):
 # ---------------------------------------------------------------- other mesh formats
 
 def test_unknown_suffix(tmp_path):
-    p = tmp_path / "m.xyz"
+    p = tmp_path / "m.abc"
     p.write_text("1 2 3")
     msg = expect_bad(load_mesh, p, "supported")
     for suffix in (".t", ".obj", ".ply", ".stl", ".off", ".glb", ".gltf"):
@@ -191,7 +191,9 @@ def test_ply_keeps_unreferenced_vertices(tmp_path):
                uvs=np.arange(10, dtype=np.float32).reshape(5, 2) / 10)
     save_mesh(tmp_path / "u.ply", src)
     m = load_mesh(tmp_path / "u.ply")
-    assert np.allclose(m.positions, src.positions) and np.allclose(m.uvs, src.uvs)
+    # trimesh's public PLY reader assigns uvs through the faces: an unreferenced vertex
+    # keeps its position, its uv (never drawn) is not kept
+    assert np.allclose(m.positions, src.positions) and np.allclose(m.uvs[:4], src.uvs[:4])
 
 
 def test_stl_round_trip_geometry(tmp_path):
@@ -216,7 +218,7 @@ def test_glb_scene_concatenated(tmp_path):
     assert m.triangles.max() == 7
 
 MESH_CORPUS = [
-    ("garbage.ply", b"\x00\xffnot a ply at all" * 10, "cannot read mesh"),
+    ("garbage.ply", b"\x00\xffnot a ply at all" * 10, "cannot read as PLY"),
     ("bad_header.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2", ""),
     ("points.ply", b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
                    b"property float y\nproperty float z\nend_header\n1 2 3\n", "no triangles"),

@@ -1,16 +1,22 @@
-"""Mesh files: the course's ``.t`` token format (own vectorised parser/writer) and the
-common formats (.obj .ply .stl .off .glb .gltf) through trimesh, all as `Mesh`."""
+"""Mesh files: the course's ``.t`` token format (own vectorised parser/writer) and every
+mesh format trimesh reads (.obj .ply .stl .off .glb .gltf ...), through trimesh's public
+loaders, all as `Mesh`; in-memory trimesh objects too (:func:`mesh_from_trimesh`). Every
+loader failure reads 'FILE: cannot read as FORMAT ...: what failed'."""
 from __future__ import annotations
 
+import io
 import os
 import re
+import stat
+import struct
+import warnings
 from itertools import islice
 from pathlib import Path
 
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.io._checks import require_file as _require_file, show_token as _show
+from wgpu_tex.io._checks import os_reason as _os_reason, require_file as _require_file, show_token as _show
 from wgpu_tex.scene.mesh import Mesh
 
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -155,104 +161,201 @@ def write_t(path, mesh: Mesh) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
 
 
-def _validate(path: Path, mesh: Mesh) -> Mesh:
+def _validate(path, mesh: Mesh) -> Mesh:
+    """Refuse what cannot be drawn, naming ``path``: no triangles, indices out of range,
+    non-finite or overflowing coordinates, no triangle of non-zero area."""
+    from wgpu_tex.scene.geometry import normalise
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", path)
-    if not np.isfinite(mesh.positions).all():
-        v = int(np.argmin(np.isfinite(mesh.positions).all(axis=1)))
-        raise BadInputError(f"vertex {v} has a non-finite coordinate", path)
     bad = (mesh.triangles < 0) | (mesh.triangles >= mesh.n_vertices)
     if bad.any():
         t = int(np.argmax(bad.any(axis=1)))
         raise BadInputError(f"triangle {t} has an index out of range [0, {mesh.n_vertices})",
                             path)
+    normalise(mesh, path)
     return mesh
 
 
-def _part_arrays(matrix: np.ndarray, geom):
-    """(positions, faces, normals|None, uvs|None) of one scene geometry, transformed."""
-    verts = np.asarray(geom.vertices, dtype=np.float64)
-    faces = np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3)
-    normals = None
-    if "vertex_normals" in geom._cache:  # only normals the file supplied, not computed ones
-        normals = np.asarray(geom.vertex_normals, dtype=np.float64)
-    uvs = getattr(geom.visual, "uv", None)
-    raw = geom.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
-    if raw is not None:  # trimesh's PLY reader drops normals and reorders per-vertex uvs
-        normals = _ply_fields(raw, ("nx", "ny", "nz"), len(verts))
-        for names in (("s", "t"), ("u", "v"), ("texture_u", "texture_v")):
-            uvs = _ply_fields(raw, names, len(verts))
-            if uvs is not None:
-                break
-    if uvs is not None and np.shape(uvs) != (len(verts), 2):
-        uvs = None
+def _transformed(matrix, verts, normals):
+    """``verts`` (and normals, by the inverse transpose, renormalised) under a 4x4."""
     matrix = np.asarray(matrix, dtype=np.float64)
-    if not np.allclose(matrix, np.eye(4)):
+    if np.array_equal(matrix, np.eye(4)):
+        return verts, normals
+    with np.errstate(all="ignore"):     # a singular node matrix: normals dropped below
         verts = verts @ matrix[:3, :3].T + matrix[:3, 3]
         if normals is not None:
-            with np.errstate(all="ignore"):
-                normals = normals @ np.linalg.inv(matrix[:3, :3])
-                normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return verts, faces, normals, uvs
+            normals = normals @ np.linalg.inv(matrix[:3, :3])
+            normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+            if not np.isfinite(normals).all():
+                normals = None
+    return verts, normals
 
 
-def _check_obj_indices(path: Path) -> None:
-    data = path.read_bytes()
+def _uvs_of(geom, n_vertices):
+    uvs = getattr(getattr(geom, "visual", None), "uv", None)
+    return None if uvs is None or np.shape(uvs) != (n_vertices, 2) else np.asarray(uvs)
+
+
+def _describe(obj) -> str:
+    import trimesh
+    if isinstance(obj, trimesh.PointCloud):
+        return f"a point cloud ({len(obj.vertices)} points)"
+    if isinstance(obj, trimesh.Trimesh):
+        return f"a mesh with {len(obj.vertices)} vertices and no faces"
+    return f"a {type(obj).__name__}"
+
+
+def mesh_from_trimesh(obj, where=None, name="mesh", supplied_normals=()) -> Mesh:
+    """A Mesh from a ``trimesh.Trimesh`` or ``trimesh.Scene``: a scene's geometry is
+    flattened with each node's transform (normals by the inverse transpose). Normals are
+    taken only for the geometry names in ``supplied_normals`` (what a file supplied:
+    trimesh otherwise computes them); uvs from a texture visual. BadInputError (naming
+    ``where``) for point clouds, paths and meshes without faces."""
+    import trimesh
+    if isinstance(obj, trimesh.Trimesh):
+        scene = trimesh.Scene()
+        scene.add_geometry(obj, geom_name="mesh")
+        supplied_normals = {"mesh"} if supplied_normals else ()
+    elif isinstance(obj, trimesh.Scene):
+        scene = obj
+    else:
+        raise BadInputError(f"{_describe(obj)}, not a triangle mesh", where)
+    parts, skipped = [], []
+    for node in scene.graph.nodes_geometry:
+        matrix, geom_name = scene.graph[node]
+        geom = scene.geometry.get(geom_name)
+        if not (isinstance(geom, trimesh.Trimesh) and len(geom.faces)):
+            skipped.append(geom)
+            continue
+        verts = np.asarray(geom.vertices, dtype=np.float64)
+        normals = (np.asarray(geom.vertex_normals, dtype=np.float64)
+                   if geom_name in supplied_normals else None)
+        verts, normals = _transformed(matrix, verts, normals)
+        parts.append((verts, np.asarray(geom.faces, dtype=np.int64).reshape(-1, 3), normals,
+                      _uvs_of(geom, len(verts))))
+    if not parts:
+        found = ", ".join(sorted({_describe(g) for g in skipped})) or "no geometry"
+        raise BadInputError(f"no triangles to draw: found {found}", where)
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts])
+    normals = uvs = None
+    if all(p[2] is not None for p in parts):
+        normals = np.concatenate([p[2] for p in parts])
+    if all(p[3] is not None for p in parts):
+        uvs = np.concatenate([p[3] for p in parts])
+    return Mesh(np.concatenate([p[0] for p in parts]),
+                np.concatenate([p[1] + off for p, off in zip(parts, offsets)]),
+                normals=normals, uvs=uvs, name=name)
+
+
+def _check_obj_indices(path: Path, data: bytes) -> None:
     bad = _OBJ_ZERO_INDEX.search(data)
     if bad:
         line = data.count(b"\n", 0, bad.start()) + 1
         raise BadInputError("face index 0 (OBJ indices start at 1)", path, f"line {line}")
 
 
-def _load_trimesh(path: Path) -> Mesh:
+def read_regular(path, what="file") -> bytes:
+    """The bytes of ``path`` if it is a regular file (opened without blocking, checked on
+    the open descriptor: a FIFO or device is never read); BadInputError otherwise."""
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    try:
+        fd = os.open(path, flags)
+    except OSError as exc:
+        raise BadInputError(f"cannot open the {what}: {_os_reason(exc)}", path) from None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise BadInputError(f"the {what} is not a regular file", path)
+        return f.read()
+
+
+def _regular_resolver(path: Path):
+    """trimesh's resolver for files a model refers to (materials, textures, buffers),
+    refusing anything but regular files: a FIFO named by ``mtllib`` or ``map_Kd`` is
+    skipped with a warning instead of blocking the read forever."""
     import trimesh
 
-    if path.suffix.lower() == ".obj":
-        _check_obj_indices(path)
+    class RegularFiles(trimesh.resolvers.FilePathResolver):
+        def get(self, name):
+            for cand in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
+                try:
+                    ref = self.absolute(cand)
+                except ValueError:
+                    continue
+                if os.path.lexists(ref):
+                    try:
+                        return read_regular(ref, "referenced file")
+                    except BadInputError as exc:
+                        warnings.warn(f"{path}: skipped {name!r}: {exc}", stacklevel=2)
+                        raise FileNotFoundError(name) from None
+            raise FileNotFoundError(name)
 
+    return RegularFiles(os.fspath(path))
+
+
+def _trimesh_type(path: Path) -> str | None:
+    from trimesh.exchange.load import mesh_loaders
+    ftype = path.suffix.lower().lstrip(".")
+    return ftype if ftype in mesh_loaders else None
+
+
+def _failure(exc: BaseException, fmt: str) -> str:
+    """What failed, in words: trimesh's own exceptions often name an internal detail."""
+    if isinstance(exc, ImportError):      # e.g. charset detection of undecodable text
+        return f"the bytes are not {fmt} data trimesh can decode"
+    if isinstance(exc, (IndexError, KeyError, struct.error, EOFError)):
+        return f"the {fmt} data is truncated or malformed ({type(exc).__name__}: {exc})"
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _load_trimesh(path: Path) -> Mesh:
+    import trimesh
+    from trimesh.exchange.load import mesh_loaders
+
+    ftype = _trimesh_type(path)
+    fmt = ftype.upper()
+    data = read_regular(path, "mesh file")
+    if not data:
+        raise BadInputError(f"cannot read as {fmt}: the file is empty (no triangles)", path)
+    if ftype == "obj":
+        _check_obj_indices(path, data)
     # keep the file's vertex order: trimesh otherwise splits/drops vertices around uvs
-    kwargs = {".obj": {"maintain_order": True}, ".ply": {"fix_texture": False}}.get(
-        path.suffix.lower(), {})
-    try:  # a scene, not force="mesh": trimesh's own concatenation drops loaded normals
-        scene = trimesh.load(os.fspath(path), force="scene", process=False, **kwargs)
-        parts = []
-        for node in scene.graph.nodes_geometry:
-            matrix, name = scene.graph[node]
-            geom = scene.geometry.get(name)
-            if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-                parts.append(_part_arrays(matrix, geom))
+    opts = {"obj": {"maintain_order": True}, "ply": {"fix_texture": False}}.get(ftype, {})
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # numpy, inside trimesh
+            kw = mesh_loaders[ftype](file_obj=io.BytesIO(data), file_type=ftype,
+                                     resolver=_regular_resolver(path), metadata={}, **opts)
+            if not isinstance(kw, dict):
+                raise ValueError(f"unexpected {type(kw).__name__} from the {fmt} reader")
+            parts = kw["geometry"] if isinstance(kw.get("geometry"), dict) else {"mesh": kw}
+            supplied = set()
+            for name, g in parts.items():
+                if isinstance(g, dict):
+                    g["process"] = False    # keep the file's vertices as they are
+                    if g.get("vertex_normals") is not None:
+                        supplied.add(name)
+            loaded = trimesh.load(kw, force="scene")
+            if supplied and "geometry" not in kw:
+                supplied = set(loaded.geometry)
+    except BadInputError:
+        raise
     except Exception as exc:  # trimesh raises many unrelated types on bad files
-        raise BadInputError(f"cannot read mesh: {type(exc).__name__}: {exc}", path) from exc
-    if not parts:
-        raise BadInputError("the mesh has no triangles", path)
-    offsets = np.cumsum([0] + [len(p[0]) for p in parts])
-    positions = np.concatenate([p[0] for p in parts])
-    faces = np.concatenate([p[1] + off for p, off in zip(parts, offsets)])
-    normals = uvs = None
-    if all(p[2] is not None for p in parts):
-        normals = np.concatenate([p[2] for p in parts])
-    if all(p[3] is not None for p in parts):
-        uvs = np.concatenate([p[3] for p in parts])
-    mesh = Mesh(positions, faces, normals=normals, uvs=uvs, name=path.stem)
+        raise BadInputError(f"cannot read as {fmt} (the format its suffix names): "
+                            f"{_failure(exc, fmt)}", path) from None
+    try:
+        mesh = mesh_from_trimesh(loaded, path, path.stem, supplied)
+    except BadInputError as exc:
+        raise BadInputError(f"read as {fmt}: {exc.detail}", path) from None
     return _validate(path, mesh)
 
 
-def _ply_fields(raw, names, n_vertices):
-    """Stack per-vertex PLY properties `names` (structured array or dict) or None."""
-    try:
-        cols = [np.asarray(raw[name], dtype=np.float64).reshape(-1) for name in names]
-    except (KeyError, ValueError, IndexError, TypeError):
-        return None
-    if any(len(c) != n_vertices for c in cols):
-        return None
-    return np.stack(cols, axis=1)
-
-
 def load_mesh(path) -> Mesh:
-    """Load a mesh by suffix (.t or a trimesh format); Mesh.name is the file stem."""
+    """Load a mesh by suffix (.t, or any mesh format trimesh reads: .obj .ply .stl .off
+    .glb .gltf ...; scenes flattened with their node transforms); Mesh.name is the file
+    stem. Only regular files are read, the model's and any it refers to."""
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix not in LOAD_SUFFIXES:
+    if suffix != ".t" and _trimesh_type(path) is None:
         raise BadInputError(f"unknown mesh suffix {path.suffix!r}; supported: "
                             + " ".join(LOAD_SUFFIXES), path)
     _require_file(path)
