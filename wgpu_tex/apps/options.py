@@ -56,8 +56,10 @@ def add_common(p: argparse.ArgumentParser):
 
 def add_technique_options(p: argparse.ArgumentParser):
     g = p.add_argument_group("technique options")
-    g.add_argument("--model", help="mesh file (.t, .obj, .ply, .stl, .off); default: a built-in "
-                                   "torus knot (carve) or sphere (mirror)")
+    g.add_argument("--model", help="mesh file (.t, or any mesh format trimesh reads: .obj .ply "
+                                   ".stl .off .glb .gltf ...; scenes flattened with their node "
+                                   "transforms); default: a built-in torus knot (carve) or "
+                                   "sphere (mirror)")
     g.add_argument("--volume", help="carve: raw RGB volume file, x fastest (default: procedural marble)")
     g.add_argument("--volume-size", type=int, nargs=3, metavar=("X", "Y", "Z"),
                    help="carve: volume dimensions (default 128 128 128, or n^3 inferred from the file size)")

@@ -161,7 +161,7 @@ def write_t(path, mesh: Mesh) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
 
 
-def _validate(path, mesh: Mesh) -> Mesh:
+def validate_mesh(mesh: Mesh, path) -> Mesh:
     """Refuse what cannot be drawn, naming ``path``: no triangles, indices out of range,
     non-finite or overflowing coordinates, no triangle of non-zero area."""
     from wgpu_tex.scene.geometry import normalise
@@ -346,7 +346,7 @@ def _load_trimesh(path: Path) -> Mesh:
         mesh = mesh_from_trimesh(loaded, path, path.stem, supplied)
     except BadInputError as exc:
         raise BadInputError(f"read as {fmt}: {exc.detail}", path) from None
-    return _validate(path, mesh)
+    return validate_mesh(mesh, path)
 
 
 def load_mesh(path) -> Mesh:
@@ -356,11 +356,13 @@ def load_mesh(path) -> Mesh:
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix != ".t" and _trimesh_type(path) is None:
+        from trimesh.exchange.load import mesh_loaders
+        others = sorted(set("." + k for k in mesh_loaders) - set(LOAD_SUFFIXES) - {".stl_ascii"})
         raise BadInputError(f"unknown mesh suffix {path.suffix!r}; supported: "
-                            + " ".join(LOAD_SUFFIXES), path)
+                            + " ".join(LOAD_SUFFIXES + tuple(others)), path)
     _require_file(path)
     if suffix == ".t":
-        return _validate(path, read_t(path))
+        return validate_mesh(read_t(path), path)
     return _load_trimesh(path)
 
 

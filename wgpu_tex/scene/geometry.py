@@ -169,7 +169,7 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     if not finite.all():
         bad = int(np.argmin(finite))
         raise BadInputError(f"vertex {bad} has a non-finite coordinate {pos[bad].tolist()}",
-                            where, f"vertex {bad}")
+                            where)
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", where)
     used = referenced_mask(mesh)
