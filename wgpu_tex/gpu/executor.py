@@ -128,7 +128,7 @@ def _upload_mesh(run, p, index):
 @step("frame-uniforms")
 def _frame_uniforms(run, p, index):
     run.r.write_uniform(run.r.frame_uniforms,
-                        uniforms.frame_bytes(run.view.camera, run.scene.light), "frame")
+                        uniforms.frame_bytes(run.view.gpu_camera, run.scene.light), "frame")
 
 
 # -- encoder work -------------------------------------------------------------------
@@ -205,8 +205,8 @@ def _draw_object(run, p, index, pipeline, group1, attributes, lacks: str):
     st = r.object_state(obj)
     rp = _render_pass(run, p, index)
     ov = run.view.objects[p.subject]
-    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, run.view.camera,
-                                                      scene.light, (ov.rotation, ov.offset)),
+    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, run.view.gpu_camera,
+                                                      scene.light, (ov.rotation, ov.offset, ov.scale)),
                     "object")
     rp.set_pipeline(pipeline)
     rp.set_bind_group(0, r.frame_uniforms.bind_group)
@@ -296,7 +296,8 @@ def _linear_depth(run, p, index):
     """Eye-space depth along the view axis: the eye's distance minus the camera-aligned
     z; inf where no object is."""
     aux = run.outputs[p.reads[0].name]
-    depth = (np.float64(run.view.camera.distance) - aux[..., 3]).astype(np.float32)
+    depth = ((np.float64(run.view.gpu_camera.distance) - aux[..., 3]) * run.view.unit
+             ).astype(np.float32)
     depth[~_aux_covered(aux)] = np.inf
     run.outputs[p.writes[0].name] = depth
 

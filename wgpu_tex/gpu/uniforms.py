@@ -38,7 +38,8 @@ def frame_bytes(cam: Camera, light) -> bytes:
         [*light.rgb("specular"), light.shininess]]).astype(np.float32).tobytes()
 
 
-def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None) -> np.ndarray:
+def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None,
+                   scale=None) -> np.ndarray:
     """Object.lit_eye and lit_light (8 floats): the camera and the light in the object's
     lighting space. Object space: p = R^T (world - offset) / scale; the unit box:
     tc = p * unit_box[3] + unit_box[:3]. The eye is homogeneous: (eye, 1) under perspective;
@@ -46,7 +47,8 @@ def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None) -> n
     uniform scales do not touch it)."""
     if cam.projection == "perspective":
         offset = np.asarray(obj.offset if offset is None else offset, float)
-        eye = R.T @ ((np.asarray(cam.eye, float) - offset) / float(obj.scale))
+        scale = float(obj.scale if scale is None else scale)
+        eye = R.T @ ((np.asarray(cam.eye, float) - offset) / scale)
         if tech.lighting_space == "unit_box":
             eye = eye * float(unit_box[3]) + np.asarray(unit_box[:3], float)
         eye_h = [*eye, 1.0]
@@ -58,18 +60,18 @@ def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None) -> n
 def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None) -> bytes:
     """Object: model (rotation about the centre, uniform scale, then the offset),
     normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's),
-    lit_eye, lit_light. ``place``: the object's (rotation, offset) in the camera-aligned
-    world (the view step's); None: its own rotation and offset."""
+    lit_eye, lit_light. ``place``: the object's (rotation, offset, scale) in the GPU's
+    camera-aligned world (the view step's); None: its own rotation, offset and scale."""
     if place is None:
-        R, offset = rotation_matrix(*obj.rotation), np.asarray(obj.offset, float)
+        R, offset, scale = rotation_matrix(*obj.rotation), np.asarray(obj.offset, float), obj.scale
     else:
-        R, offset = place
+        R, offset, scale = place
     model = np.eye(4)
-    model[:3, :3] = R * float(obj.scale)
+    model[:3, :3] = R * float(scale)
     model[:3, 3] = offset
     nmat = np.eye(4)
     nmat[:3, :3] = R
     return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(unit_box, float),
                            np.asarray(tech.shader_params_for(obj.params), float),
-                           lighting_space(tech, unit_box, obj, R, cam, light, offset)]
+                           lighting_space(tech, unit_box, obj, R, cam, light, offset, scale)]
                           ).astype(np.float32).tobytes()

@@ -23,20 +23,47 @@ from wgpu_tex.scene.camera import Camera, pixels_per_unit, rotation_matrix
 
 @dataclass(frozen=True, eq=False)
 class ObjectView:
-    """One object as the frame sees it: its rotation (3x3) and offset in the camera-aligned
-    world, its framing radius before its scale, and screen pixels per object-space unit
-    (scale included) at its nearest possible depth."""
+    """One object as the GPU draws it: its rotation (3x3), offset and scale in the GPU's
+    camera-aligned world (the scale includes its mesh's upload unit); its framing radius
+    before its scale, model units; and screen pixels per object-space unit (scale
+    included) at its nearest possible depth."""
 
     rotation: np.ndarray
     offset: np.ndarray
+    scale: float
     radius: float
     pixels_per_unit: float
 
 
 @dataclass(frozen=True)
 class FrameView:
+    """``camera`` frames the scene in world units; ``gpu_camera`` is the same camera in
+    the GPU's world, which is the world divided by ``unit`` (a power of two near the
+    camera's radius: exact, so ordinary scenes are unchanged, and any finite extent from
+    1e-300 to 1e300 reaches float32 near 1)."""
+
     camera: Camera
     objects: tuple          # ObjectView per scene object; None for a hidden one
+    gpu_camera: Camera = None
+    unit: float = 1.0
+
+
+def gpu_camera(cam: Camera) -> Camera:
+    """``cam`` in the GPU's world: lengths divided by a power of two near its radius."""
+    from dataclasses import replace
+    w = geometry.pow2_near(cam.radius)
+    return replace(cam, radius=cam.radius / w,
+                   frame=None if cam.frame is None else cam.frame / w,
+                   eye_distance=None if cam.eye_distance is None else cam.eye_distance / w)
+
+
+def object_unit(obj) -> float:
+    """Model units per uploaded unit of ``obj``'s geometry (its prepared mesh's power of
+    two; 1 for generated geometry)."""
+    tech = techniques.get(obj.technique)
+    if tech.compute is not None or obj.mesh is None:
+        return 1.0
+    return float(geometry.prepared(obj.mesh).unit)
 
 
 def object_radius(obj) -> float:
@@ -84,7 +111,7 @@ def frame_view(scene) -> FrameView:
     transform = spec.transform() if spec is not None else None
     radii = [object_radius(o) if o.visible else None for o in scene.objects]
     places = [placement(o, transform) for o in scene.objects]
-    radius, ext = 1e-30, np.zeros(2)
+    radius, ext = 0.0, np.zeros(2)
     for obj, r0, (_, offset) in zip(scene.objects, radii, places):
         if r0 is None:
             continue
@@ -94,11 +121,14 @@ def frame_view(scene) -> FrameView:
     drawn = any(r is not None for r in radii)
     cam = camera_for(scene, radius, tuple(ext)) if drawn else camera_for(scene, 1.0)
     views = []
+    gcam = gpu_camera(cam)
+    w = cam.radius / gcam.radius               # world units per GPU unit (a power of two)
     for obj, r0, (rot, offset) in zip(scene.objects, radii, places):
         if r0 is None:
             views.append(None)
             continue
         s = float(obj.scale)
-        ppu = s * pixels_per_unit(cam, scene.size[1], offset, r0 * s)
-        views.append(ObjectView(rotation=rot, offset=offset, radius=r0, pixels_per_unit=ppu))
-    return FrameView(camera=cam, objects=tuple(views))
+        ppu = s * pixels_per_unit(gcam, scene.size[1], offset / w, r0 * s / w) / w
+        views.append(ObjectView(rotation=rot, offset=offset / w,
+                                scale=s * object_unit(obj) / w, radius=r0, pixels_per_unit=ppu))
+    return FrameView(camera=cam, objects=tuple(views), gpu_camera=gcam, unit=w)
