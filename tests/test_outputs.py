@@ -247,3 +247,14 @@ def test_cli_writes_each_output_as_asked(tmp_path, renderer):
     assert np.array_equal(np.isinf(depth), img[..., 3] == 0)
     assert iio.imread(tmp_path / "n.png").shape == (16, 16, 3)
     assert np.load(tmp_path / "f.npy").dtype == np.float32
+
+
+def test_depth_and_camera_distance_are_in_the_models_units_at_any_scale(renderer):
+    # the GPU draws in a world divided by a power of two near the camera's radius; the
+    # camera's distance goes in and the depth comes out in the model's own units
+    pos, tri = icosphere(5)
+    for s in (1e-20, 1.0, 1e20):
+        obj = make_object("carve", Mesh(pos * s, tri), Texture3D(smooth_volume()))
+        got = renderer.render_outputs(make_scene([obj], size=48, msaa=1,
+                                                 camera=CameraSpec(distance=3.0 * s)), ("depth",))
+        assert got["depth"].min() == pytest.approx(2.0 * s, rel=2e-3)
