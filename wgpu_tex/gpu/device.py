@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from wgpu_tex.errors import GPUError
 
 ADAPTER_ENV = "WGPU_TEX_ADAPTER"
+BACKENDS_ENV = "WGPU_TEX_BACKENDS"   # "all": probe OpenGL too (default: primary backends)
 
 _TYPE_RANK = {"DiscreteGPU": 0, "IntegratedGPU": 1, "VirtualGPU": 2, "CPU": 3}
 _BACKEND_RANK = {"Vulkan": 0, "Metal": 0, "D3D12": 0, "OpenGL": 1}
@@ -64,13 +65,40 @@ def _rank(info) -> tuple:
             _BACKEND_RANK.get(info.get("backend_type", ""), 2))
 
 
+_instance_backends: str | None = None
+
+
+def _limit_backends() -> str:
+    """Create wgpu's instance with the primary backends only (Vulkan, Metal, D3D12) unless
+    ``WGPU_TEX_BACKENDS=all``: probing OpenGL costs start-up time and leaves an EGL
+    context current, which silently breaks an OpenGL program in the same process. The
+    instance is made once, so this must run before anything else asks for adapters."""
+    global _instance_backends
+    if _instance_backends is None:
+        want = "all" if os.environ.get(BACKENDS_ENV, "").strip().lower() == "all" else "primary"
+        if want == "primary":
+            try:
+                from wgpu.backends.wgpu_native.extras import set_instance_extras
+                set_instance_extras(backends=["Primary"])
+            except Exception:   # an older wgpu-py, or an instance made already
+                want = "all"
+        _instance_backends = want
+    return _instance_backends
+
+
 def list_adapters() -> list:
     _quiet_mesa()
+    backends = _limit_backends()
     import wgpu
     try:
-        return list(wgpu.gpu.enumerate_adapters_sync())
+        adapters = list(wgpu.gpu.enumerate_adapters_sync())
     except Exception as exc:  # no driver at all, or a broken loader
         raise GPUError(f"could not enumerate GPU adapters: {exc}") from None
+    if not adapters and backends == "primary":
+        raise GPUError("no Vulkan, Metal or D3D12 adapter found: install a Vulkan driver (on "
+                       "Debian, for the software renderer: apt-get install mesa-vulkan-drivers "
+                       f"libvulkan1), or set {BACKENDS_ENV}=all to try OpenGL too")
+    return adapters
 
 
 def choose_adapter(adapters: list, wanted: str | None = None):
