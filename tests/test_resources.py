@@ -83,19 +83,24 @@ def test_marble_non_cubic_is_unstretched_crop():
     np.testing.assert_array_equal(crop, big[:8, :16, :32])
 
 
+def _cache_body(path):
+    """The body of a cache file: after the magic line and the JSON header line."""
+    return path.read_bytes().split(b"\n", 2)[2]
+
+
 def test_marble_disk_cache_round_trip(isolated_cache):
     path = R.marble_cache_path(24, seed=3)
     assert path.parent == isolated_cache
-    assert path.name == "marble_24_3_v1.rgb"
+    assert path.name == f"marble_24_3_v{R.MARBLE_VERSION}.rgb"
     vol = R.marble_volume(24, seed=3)
-    assert path.read_bytes() == vol.tobytes()
+    assert _cache_body(path) == vol.tobytes()
     assert [p.name for p in isolated_cache.iterdir()] == [path.name]   # no temp files left
     # the next process (empty memory cache) reads the file: prove it by planting content
-    planted = np.arange(path.stat().st_size, dtype=np.uint64).astype(np.uint8)
-    path.write_bytes(planted.tobytes())
+    planted = np.arange(vol.size, dtype=np.uint64).astype(np.uint8)
+    R.write_cache(path, R.marble_cache_params((24, 24, 24), 3), planted.tobytes())
     R._marble_cached.cache_clear()
     np.testing.assert_array_equal(R.marble_volume(24, seed=3).reshape(-1), planted)
-    assert R.marble_cache_path((4, 5, 6), 0).name == "marble_4x5x6_0_v1.rgb"
+    assert R.marble_cache_path((4, 5, 6), 0).name == f"marble_4x5x6_0_v{R.MARBLE_VERSION}.rgb"
 
 
 @pytest.mark.parametrize("junk", [b"", b"garbage", bytes(3 * 24 ** 3 + 1)])
@@ -105,7 +110,7 @@ def test_marble_corrupt_cache_regenerated(isolated_cache, junk):
     path.write_bytes(junk)
     vol = R.marble_volume(24, seed=4)
     np.testing.assert_array_equal(vol, R.generate_marble((24, 24, 24), 4))
-    assert path.read_bytes() == vol.tobytes()
+    assert _cache_body(path) == vol.tobytes()
 
 
 def test_marble_memory_cache_returns_independent_copies():

@@ -1,23 +1,35 @@
-"""Image files: own PPM/PGM parser and writer (P6 P5 P3 P2), everything else via imageio.
+"""Image files: own PPM/PGM parser and writer (P6 P5 P3 P2), everything else via Pillow.
 
 Arrays are uint8 (H, W, 3) or (H, W, 4) with row 0 = the first row stored in the file =
-the TOP of the image (no vertical flip here; whoever uploads to a texture decides)."""
+the TOP of the image (no vertical flip here; whoever uploads to a texture decides).
+
+Reading is bounded (``io.limits``): the header's width x height is checked against the
+pixel limit before the body is decoded, only regular files are opened, a PPM is read
+only as far as its header says. Pillow modes are converted to RGB(A) by Pillow (CMYK,
+YCbCr, LAB, palettes with transparency, 16-bit and float greys scaled). EXIF orientation
+is applied, for every use, textures and sphere maps alike: an image is read as viewers
+show it (a probe photographed with the camera on its side comes out upright).
+
+Writing is atomic (``io.atomic``); JPEG gets RGB (alpha dropped)."""
 from __future__ import annotations
 
 import os
 import re
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.io._checks import require_file as _require_file, show_token as _show
+from wgpu_tex.io import limits
+from wgpu_tex.io._checks import open_regular, show_token as _show
+from wgpu_tex.io.atomic import atomic_path, write_bytes
 
 PNM_SUFFIXES = (".ppm", ".pgm", ".pnm")
 _WS = b" \t\n\r\x0b\x0c"
 _DIGITS = re.compile(rb"[0-9]+")
 _CHANNELS = {b"P6": 3, b"P5": 1, b"P3": 3, b"P2": 1}
+HEADER_BYTES = 1 << 16   # a PNM header (with its comments) longer than this is refused
+ASCII_BYTES_PER_SAMPLE = 16  # P3/P2: read at most this many bytes per sample
 
 
 def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, int, int]:
@@ -32,6 +44,8 @@ def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, in
         else:
             break
     if pos >= n:
+        if n >= HEADER_BYTES:
+            raise BadInputError(f"header longer than {HEADER_BYTES} bytes", path, f"byte {pos}")
         raise BadInputError(f"missing {what} (end of file in the header)", path, f"byte {pos}")
     start = pos
     while pos < n and data[pos] not in _WS and data[pos] != ord("#"):
@@ -58,10 +72,15 @@ def _scale(values: np.ndarray, maxval: int) -> np.ndarray:
 def read_ppm(path) -> np.ndarray:
     """Read a PPM/PGM file (P6, P5, P3, P2; maxval 1..65535, 16-bit big-endian) as uint8
     (H, W, 3), grey expanded to RGB, scaled to 0..255. Row 0 is the top of the image.
-    Bytes after the raster are ignored."""
+    Bytes after the raster are ignored (and not read); the header's size is checked
+    against the pixel limit before the raster is read."""
     path = Path(path)
-    _require_file(path)
-    data = path.read_bytes()
+    with open_regular(path) as f:
+        return _read_pnm(path, f)
+
+
+def _read_pnm(path: Path, f) -> np.ndarray:
+    data = f.read(HEADER_BYTES)
     magic = data[:2]
     if magic not in _CHANNELS:
         raise BadInputError(f"bad magic {magic!r}: expected one of P6 P5 P3 P2", path,
@@ -70,12 +89,13 @@ def read_ppm(path) -> np.ndarray:
     if len(data) > 2 and data[2] not in _WS and data[2] != ord("#"):
         raise BadInputError(f"bad magic {data[:3]!r}: no whitespace after {magic.decode()}",
                             path, "byte 0")
-    width, start, pos = _header_token(path, data, 2, "width")
+    width, width_at, pos = _header_token(path, data, 2, "width")
     if width == 0:
-        raise BadInputError("width is zero", path, f"byte {start}")
+        raise BadInputError("width is zero", path, f"byte {width_at}")
     height, start, pos = _header_token(path, data, pos, "height")
     if height == 0:
         raise BadInputError("height is zero", path, f"byte {start}")
+    limits.check_pixels(width, height, path, f"byte {width_at}")
     maxval, start, pos = _header_token(path, data, pos, "maxval")
     if not 1 <= maxval <= 65535:
         raise BadInputError(f"maxval {maxval} outside 1..65535", path, f"byte {start}")
@@ -83,6 +103,8 @@ def read_ppm(path) -> np.ndarray:
         raise BadInputError("expected one whitespace byte after maxval", path, f"byte {pos}")
     pos += 1
     n_samples = width * height * channels  # Python int: compared before any allocation
+    per = (1 if maxval < 256 else 2) if magic in (b"P6", b"P5") else ASCII_BYTES_PER_SAMPLE
+    data += f.read(max(0, pos + n_samples * per - len(data)))
     if magic in (b"P6", b"P5"):
         values = _binary_raster(path, data, pos, n_samples, maxval)
     else:
@@ -146,13 +168,12 @@ def write_ppm(path, rgb, binary: bool = True) -> None:
     path = Path(path)
     arr = _as_rgb(rgb)
     h, w = arr.shape[:2]
-    path.parent.mkdir(parents=True, exist_ok=True)
     if binary:
-        path.write_bytes(b"P6\n%d %d\n255\n" % (w, h) + arr.tobytes())
+        write_bytes(path, b"P6\n%d %d\n255\n" % (w, h) + arr.tobytes())
         return
     flat = arr.reshape(-1).tolist()
     lines = [" ".join(map(str, flat[i:i + 15])) for i in range(0, len(flat), 15)]
-    path.write_text(f"P3\n{w} {h}\n255\n" + "\n".join(lines) + "\n", encoding="ascii")
+    write_bytes(path, (f"P3\n{w} {h}\n255\n" + "\n".join(lines) + "\n").encode("ascii"))
 
 
 def _as_rgb(rgb) -> np.ndarray:
@@ -190,40 +211,92 @@ def _to_uint8(img: np.ndarray, path: Path) -> np.ndarray:
     return np.ascontiguousarray(img)
 
 
-def load_image(path) -> np.ndarray:
-    """Load an image as uint8 (H, W, 3) or (H, W, 4), row 0 = top. PPM/PGM/PNM through
-    read_ppm, others through imageio (first frame of multi-frame files)."""
-    path = Path(path)
-    _require_file(path)
-    if path.suffix.lower() in PNM_SUFFIXES:
-        return read_ppm(path)
-    import imageio.v3 as iio
+_DIRECT = ("L", "LA", "RGB", "RGBA", "I;16", "I;16L", "I;16B", "I;16N", "F")
 
+
+def _pil_array(im) -> np.ndarray:
+    """A Pillow image as an array _to_uint8 understands: conversions by Pillow for the
+    modes whose samples are not RGB(A) or grey (CMYK, YCbCr, LAB, HSV, P, 1, ...)."""
+    mode = im.mode
+    if mode == "I":     # 32-bit integer grey: by convention 16-bit data (TIFF, PNG)
+        return np.clip(np.asarray(im), 0, 65535).astype(np.uint16)
+    if mode in _DIRECT:
+        return np.asarray(im)
+    if mode in ("P", "PA", "RGBa", "La") and (mode != "P" or "transparency" in im.info):
+        return np.asarray(im.convert("RGBA"))
+    if mode == "1":
+        return np.asarray(im.convert("L"))
+    return np.asarray(im.convert("RGB"))  # CMYK, YCbCr, LAB, HSV, P, RGBX, ...
+
+
+def _decode(path: Path, f) -> np.ndarray:
+    from PIL import Image, ImageOps
+
+    bomb = Image.MAX_IMAGE_PIXELS
+    Image.MAX_IMAGE_PIXELS = None   # our own limit is checked from the header below
     try:
-        with warnings.catch_warnings():  # imageio's plugin probing warns about itself
-            warnings.simplefilter("ignore", DeprecationWarning)
-            try:
-                img = iio.imread(os.fspath(path), index=0)
-            except TypeError:  # a plugin without frame indexing
-                img = iio.imread(os.fspath(path))
-    except Exception as exc:  # imageio/pillow raise many types on bad files
-        raise BadInputError(f"cannot read image: {type(exc).__name__}: {exc}", path) from exc
-    return _to_uint8(np.asarray(img), path)
+        im = Image.open(f)
+        limits.check_pixels(im.size[0], im.size[1], path)
+        im = ImageOps.exif_transpose(im) or im
+        return _pil_array(im)
+    finally:
+        Image.MAX_IMAGE_PIXELS = bomb
+
+
+def load_image(path) -> np.ndarray:
+    """Load an image as uint8 (H, W, 3) or (H, W, 4), row 0 = top, EXIF orientation
+    applied. PPM/PGM/PNM through read_ppm, others through Pillow (first frame of
+    multi-frame files). Refused before decoding: more than ``limits.max_pixels()``
+    pixels, a file over ``limits.MAX_IMAGE_BYTES``, anything but a regular file."""
+    path = Path(path)
+    with open_regular(path, max_bytes=limits.MAX_IMAGE_BYTES) as f:
+        if path.suffix.lower() in PNM_SUFFIXES:
+            return _read_pnm(path, f)
+        try:
+            img = _decode(path, f)
+        except BadInputError:
+            raise
+        except Exception as exc:  # pillow raises many types on bad files
+            raise BadInputError(f"cannot read image: {type(exc).__name__}: {exc}",
+                                path) from exc
+    return _to_uint8(img, path)
+
+
+SAVE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP",
+                ".tif": "TIFF", ".tiff": "TIFF"}
+IMAGE_SUFFIXES = (".png", ".ppm", ".pnm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
 def save_image(path, arr) -> None:
-    """Save uint8 (H, W, 3|4): .ppm/.pnm via write_ppm (alpha dropped), else imageio."""
+    """Save uint8 (H, W, 3|4) atomically: .ppm/.pnm via write_ppm (alpha dropped), .png,
+    .bmp, .tif keep alpha, .jpg/.jpeg get RGB (quality 95). An existing file at ``path``
+    is replaced only once the new one is complete."""
     path = Path(path)
-    if path.suffix.lower() in (".ppm", ".pnm"):
+    suffix = path.suffix.lower()
+    if suffix in (".ppm", ".pnm"):
         write_ppm(path, arr)
         return
-    import imageio.v3 as iio
+    if suffix not in SAVE_FORMATS:
+        raise BadInputError(f"image output must end in one of {', '.join(IMAGE_SUFFIXES)}",
+                            path)
+    from PIL import Image
 
     img = np.asarray(arr)
     if img.dtype != np.uint8:
         raise BadInputError(f"expected a uint8 image, got dtype {img.dtype}", path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        iio.imwrite(os.fspath(path), img)
-    except Exception as exc:
-        raise BadInputError(f"cannot write image: {type(exc).__name__}: {exc}", path) from exc
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))) or 0 in img.shape:
+        raise BadInputError(f"expected an (H, W, 3|4) image, got shape {img.shape}", path)
+    fmt = SAVE_FORMATS[suffix]
+    if fmt == "JPEG" and img.ndim == 3:
+        img = img[:, :, :3]
+    options = {"quality": 95} if fmt == "JPEG" else {}
+    with atomic_path(path) as tmp:
+        try:
+            Image.fromarray(np.ascontiguousarray(img)).save(tmp, format=fmt, **options)
+        except OSError:
+            raise
+        except Exception as exc:
+            raise BadInputError(f"cannot write image: {type(exc).__name__}: {exc}",
+                                path) from exc

@@ -1,16 +1,24 @@
 """Raw RGB volumes (the course's headerless ``marble.rgb`` layout): uint8 (Z, Y, X, 3),
-x fastest, then y, then z; voxel (i, j, k) starts at byte 3 * (i + X * (j + Y * k))."""
+x fastest, then y, then z; voxel (i, j, k) starts at byte 3 * (i + X * (j + Y * k)).
+
+Reading is bounded: the size (given or inferred) is checked against the file's length and
+``io.limits`` (side and voxel limits) before a byte is read; only regular files are
+opened; the body is read in chunks straight into the result. Writing is atomic."""
 from __future__ import annotations
 
 import numbers
+import os
 from pathlib import Path
 
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.io._checks import require_file
+from wgpu_tex.io import limits
+from wgpu_tex.io._checks import open_regular
+from wgpu_tex.io.atomic import atomic_path
 
 DEFAULT_SIZE = (128, 128, 128)
+CHUNK_BYTES = 16 << 20
 
 
 def _cube_side(n_bytes: int) -> int | None:
@@ -40,20 +48,26 @@ def load_volume(path, size=None) -> np.ndarray:
     """Read a raw RGB volume as uint8 (Z, Y, X, 3). `size` is (X, Y, Z); when None a cube
     is inferred from the file size (3 * n**3 bytes), falling back to 128**3."""
     path = Path(path)
-    require_file(path)
-    actual = path.stat().st_size
-    if size is None:
-        n = _cube_side(actual)
-        size = (n, n, n) if n else DEFAULT_SIZE
-    nx, ny, nz = _check_size(size, path)
-    expected = 3 * nx * ny * nz
-    if actual != expected:
-        raise BadInputError(f"raw RGB volume {nx}x{ny}x{nz} needs {expected} bytes, the "
-                            f"file has {actual}", path)
-    with open(path, "rb") as f:
-        vol = np.fromfile(f, dtype=np.uint8, count=expected)
-    if vol.size != expected:  # the file changed under us
-        raise BadInputError(f"expected {expected} bytes, read {vol.size}", path)
+    with open_regular(path) as f:
+        actual = os.fstat(f.fileno()).st_size
+        if size is None:
+            n = _cube_side(actual)
+            size = (n, n, n) if n else DEFAULT_SIZE
+        nx, ny, nz = _check_size(size, path)
+        expected = 3 * nx * ny * nz
+        if actual != expected:
+            raise BadInputError(f"raw RGB volume {nx}x{ny}x{nz} needs {expected} bytes, the "
+                                f"file has {actual}", path)
+        limits.check_voxels(nx, ny, nz, path)
+        vol = np.empty(expected, np.uint8)
+        got = 0
+        while got < expected:
+            k = f.readinto(memoryview(vol)[got:got + CHUNK_BYTES])
+            if not k:
+                break
+            got += k
+    if got != expected:  # the file changed under us
+        raise BadInputError(f"expected {expected} bytes, read {got}", path)
     return vol.reshape(nz, ny, nx, 3)
 
 
@@ -64,5 +78,6 @@ def save_volume(path, vol) -> None:
     if arr.dtype != np.uint8 or arr.ndim != 4 or arr.shape[3] not in (3, 4):
         raise BadInputError(f"expected a uint8 (Z, Y, X, 3) volume, got {arr.dtype} "
                             f"{arr.shape}", path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.ascontiguousarray(arr[..., :3]).tofile(path)
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        for z in range(arr.shape[0]):   # one slice at a time: no copy of the whole volume
+            f.write(np.ascontiguousarray(arr[z, ..., :3]).tobytes())

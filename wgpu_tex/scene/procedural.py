@@ -11,9 +11,11 @@ axis at a time (each step gathers two lattice slabs), which costs O(output) per 
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import math
 import os
-import tempfile
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +70,7 @@ def _to_u8(rgb: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- marble
 
-MARBLE_VERSION = 1
+MARBLE_VERSION = 2
 
 
 def _dims(size) -> tuple[int, int, int]:
@@ -113,52 +115,112 @@ def generate_marble(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
     return _to_u8(rgb)
 
 
-def cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/wgpu_tex``, else ``~/.cache/wgpu_tex`` (read at call time)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "wgpu_tex"
+CACHE_MAGIC = b"WGPU_TEX_CACHE\n"
+_HEADER_MAX = 4096
+_cache_notes: set = set()
 
 
-def marble_cache_path(size=128, seed: int = 0) -> Path:
+def _note_once(message: str) -> None:
+    """Say ``message`` on stderr once per process (the cache is an optimisation only)."""
+    if message not in _cache_notes:
+        _cache_notes.add(message)
+        print(f"wgpu-tex: note: {message}", file=sys.stderr)
+
+
+def cache_dir() -> Path | None:
+    """``$XDG_CACHE_HOME/wgpu_tex`` (an absolute path), else ``~/.cache/wgpu_tex`` with
+    ``~`` from HOME (non-empty, absolute) or the platform's home; on Windows
+    ``%LOCALAPPDATA%\\wgpu_tex``. None when no home can be found: then nothing is cached.
+    Read at call time."""
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    if os.path.isabs(xdg):
+        return Path(xdg) / "wgpu_tex"
+    local = os.environ.get("LOCALAPPDATA", "") if os.name == "nt" else ""
+    if os.path.isabs(local):
+        return Path(local) / "wgpu_tex"
+    home = os.environ.get("HOME", "")
+    if not os.path.isabs(home):
+        try:
+            home = os.fspath(Path.home()) if "HOME" not in os.environ else ""
+        except (RuntimeError, KeyError, OSError):
+            home = ""
+    if not os.path.isabs(home):
+        return None
+    return Path(home) / ".cache" / "wgpu_tex"
+
+
+def marble_cache_path(size=128, seed: int = 0) -> Path | None:
+    """Where the marble of this size and seed is cached (None: no cache folder)."""
     X, Y, Z = _dims(size)
     tag = str(X) if X == Y == Z else f"{X}x{Y}x{Z}"
-    return cache_dir() / f"marble_{tag}_{int(seed)}_v{MARBLE_VERSION}.rgb"
+    folder = cache_dir()
+    return None if folder is None else folder / f"marble_{tag}_{int(seed)}_v{MARBLE_VERSION}.rgb"
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Best effort: temp file in the same folder, then os.replace. Errors are ignored."""
-    tmp = None
+def _cache_header(params: dict, body: bytes) -> bytes:
+    meta = dict(params, format=MARBLE_VERSION, bytes=len(body),
+                sha256=hashlib.sha256(body).hexdigest())
+    return CACHE_MAGIC + json.dumps(meta, sort_keys=True).encode() + b"\n"
+
+
+def read_cache(path: Path, params: dict, nbytes: int) -> bytes | None:
+    """The body of the cache file at ``path`` when its header (magic, format version, the
+    ``params`` it was made for, length, SHA-256) matches; None otherwise. Never opens
+    anything but a regular file and never reads more than the header plus ``nbytes``."""
+    from wgpu_tex.io._checks import open_regular
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-        tmp = None
-    except OSError:
-        pass
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+        with open_regular(path, max_bytes=_HEADER_MAX + nbytes) as f:
+            head = f.read(_HEADER_MAX)
+            line_end = head.find(b"\n", len(CACHE_MAGIC))
+            if not head.startswith(CACHE_MAGIC) or line_end < 0:
+                return None
+            meta = json.loads(head[len(CACHE_MAGIC):line_end])
+            body = head[line_end + 1:]
+            body += f.read(max(0, nbytes + 1 - len(body)))
+    except (BadInputError, OSError, ValueError):
+        return None
+    want = dict(params, format=MARBLE_VERSION, bytes=nbytes)
+    if not isinstance(meta, dict) or any(meta.get(k) != v for k, v in want.items()):
+        return None
+    if len(body) != nbytes or hashlib.sha256(body).hexdigest() != meta.get("sha256"):
+        return None
+    return body
+
+
+def write_cache(path: Path, params: dict, body: bytes) -> None:
+    """Write a cache file atomically; when the folder cannot be written, say so once and
+    go on without the cache."""
+    from wgpu_tex.io.atomic import atomic_path
+    try:
+        with atomic_path(path) as tmp, open(tmp, "wb") as f:
+            f.write(_cache_header(params, body))
+            f.write(body)
+    except (BadInputError, OSError) as exc:
+        _note_once(f"cannot write the cache folder {path.parent} "
+                   f"({getattr(exc, 'detail', exc)}); working without the cache")
+
+
+def marble_cache_params(dims, seed: int) -> dict:
+    """What a cached marble file's header must say it was made for."""
+    return {"kind": "marble", "size": [int(d) for d in dims], "seed": int(seed)}
 
 
 @functools.lru_cache(maxsize=8)
 def _marble_cached(dims: tuple[int, int, int], seed: int) -> np.ndarray:
     X, Y, Z = dims
     path = marble_cache_path(dims, seed)
+    params = marble_cache_params(dims, seed)
     nbytes = 3 * X * Y * Z
-    try:
-        data = path.read_bytes()
-    except OSError:
-        data = None
-    if data is not None and len(data) == nbytes:
+    data = None if path is None else read_cache(path, params, nbytes)
+    if data is not None:
         vol = np.frombuffer(data, dtype=np.uint8).reshape(Z, Y, X, 3).copy()
-    else:  # missing, truncated or otherwise wrong-sized: regenerate and rewrite
+    else:  # missing, corrupt, made by another version or for other parameters
         vol = generate_marble(dims, seed)
-        _write_atomic(path, vol.tobytes())
+        if path is None:
+            _note_once("no cache folder (XDG_CACHE_HOME and HOME unset or not absolute); "
+                       "working without the cache")
+        else:
+            write_cache(path, params, vol.tobytes())
     vol.setflags(write=False)
     return vol
 
@@ -167,7 +229,7 @@ def marble_volume(size=128, seed: int = 0) -> np.ndarray:
     """Marble solid texture, uint8 (Z, Y, X, 3), x fastest: ``vol.tobytes()`` is the raw
     RGB format, voxel (i, j, k) at byte offset 3*(i + X*(j + Y*k)). ``size`` is an int
     (cube) or (X, Y, Z). Cached in memory and on disk (see ``marble_cache_path``); a cache
-    file of the wrong length is regenerated. Returns a fresh writable copy."""
+    file whose header (format, parameters, length, SHA-256) does not match is regenerated. Returns a fresh writable copy."""
     return _marble_cached(_dims(size), int(seed)).copy()
 
 

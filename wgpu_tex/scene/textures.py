@@ -209,21 +209,62 @@ def _halve_weights(n: int) -> np.ndarray:
     return overlap / (n / m)
 
 
+def _halve_axis(cur: np.ndarray, ax: int, weights=None) -> np.ndarray:
+    """One mip step of float ``cur`` along ``ax``: pairs averaged (even), area-weighted
+    (odd; ``weights`` rows of _halve_weights for the part of the axis ``cur`` holds)."""
+    n = cur.shape[ax]
+    if weights is None and n > 1 and n % 2 == 0:   # pairs (the fast, common case)
+        return cur.reshape(cur.shape[:ax] + (n // 2, 2) + cur.shape[ax + 1:]).mean(axis=ax + 1)
+    if weights is None and n > 1:
+        weights = _halve_weights(n).astype(np.float32)
+    if weights is None:
+        return cur
+    return np.moveaxis(np.tensordot(weights, cur, axes=([1], [ax])), 0, ax)
+
+
+SLAB_BYTES = 32 << 20   # float32 working set of one slab of level 0
+
+
+def _first_level(rgba: np.ndarray) -> np.ndarray:
+    """Mip level 1 as float32, computed slab by slab along axis 0 so that no float copy of
+    the whole of ``rgba`` exists (each slab's rows are exactly the source rows under its
+    output rows: the values equal those of halving the whole array at once)."""
+    nd = rgba.ndim - 1
+    n = rgba.shape[0]
+    m = max(1, n // 2)
+    row_bytes = 4 * rgba[0].size
+    step = max(1, SLAB_BYTES // max(1, row_bytes) // max(1, n // m))
+    w_full = _halve_weights(n).astype(np.float32) if n > 1 and n % 2 else None
+    out = None
+    for a in range(0, m, step):
+        b = min(m, a + step)
+        lo, hi = (a * n) // m, -((-b * n) // m)
+        slab = rgba[lo:hi].astype(np.float32)
+        w = None if w_full is None else w_full[a:b, lo:hi]
+        slab = _halve_axis(slab, 0, w) if n > 1 else slab
+        for ax in range(1, nd):
+            slab = _halve_axis(slab, ax)
+        if out is None:
+            out = np.empty((m,) + slab.shape[1:], np.float32)
+        out[a:b] = slab
+    return out
+
+
 def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
     """Box-filtered mip levels of a 2D (H, W, 4) or 3D (D, H, W, 4) RGBA uint8 texture,
     level 0 first, with WebGPU's level sizes (each axis max(1, n // 2) of the one before,
     down to 1 everywhere): an even axis averages texel pairs, an odd one weighs each
-    source texel by the area of it a new texel covers."""
+    source texel by the area of it a new texel covers. Level 1 is built by slabs (no float
+    copy of level 0); later levels, each at most 1/4 the size, from the float level before.
+    """
     levels = [rgba]
-    cur = rgba.astype(np.float32)
-    nd = cur.ndim - 1
+    nd = rgba.ndim - 1
+    if max(rgba.shape[:nd]) <= 1:
+        return levels
+    cur = _first_level(rgba)
+    levels.append(np.ascontiguousarray(np.round(cur).astype(np.uint8)))
     while max(cur.shape[:nd]) > 1:
         for ax in range(nd):
-            n = cur.shape[ax]
-            if n > 1 and n % 2 == 0:       # pairs (the fast, common case)
-                cur = cur.reshape(cur.shape[:ax] + (n // 2, 2) + cur.shape[ax + 1:]).mean(axis=ax + 1)
-            elif n > 1:
-                w = _halve_weights(n).astype(np.float32)
-                cur = np.moveaxis(np.tensordot(w, cur, axes=([1], [ax])), 0, ax)
+            cur = _halve_axis(cur, ax)
         levels.append(np.ascontiguousarray(np.round(cur).astype(np.uint8)))
     return levels
