@@ -133,7 +133,8 @@ def main(argv=None) -> int:
                   f"{per.get('bind_groups_created', 0):.0f} bind groups; on: "
                   f"{rot['skip']['counters_per_frame'].get('bytes_uploaded', 0) / 1e3:.2f} kB uploaded")
     if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=1))
+        from wgpu_tex.io.atomic import write_text
+        write_text(a.json, json.dumps(result, indent=1))
         print(f"wrote {a.json}")
     return 0
 

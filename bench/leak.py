@@ -100,8 +100,8 @@ def main(argv=None) -> int:
     r, rows = run(args.frames, args.size, args.every)
     text = report(rows, r.gpu.summary(), args.size)
     print(text)
-    with open(args.out, "w") as f:
-        f.write(text)
+    from wgpu_tex.io.atomic import write_text
+    write_text(args.out, text)
     print(f"wrote {args.out}")
     return 0
 

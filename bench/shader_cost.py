@@ -141,7 +141,8 @@ def main(argv=None) -> int:
     for name in res["repeats"][0]:
         cells = "  ".join(f"{r[name]['gpu_ms']:7.1f} ({r[name]['vs_floor']:.2f})" for r in res["repeats"])
         print(f"  {name:<48} {cells}")
-    Path(a.json).write_text(json.dumps(res, indent=1))
+    from wgpu_tex.io.atomic import write_text
+    write_text(a.json, json.dumps(res, indent=1))
     print(f"wrote {a.json}")
     return 0
 

@@ -91,8 +91,8 @@ def main(argv=None) -> int:
         lines.append(f"| {group} | {unit} | {res.error:.3g} | {res.name} |")
     lines += ["", "## Every case", "", stress.table(results), ""]
     text = "\n".join(lines)
-    with open(args.out, "w") as f:
-        f.write(text)
+    from wgpu_tex.io.atomic import write_text
+    write_text(args.out, text)
     print()
     print(stress.table(results))
     print(f"\nwrote {args.out}")

@@ -462,7 +462,9 @@ def plot(rows: list[dict], summary: dict, path: Path, meta: dict) -> None:
     ax.legend()
     fig.suptitle(f"time vs error on {meta.get('adapter', '?')} ({meta.get('driver', '')})", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from wgpu_tex.io.atomic import atomic_path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
 
 
@@ -515,9 +517,10 @@ def main(argv=None) -> int:
                  "auto_target_px": torus_mod.AUTO_TARGET_PX, "fine_for_px": FINE_FOR_PX})
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps({"meta": meta, "summary": summary, "rows": rows},
-                                                   indent=1, default=float))
-    with open(out.with_suffix(".csv"), "w", newline="") as f:
+    from wgpu_tex.io.atomic import atomic_path, write_text
+    write_text(out.with_suffix(".json"), json.dumps({"meta": meta, "summary": summary, "rows": rows},
+                                                    indent=1, default=float))
+    with atomic_path(out.with_suffix(".csv")) as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
         w.writeheader()
         for r in rows:

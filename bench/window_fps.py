@@ -104,7 +104,8 @@ def main(argv=None) -> int:
         print(f"  {tech:<7} {r['fps']:8.1f} frames/s  ({ms} a frame, {r['frames']} frames); "
               f"window vs offscreen: max {r['window_vs_offscreen_max']} levels")
     if a.json:
-        Path(a.json).write_text(json.dumps(res, indent=1))
+        from wgpu_tex.io.atomic import write_text
+        write_text(a.json, json.dumps(res, indent=1))
         print(f"wrote {a.json}")
     return 0
 

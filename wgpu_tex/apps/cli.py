@@ -11,8 +11,8 @@ from pathlib import Path
 
 from wgpu_tex.apps import export, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_common, add_technique_options,
-                                   check_output, object_from_args, save, scene_from_args,
-                                   size_arg, triple)
+                                   check_output, object_from_args, positive_int, save,
+                                   scene_from_args, seed_arg, size_arg)
 from wgpu_tex import techniques
 from wgpu_tex.bench import benchmark
 from wgpu_tex.errors import BadInputError, GPUError
@@ -58,6 +58,13 @@ def cmd_demo(args):
     from wgpu_tex.api import make_object, make_scene
     from wgpu_tex.gpu.renderer import default_renderer
     out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInputError(f"cannot create the output folder: {os.strerror(exc.errno)}",
+                            out) from None
+    for tech in TECHNIQUES:
+        check_output(out / f"{tech}.png")
     r = default_renderer()
     print(f"adapter: {r.gpu.summary()}")
     for tech in TECHNIQUES:
@@ -71,6 +78,7 @@ def cmd_demo(args):
 def cmd_make_volume(args):
     from wgpu_tex.io import save_volume
     from wgpu_tex.scene.procedural import marble_volume
+    check_output(args.output, None, "output volume")
     vol = marble_volume(tuple(args.size) if args.size else 128, seed=args.seed)
     save_volume(args.output, vol)
     z, y, x = vol.shape[:3]
@@ -79,6 +87,7 @@ def cmd_make_volume(args):
 
 def cmd_make_probe(args):
     from wgpu_tex.scene.procedural import equirect_to_spheremap, hills_probe
+    check_output(args.output)
     if args.from_equirect:
         from wgpu_tex.io import load_image
         img = equirect_to_spheremap(load_image(args.from_equirect)[..., :3], args.size)
@@ -94,20 +103,37 @@ def cmd_info(args):
     print("selected: ", get_gpu().summary())
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's one-line errors (status 2) instead of the usage text."""
+
+    def error(self, message):
+        self.exit(2, f"wgpu-tex: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
+def _max_pixels(text: str) -> int:
+    """--max-pixels: sets WGPU_TEX_MAX_PIXELS for this run (io.limits reads it)."""
+    os.environ["WGPU_TEX_MAX_PIXELS"] = str(positive_int(text))
+    return int(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="wgpu-tex",
         description="Texture 3D models with WebGPU: carve (solid 3D texture), mirror "
                     "(sphere-map reflection), torus (compute-generated, tileable texture). "
                     "Set WGPU_TEX_ADAPTER to a part of an adapter's name to force it.")
     from wgpu_tex import __version__
     p.add_argument("--version", action="version", version=f"wgpu-tex {__version__}")
+    p.add_argument("--max-pixels", type=_max_pixels, metavar="N",
+                   help="largest input image in pixels (default 67108864 = 8192x8192; "
+                        "also WGPU_TEX_MAX_PIXELS)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
     r.add_argument("technique", choices=TECHNIQUES)
-    r.add_argument("-o", "--output", required=True, help="output image (.png, .ppm, .jpg)")
+    r.add_argument("-o", "--output", required=True,
+                   help="output image (.png, .ppm, .jpg, .bmp, .tif)")
     add_technique_options(r)
     add_common(r)
     r.set_defaults(func=cmd_render)
@@ -131,13 +157,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("make-volume", help="write the procedural marble volume as raw RGB")
     v.add_argument("-o", "--output", required=True)
-    v.add_argument("--size", type=int, nargs=3, metavar=("X", "Y", "Z"), help="default 128 128 128")
-    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
+                   help="default 128 128 128")
+    v.add_argument("--seed", type=seed_arg, default=0, help="random seed, 0 or more (default 0)")
     v.set_defaults(func=cmd_make_volume)
 
     m = sub.add_parser("make-probe", help="write the synthetic hills sphere map, or convert a panorama")
     m.add_argument("-o", "--output", required=True)
-    m.add_argument("--size", type=int, default=256, help="probe size in pixels (default 256)")
+    m.add_argument("--size", type=positive_int, default=256, help="probe size in pixels (default 256)")
     m.add_argument("--from-equirect", metavar="PANO", help="convert this equirectangular panorama instead")
     m.set_defaults(func=cmd_make_probe)
 
@@ -151,7 +178,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # a usage error (one line, printed) ends with status 2
+        if exc.code == 2:
+            return 2
+        raise
     try:
         args.func(args)
     except BadInputError as exc:  # one line, even when a library's message had several

@@ -35,20 +35,28 @@ def file_uvs(mesh: Mesh, tiles_v: float) -> np.ndarray:
     return np.stack([uv[:, 0], tiles_v - uv[:, 1]], axis=1).astype(np.float32)
 
 
+MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off")
+
+
 def export_torus(path, params: dict | None = None, renderer=None) -> Mesh:
-    """Generate the torus on the GPU and save it (.ply, .obj, ...) with normals and uvs."""
+    """Generate the torus on the GPU and save it (.ply, .obj, .stl, .off) with normals and
+    uvs, atomically: written to a temporary file with the same suffix, then renamed."""
     from wgpu_tex.io import save_mesh
+    from wgpu_tex.io.atomic import atomic_path
     from wgpu_tex.techniques import torus
     params = dict(params or {})
     mesh = generate_torus(params, renderer)
     out = Mesh(mesh.positions, mesh.triangles, normals=mesh.normals,
                uvs=file_uvs(mesh, torus.tiles(params)[1]), name="torus")
-    save_mesh(path, out)
+    with atomic_path(path) as tmp:
+        save_mesh(tmp, out)
     return out
 
 
 def cmd_export_torus(args):
     from wgpu_tex.api import make_object
+    from wgpu_tex.apps.options import check_output
+    check_output(args.output, MESH_SUFFIXES, "output mesh")
     obj = make_object("torus", texture=args.texture, radii=args.radii,
                       segments=args.segments, tiles=args.tiles)
     mesh = export_torus(args.output, obj.params)
@@ -61,7 +69,7 @@ def add_commands(sub, add_common, add_technique_options):
     p = sub.add_parser("export-torus", help="write the compute-generated torus as a mesh file",
                        description="Run the torus compute shader and save its geometry "
                                    "(positions, normals, uvs; v = 0 at the image bottom).")
-    p.add_argument("-o", "--output", required=True, help="mesh file (.ply, .obj)")
+    p.add_argument("-o", "--output", required=True, help="mesh file (.ply, .obj, .stl, .off)")
     p.add_argument("--radii", default=None, metavar="R,r", help="major and minor radius (default 1,0.4)")
     p.add_argument("--segments", default=None, metavar="N,M",
                    help="segments around the tube and around the ring (default 48,96)")

@@ -4,51 +4,123 @@ subcommand module imports ``cli``."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import math
+import sys
 
 from wgpu_tex.errors import BadInputError
+from wgpu_tex.io.images import IMAGE_SUFFIXES   # the suffixes save_image writes
 
 TECHNIQUES = ("carve", "mirror", "torus")
 
 
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
 def triple(text: str):
+    """Three finite comma-separated numbers (nan and inf refused)."""
     parts = text.split(",")
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"expected three comma-separated numbers, got {text!r}")
+    return tuple(_finite(p) for p in parts)
+
+
+MAX_ANGLE = 1e6   # degrees; beyond this float64 has no fraction of a degree left to spend
+
+
+def angles(text: str):
+    """--rotate: three finite angles in degrees, each within +-MAX_ANGLE."""
+    out = triple(text)
+    if any(abs(a) > MAX_ANGLE for a in out):
+        raise argparse.ArgumentTypeError(f"angles must be within +-{MAX_ANGLE:g} degrees, "
+                                         f"got {text!r}")
+    return out
+
+
+def colour(text: str):
+    """R,G,B with each value in [0, 1]."""
+    out = triple(text)
+    if not all(0.0 <= c <= 1.0 for c in out):
+        raise argparse.ArgumentTypeError(f"colour values must be in [0, 1], got {text!r}")
+    return out
+
+
+def in_range(lo: float, hi: float, open_lo: bool = True, open_hi: bool = True):
+    """An argparse type: a finite float in the interval (lo, hi) (ends open or closed)."""
+    def parse(text: str) -> float:
+        v = _finite(text)
+        if (v <= lo if open_lo else v < lo) or (v >= hi if open_hi else v > hi):
+            raise argparse.ArgumentTypeError(
+                f"must be in {'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}, "
+                f"got {text!r}")
+        return v
+    parse.__name__ = "number"
+    return parse
+
+
+def positive_int(text: str) -> int:
     try:
-        return tuple(float(p) for p in parts)
+        v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
+    return v
+
+
+def seed_arg(text: str) -> int:
+    """A random seed: a whole number in [0, 2**63)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= v < 2 ** 63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text!r}")
+    return v
+
+
+fov_degrees = in_range(0.0, 180.0)
+zoom_factor = in_range(1e-3, 1e3, open_lo=False, open_hi=False)
 
 
 def size_arg(text: str):
     try:
         if "x" in text:
             w, h = text.lower().split("x")
-            return (int(w), int(h))
-        return (int(text), int(text))
+            size = (int(w), int(h))
+        else:
+            size = (int(text), int(text))
     except ValueError:
         raise argparse.ArgumentTypeError(f"size is W or WxH in pixels, got {text!r}") from None
+    if min(size) < 1:
+        raise argparse.ArgumentTypeError(f"size must be at least 1 pixel, got {text!r}")
+    return size
 
 
 def add_common(p: argparse.ArgumentParser):
     g = p.add_argument_group("scene options (all techniques)")
     g.add_argument("--size", type=size_arg, default=(512, 512), metavar="W[xH]",
                    help="output size in pixels (default 512)")
-    g.add_argument("--rotate", type=triple, default=(0.0, 0.0, 0.0), metavar="RX,RY,RZ",
+    g.add_argument("--rotate", type=angles, default=(0.0, 0.0, 0.0), metavar="RX,RY,RZ",
                    help="model rotation in degrees, about x, then y, then z (default 0,0,0)")
     g.add_argument("--projection", choices=("perspective", "ortho"), default="perspective",
                    help="camera projection (default perspective)")
-    g.add_argument("--fov", type=float, default=40.0, help="vertical field of view in degrees (perspective; default 40)")
-    g.add_argument("--zoom", type=float, default=1.0, help="zoom factor, >1 is closer (default 1)")
+    g.add_argument("--fov", type=fov_degrees, default=40.0, help="vertical field of view in degrees (perspective; default 40)")
+    g.add_argument("--zoom", type=zoom_factor, default=1.0, help="zoom factor, >1 is closer (default 1)")
     g.add_argument("--wrap", choices=("clamp", "repeat", "mirror", "border"), default=None,
                    help="texture wrap mode (default: clamp for carve and mirror, repeat for torus)")
-    g.add_argument("--border-color", type=triple, default=None, metavar="R,G,B",
+    g.add_argument("--border-color", type=colour, default=None, metavar="R,G,B",
                    help="border colour for --wrap border, values in [0,1] (default 0,0,0)")
     g.add_argument("--filter", choices=("linear", "nearest"), default=None,
                    help="texture filter (default linear)")
     g.add_argument("--no-light", action="store_true", help="show the bare texture, no Phong lighting")
-    g.add_argument("--background", type=triple, default=(0.1, 0.1, 0.12), metavar="R,G,B",
+    g.add_argument("--background", type=colour, default=(0.1, 0.1, 0.12), metavar="R,G,B",
                    help="background colour, values in [0,1] (default 0.1,0.1,0.12)")
     g.add_argument("--msaa", type=int, choices=(1, 4), default=4, help="samples per pixel (default 4)")
     g.add_argument("--explain", action="store_true", help="print the compiled render plan")
@@ -59,7 +131,7 @@ def add_technique_options(p: argparse.ArgumentParser):
     g.add_argument("--model", help="mesh file (.t, .obj, .ply, .stl, .off); default: a built-in "
                                    "torus knot (carve) or sphere (mirror)")
     g.add_argument("--volume", help="carve: raw RGB volume file, x fastest (default: procedural marble)")
-    g.add_argument("--volume-size", type=int, nargs=3, metavar=("X", "Y", "Z"),
+    g.add_argument("--volume-size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
                    help="carve: volume dimensions (default 128 128 128, or n^3 inferred from the file size)")
     g.add_argument("--envmap", help="mirror: sphere-map image (default: the generated hills probe)")
     g.add_argument("--lookup", choices=("normal", "reflect"), default=None,
@@ -74,8 +146,32 @@ def add_technique_options(p: argparse.ArgumentParser):
                         "texture's aspect ratio)")
 
 
+# The technique options each technique reads (options for another are warned about).
+USED_BY = {"volume_size": ("carve",), "radii": ("torus",), "segments": ("torus",),
+           "tiles": ("torus",), "lookup": ("mirror",)}
+
+
+def warn_unused(args, technique) -> list[str]:
+    """One warning line on stderr for each option given that has no effect for
+    ``technique`` (or without the option it modifies); returns the lines."""
+    notes = []
+    for name, users in USED_BY.items():
+        if getattr(args, name, None) is not None and technique not in users:
+            flag = "--" + name.replace("_", "-")
+            notes.append(f"{flag} has no effect with {technique} (only {', '.join(users)})")
+    if getattr(args, "volume_size", None) is not None and technique == "carve" \
+            and getattr(args, "volume", None) is None:
+        notes.append("--volume-size has no effect without --volume (the built-in marble)")
+    if getattr(args, "border_color", None) is not None and getattr(args, "wrap", None) != "border":
+        notes.append("--border-color has no effect without --wrap border")
+    for note in notes:
+        print(f"wgpu-tex: warning: {note}", file=sys.stderr)
+    return notes
+
+
 def object_from_args(args, technique):
     from wgpu_tex.api import make_object
+    warn_unused(args, technique)
     texture = {"carve": args.volume, "mirror": args.envmap, "torus": args.texture}[technique]
     return make_object(technique, args.model, texture, volume_size=args.volume_size,
                        rotate=args.rotate, wrap=args.wrap, filter=args.filter,
@@ -90,14 +186,12 @@ def scene_from_args(args, objects):
                       msaa=args.msaa)
 
 
-IMAGE_SUFFIXES = (".png", ".ppm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
-
-
-def check_output(path):
-    """Refuse an output name we cannot write before spending time on the render."""
-    if Path(path).suffix.lower() not in IMAGE_SUFFIXES:
-        raise BadInputError(f"output image must end in one of {', '.join(IMAGE_SUFFIXES)}",
-                            path)
+def check_output(path, suffixes=IMAGE_SUFFIXES, what: str = "output image"):
+    """Refuse, before any rendering, an output we cannot write: the one check every
+    command that writes a file runs (suffix, folder exists and takes new files, not a
+    directory, not under a file; see io.atomic.check_output_path)."""
+    from wgpu_tex.io.atomic import check_output_path
+    return check_output_path(path, suffixes, what)
 
 
 def save(path, img):

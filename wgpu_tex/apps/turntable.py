@@ -47,9 +47,13 @@ VIDEO = (".mp4", ".m4v", ".mov", ".mkv")
 
 def check_output(path, seconds: float) -> str:
     """Validate the output before any rendering; returns 'gif' or 'video'."""
+    import math
     suffix = Path(path).suffix.lower()
-    if not seconds > 0:
+    if not (math.isfinite(seconds) and seconds > 0):
         raise BadInputError(f"--seconds must be positive, got {seconds}")
+    if suffix in GIF + VIDEO:
+        from wgpu_tex.apps.options import check_output as check_path
+        check_path(path, GIF + VIDEO, "turntable output")
     if suffix in GIF:
         return "gif"
     if suffix in VIDEO:
@@ -63,20 +67,22 @@ def check_output(path, seconds: float) -> str:
 
 
 def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
-    """Write ``images`` as a looping GIF or an MP4 lasting ``seconds``."""
+    """Write ``images`` as a looping GIF or an MP4 lasting ``seconds``, atomically (an
+    existing file is replaced only by a complete new one)."""
     import imageio.v3 as iio
+    from wgpu_tex.io.atomic import atomic_path
     kind = check_output(path, seconds)
-    path = Path(path)
     fps = len(images) / seconds
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if kind == "gif":
-        iio.imwrite(path, np.stack(images), plugin="pillow", extension=".gif",
-                    duration=1000.0 / fps, loop=0)
-    else:
-        import imageio.v2 as iio2
-        with iio2.get_writer(path, fps=fps, codec="libx264", quality=8, macro_block_size=8) as w:
-            for img in images:
-                w.append_data(img)
+    with atomic_path(path) as tmp:
+        if kind == "gif":
+            iio.imwrite(tmp, np.stack(images), plugin="pillow", extension=".gif",
+                        duration=1000.0 / fps, loop=0)
+        else:
+            import imageio.v2 as iio2
+            with iio2.get_writer(tmp, fps=fps, codec="libx264", quality=8,
+                                 macro_block_size=8) as w:
+                for img in images:
+                    w.append_data(img)
 
 
 def cmd_turntable(args):
@@ -100,8 +106,10 @@ def add_commands(sub, add_common, add_technique_options):
                                    "to an animated GIF or (with imageio-ffmpeg) an MP4.")
     t.add_argument("technique", choices=TECHNIQUES)
     t.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
-    t.add_argument("--frames", type=int, default=36, help="frames in one turn (default 36)")
-    t.add_argument("--seconds", type=float, default=3.0, help="length of one turn (default 3)")
+    from wgpu_tex.apps.options import in_range, positive_int
+    t.add_argument("--frames", type=positive_int, default=36, help="frames in one turn (default 36)")
+    t.add_argument("--seconds", type=in_range(0.0, 3600.0, open_hi=False), default=3.0,
+                   help="length of one turn (default 3)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")
     add_technique_options(t)
     add_common(t)

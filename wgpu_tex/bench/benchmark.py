@@ -551,7 +551,9 @@ def plot(result: dict, path) -> None:
     fig.suptitle(f"{result['meta']['adapter']}, {result['meta']['driver']}; wgpu {result['meta']['wgpu']}",
                  fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    from wgpu_tex.io.atomic import atomic_path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90)
     plt.close(fig)
 
 
@@ -613,6 +615,11 @@ def settings_from_args(args) -> Settings:
 
 
 def cmd_bench(args):
+    from wgpu_tex.io.atomic import check_output_path, write_text
+    for out, suffixes in ((args.json, (".json",)), (args.plot, (".png", ".svg", ".pdf")),
+                          (args.markdown, (".md",))):
+        if out:
+            check_output_path(out, suffixes, "benchmark output")
     st = settings_from_args(args)
     result = run(st)
     if args.rotation:
@@ -623,13 +630,13 @@ def cmd_bench(args):
         print(f"rotation {rot['technique']}: {rot['frames']} frames, skip {rot['skip']['median_ms']:.1f} ms, "
               f"no skip {rot['no_skip']['median_ms']:.1f} ms, ratio {rot['no_skip_vs_skip']:.2f}")
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=1))
+        write_text(args.json, json.dumps(result, indent=1))
         print(f"wrote {args.json}")
     if args.plot:
         plot(result, args.plot)
         print(f"wrote {args.plot}")
     if args.markdown:
-        Path(args.markdown).write_text(markdown(result) + "\n")
+        write_text(args.markdown, markdown(result) + "\n")
         print(f"wrote {args.markdown}")
     return result
 

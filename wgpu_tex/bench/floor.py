@@ -278,8 +278,8 @@ def write_png(path, img: np.ndarray) -> None:
                 + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
     png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 6, 0, 0, 0))
            + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + chunk(b"IEND", b""))
-    with open(path, "wb") as f:
-        f.write(png)
+    from wgpu_tex.io.atomic import write_bytes   # after the frame: not in the timed start
+    write_bytes(path, png)
 
 
 def default_inputs(technique: str):
