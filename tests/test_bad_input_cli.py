@@ -108,6 +108,10 @@ def test_malformed_volume(tmp_path, capsys, name, data, size):
             "-o", str(tmp_path / "x.png")]
     if size:
         argv += ["--volume-size", *map(str, size)]
+    if name in ("zero_size.rgb", "negative_size.rgb"):   # refused by the option's parser
+        line = _expect_one_line(capsys, argv, "--volume-size")
+        assert "must be at least 1" in line
+        return
     if name == "over_device_limit.rgb":   # loads fine; the upload names the device limit
         line = _expect_one_line(capsys, argv, path)
         assert "limit" in line
