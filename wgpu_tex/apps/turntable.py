@@ -63,7 +63,7 @@ def check_output(path, seconds: float) -> str:
             raise BadInputError(f"writing {suffix} needs imageio-ffmpeg: pip install imageio-ffmpeg "
                                 "(or write a .gif)") from None
         return "video"
-    raise BadInputError(f"turntable output must end in .gif or .mp4, not {Path(path).name!r}")
+    raise BadInputError("turntable output must end in .gif or .mp4", path)
 
 
 def write_animation(path, images: list[np.ndarray], seconds: float) -> None:

@@ -247,10 +247,12 @@ def load_image(path) -> np.ndarray:
     """Load an image as uint8 (H, W, 3) or (H, W, 4), row 0 = top, EXIF orientation
     applied. PPM/PGM/PNM through read_ppm, others through Pillow (first frame of
     multi-frame files). Refused before decoding: more than ``limits.max_pixels()``
-    pixels, a file over ``limits.MAX_IMAGE_BYTES``, anything but a regular file."""
+    pixels, a file (other than a PNM) over ``limits.MAX_IMAGE_BYTES``, anything but a
+    regular file."""
     path = Path(path)
-    with open_regular(path, max_bytes=limits.MAX_IMAGE_BYTES) as f:
-        if path.suffix.lower() in PNM_SUFFIXES:
+    pnm = path.suffix.lower() in PNM_SUFFIXES   # read only as far as its header says
+    with open_regular(path, max_bytes=None if pnm else limits.MAX_IMAGE_BYTES) as f:
+        if pnm:
             return _read_pnm(path, f)
         try:
             img = _decode(path, f)

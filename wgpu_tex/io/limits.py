@@ -18,7 +18,8 @@ from wgpu_tex.errors import BadInputError
 DEFAULT_MAX_PIXELS = 8192 * 8192
 MAX_IMAGE_BYTES = 1 << 30
 MAX_VOLUME_SIDE = 2048
-BYTES_PER_VOXEL = 16
+BYTES_PER_VOXEL = 16            # loading and drawing a volume (measured: bench/stress_report.md)
+GENERATE_BYTES_PER_VOXEL = 80   # generating the procedural marble (measured: 76)
 VOXEL_CAP = 1024 ** 3
 
 
@@ -52,9 +53,10 @@ def available_memory() -> int:
             return 4 << 30
 
 
-def max_voxels() -> int:
-    """The largest volume (X * Y * Z) loaded or generated, from the memory available."""
-    default = max(1, min(VOXEL_CAP, available_memory() // BYTES_PER_VOXEL))
+def max_voxels(bytes_per_voxel: int = BYTES_PER_VOXEL) -> int:
+    """The largest volume (X * Y * Z) loaded (or generated, with its cost per voxel),
+    from the memory available now."""
+    default = max(1, min(VOXEL_CAP, available_memory() // bytes_per_voxel))
     return _env_int("WGPU_TEX_MAX_VOXELS", default)
 
 
@@ -67,12 +69,13 @@ def check_pixels(width: int, height: int, path=None, position: str | None = None
             f"{limit} (raise it with WGPU_TEX_MAX_PIXELS or --max-pixels)", path, position)
 
 
-def check_voxels(nx: int, ny: int, nz: int, path=None) -> None:
+def check_voxels(nx: int, ny: int, nz: int, path=None,
+                 bytes_per_voxel: int = BYTES_PER_VOXEL) -> None:
     """Refuse a volume larger than the side limit or ``max_voxels()``."""
     if max(nx, ny, nz) > MAX_VOLUME_SIDE:
         raise BadInputError(f"volume {nx}x{ny}x{nz}: each side must be at most "
                             f"{MAX_VOLUME_SIDE} (the 3D texture limit)", path)
-    limit = max_voxels()
+    limit = max_voxels(bytes_per_voxel)
     if nx * ny * nz > limit:
         raise BadInputError(
             f"volume {nx}x{ny}x{nz} = {nx * ny * nz} voxels, more than the limit of {limit} "

@@ -92,7 +92,9 @@ def _dims(size) -> tuple[int, int, int]:
 def generate_marble(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
     """Uncached marble generation: uint8 (Z, Y, X, 3). Coordinates are in units of the
     largest dimension, so non-cubic volumes are crops of the same unstretched pattern."""
+    from wgpu_tex.io import limits
     X, Y, Z = dims
+    limits.check_voxels(X, Y, Z, None, limits.GENERATE_BYTES_PER_VOXEL)
     m = float(max(dims))
     rng = np.random.default_rng(seed)
     cz, cy, cx = ((np.arange(k, dtype=np.float64) + 0.5) / m for k in (Z, Y, X))
@@ -230,6 +232,8 @@ def marble_volume(size=128, seed: int = 0) -> np.ndarray:
     RGB format, voxel (i, j, k) at byte offset 3*(i + X*(j + Y*k)). ``size`` is an int
     (cube) or (X, Y, Z). Cached in memory and on disk (see ``marble_cache_path``); a cache
     file whose header (format, parameters, length, SHA-256) does not match is regenerated. Returns a fresh writable copy."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise BadInputError(f"marble seed must be a whole number >= 0, got {seed!r}")
     return _marble_cached(_dims(size), int(seed)).copy()
 
 
