@@ -92,6 +92,9 @@ def main(argv=None) -> int:
     lines += ["", "## Every case", "", stress.table(results), ""]
     text = "\n".join(lines)
     from wgpu_tex.io.atomic import write_text
+    old = open(args.out).read() if os.path.isfile(args.out) else ""
+    if "## Limits and refusals" in old:   # bench/refusals.py's section: keep it
+        text += "\n## Limits and refusals" + old.split("## Limits and refusals", 1)[1]
     write_text(args.out, text)
     print()
     print(stress.table(results))
