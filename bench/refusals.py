@@ -121,6 +121,15 @@ def section(rows, adapter: str) -> str:
         msg = (r["err"][0] if r["err"] else "").replace("|", "\\|")
         msg = msg if len(msg) < 140 else msg[:137] + "..."
         lines.append(f"| {name} | {r['rc']} | {r['s']:.2f} | {r['rss_mib']:.0f} | {msg} |")
+    base = next((r["rss_mib"] for n, r in rows if n.startswith("accepted: PPM")), None)
+    per = [(n.split()[-2], (r["rss_mib"] - base) * 2 ** 20 / int(n.split()[-2].split("^")[0]) ** 3)
+           for n, r in rows if base and n.startswith("accepted: carve") and r["rc"] == 0]
+    if per:
+        lines += ["", "Peak memory of drawing a loaded volume, above the 64x64 torus render: "
+                  + ", ".join(f"{b:.1f} B a voxel at {n}" for n, b in per)
+                  + f" (the limit assumes {limits.BYTES_PER_VOXEL}). 1024^3 (about 12 GiB by "
+                  "this measure) is inside the limit on a machine this size but was not run "
+                  "here (a shared machine)."]
     return "\n".join(lines) + "\n"
 
 

@@ -216,9 +216,7 @@ class Viewer:
         folder = Path(os.environ.get(SCREENSHOT_ENV) or ".")
         self.screenshots += 1
         path = folder / f"wgpu-tex-{self.screenshots:04d}.png"
-        tmp = folder / f".{path.name}.tmp.png"
-        save_image(tmp, self.read_frame(tex, w, h))
-        os.replace(tmp, path)  # appears whole: a watcher never reads half a file
+        save_image(path, self.read_frame(tex, w, h))  # atomic: never seen half written
         self.out(f"screenshot: {path} ({w}x{h}, {self.state.technique})")
 
     def run(self) -> None:

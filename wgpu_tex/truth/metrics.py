@@ -82,6 +82,6 @@ def error_image(gpu, ref_rgb, path=None, vmax: float | None = None) -> np.ndarra
     scale = float(vmax) if vmax else max(float(err.max()), 1.0)
     img = heat_ramp(err / scale)
     if path is not None:
-        import imageio.v3 as iio
-        iio.imwrite(path, img)
+        from wgpu_tex.io import save_image
+        save_image(path, img)
     return img
