@@ -118,14 +118,16 @@ def _bad_outputs(tmp_path: Path, suffix: str):
     os.mkfifo(fifo)
     loop = tmp_path / f"loop{suffix}"
     loop.symlink_to(loop)
-    return [
+    cases = [
         ("directory", tmp_path / f"dir{suffix}", "is a directory", None),
         ("missing folder", tmp_path / "missing" / f"x{suffix}", "does not exist", None),
         ("under a file", blocker / f"x{suffix}", "Not a directory", blocker),
-        ("in /proc", Path("/proc") / f"x{suffix}", "cannot create files", None),
         ("a FIFO", fifo, "not a regular file", None),
         ("symlink loop", loop, "symbolic links", None),
     ]
+    if Path("/proc/self").is_dir():   # Linux: nobody, root included, creates files there
+        cases.append(("in /proc", Path("/proc") / f"x{suffix}", "cannot create files", None))
+    return cases
 
 
 @pytest.mark.parametrize("command", list(COMMANDS))

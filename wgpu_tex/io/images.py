@@ -10,7 +10,7 @@ YCbCr, LAB, palettes with transparency, 16-bit and float greys scaled). EXIF ori
 is applied, for every use, textures and sphere maps alike: an image is read as viewers
 show it (a probe photographed with the camera on its side comes out upright).
 
-Writing is atomic (``io.atomic``); JPEG gets RGB (alpha dropped)."""
+Writing is atomic (``io.atomic``); JPEG and BMP get RGB (alpha dropped)."""
 from __future__ import annotations
 
 import os
@@ -270,8 +270,8 @@ IMAGE_SUFFIXES = (".png", ".ppm", ".pnm", ".jpg", ".jpeg", ".bmp", ".tif", ".tif
 
 
 def save_image(path, arr) -> None:
-    """Save uint8 (H, W, 3|4) atomically: .ppm/.pnm via write_ppm (alpha dropped), .png,
-    .bmp, .tif keep alpha, .jpg/.jpeg get RGB (quality 95). An existing file at ``path``
+    """Save uint8 (H, W, 3|4) atomically: .ppm/.pnm via write_ppm (alpha dropped); .png
+    and .tif keep alpha; .jpg/.jpeg (quality 95) and .bmp get RGB. An existing file at ``path``
     is replaced only once the new one is complete."""
     path = Path(path)
     suffix = path.suffix.lower()
@@ -291,7 +291,7 @@ def save_image(path, arr) -> None:
     if not (img.ndim == 2 or (img.ndim == 3 and img.shape[2] in (3, 4))) or 0 in img.shape:
         raise BadInputError(f"expected an (H, W, 3|4) image, got shape {img.shape}", path)
     fmt = SAVE_FORMATS[suffix]
-    if fmt == "JPEG" and img.ndim == 3:
+    if fmt in ("JPEG", "BMP") and img.ndim == 3:
         img = img[:, :, :3]
     options = {"quality": 95} if fmt == "JPEG" else {}
     with atomic_path(path) as tmp:
