@@ -91,8 +91,11 @@ def main(argv=None) -> int:
         lines.append(f"| {group} | {unit} | {res.error:.3g} | {res.name} |")
     lines += ["", "## Every case", "", stress.table(results), ""]
     text = "\n".join(lines)
-    with open(args.out, "w") as f:
-        f.write(text)
+    from wgpu_tex.io.atomic import write_text
+    old = open(args.out).read() if os.path.isfile(args.out) else ""
+    if "## Limits and refusals" in old:   # bench/refusals.py's section: keep it
+        text += "\n## Limits and refusals" + old.split("## Limits and refusals", 1)[1]
+    write_text(args.out, text)
     print()
     print(stress.table(results))
     print(f"\nwrote {args.out}")

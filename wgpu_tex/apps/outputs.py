@@ -10,8 +10,6 @@ image. Every file is written to a temporary name in its folder and renamed into 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -26,11 +24,16 @@ OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage"}
 
 
 def check_paths(args):
-    """Refuse an extra output whose suffix cannot hold it, before any rendering."""
+    """Refuse, before any rendering, an extra output that cannot be written: a suffix
+    that cannot hold it, or a path the one output check refuses (io.atomic)."""
+    from wgpu_tex.io.atomic import check_output_path
     for dest, suffixes in ARRAY_SUFFIXES.items():
         path = getattr(args, dest, None)
-        if path is not None and Path(path).suffix.lower() not in suffixes:
+        if path is None:
+            continue
+        if Path(path).suffix.lower() not in suffixes:
             raise BadInputError(f"{FLAGS[dest]} must end in {' or '.join(suffixes)}", path)
+        check_output_path(path, suffixes, FLAGS[dest])
 
 
 def requested(args) -> tuple:
@@ -46,20 +49,10 @@ def requested(args) -> tuple:
 
 
 def _atomic(path: Path, write):
-    """Call ``write(temporary path)``, then rename it to ``path`` (removed on failure)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)     # as an ordinary new file, not mkstemp's 0600
-    try:
+    """Call ``write(temporary path)``, then rename it onto ``path`` (io.atomic)."""
+    from wgpu_tex.io.atomic import atomic_path
+    with atomic_path(path) as tmp:
         write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def save_array(path, arr: np.ndarray):
