@@ -89,6 +89,8 @@ def _limit_backends() -> str:
 def list_adapters() -> list:
     _quiet_mesa()
     backends = _limit_backends()
+    from wgpu_tex.gpu import warmup
+    warmup.preparse()   # wgpu-py's C struct types in one parse instead of ~60
     import wgpu
     try:
         adapters = list(wgpu.gpu.enumerate_adapters_sync())
