@@ -269,6 +269,13 @@ SAVE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP",
 IMAGE_SUFFIXES = (".png", ".ppm", ".pnm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
 
+# zlib level for PNG output, chosen by measurement (a 1024x1024 RGBA render, Pillow 13, this
+# machine): level 1 encodes in ~75 ms to 499 KB, Pillow's default 6 in ~210-260 ms to
+# 396 KB, 9 in ~1000 ms to 380 KB. A one-shot render spends a tenth of its time here at
+# level 6; level 1 costs a quarter more disk for a third of the time.
+PNG_COMPRESS_LEVEL = 1
+
+
 def save_image(path, arr) -> None:
     """Save uint8 (H, W, 3|4) atomically: .ppm/.pnm via write_ppm (alpha dropped); .png
     and .tif keep alpha; .jpg/.jpeg (quality 95) and .bmp get RGB. An existing file at ``path``
@@ -293,7 +300,8 @@ def save_image(path, arr) -> None:
     fmt = SAVE_FORMATS[suffix]
     if fmt in ("JPEG", "BMP") and img.ndim == 3:
         img = img[:, :, :3]
-    options = {"quality": 95} if fmt == "JPEG" else {}
+    options = {"quality": 95} if fmt == "JPEG" else (
+        {"compress_level": PNG_COMPRESS_LEVEL} if fmt == "PNG" else {})
     with atomic_path(path) as tmp:
         try:
             Image.fromarray(np.ascontiguousarray(img)).save(tmp, format=fmt, **options)
