@@ -14,7 +14,8 @@ import numpy as np
 from wgpu_tex.apps import export, outputs, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
                                    add_technique_options, check_output, object_from_args,
-                                   positive_int, save, scene_from_args, seed_arg, size_arg)
+                                   positive_int, save, say, scene_from_args, seed_arg,
+                                   size_arg)
 from wgpu_tex import techniques
 from wgpu_tex.bench import benchmark
 from wgpu_tex.errors import BadInputError, GPUError
@@ -87,13 +88,13 @@ def cmd_demo(args):
     for tech in TECHNIQUES:
         check_output(out / f"{tech}.png")
     r = default_renderer()
-    print(f"adapter: {r.gpu.summary()}")
+    say(f"adapter: {r.gpu.summary()}")
     for tech in TECHNIQUES:
         t0 = time.perf_counter()
         obj = make_object(tech, rotate=(20.0, -30.0, 0.0) if tech != "mirror" else (0, 0, 0))
         img = r.render(make_scene([obj], size=args.size))
         save(out / f"{tech}.png", img)
-        print(f"  {tech}: {time.perf_counter() - t0:.2f} s")
+        say(f"  {tech}: {time.perf_counter() - t0:.2f} s")
 
 
 def cmd_make_volume(args):
@@ -103,7 +104,7 @@ def cmd_make_volume(args):
     vol = marble_volume(tuple(args.size) if args.size else 128, seed=args.seed)
     save_volume(args.output, vol)
     z, y, x = vol.shape[:3]
-    print(f"wrote {args.output} ({x}x{y}x{z} RGB, {vol[..., :3].nbytes} bytes)")
+    say(f"wrote {args.output} ({x}x{y}x{z} RGB, {vol[..., :3].nbytes} bytes)")
 
 
 def cmd_make_probe(args):
@@ -148,11 +149,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-pixels", type=_max_pixels, metavar="N",
                    help="largest input image in pixels (default 67108864 = 8192x8192; "
                         "also WGPU_TEX_MAX_PIXELS)")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="say more: -v the library's info messages, -vv wgpu's own debug log")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print no 'wrote ...' lines (errors and warnings still)")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
-    r.add_argument("technique", choices=TECHNIQUES)
+    r.add_argument("technique", choices=TECHNIQUES,
+                   help="carve (solid 3D texture), mirror (sphere map) or torus (generated)")
     r.add_argument("-o", "--output", required=True,
                    help="output image (.png, .ppm, .jpg, .bmp, .tif)")
     add_technique_options(r)
@@ -164,29 +170,33 @@ def build_parser() -> argparse.ArgumentParser:
         "scene", help="render several objects side by side in one image",
         description="Render several objects in one image, side by side, each scaled to the "
                     "same size. ITEM is TECHNIQUE[:PATH]: a model for carve and mirror, a "
-                    "texture for torus, e.g. carve:bunny.t mirror:teapot.obj torus.")
-    sc.add_argument("items", nargs="+", metavar="ITEM")
-    sc.add_argument("-o", "--output", required=True)
+                    "texture for torus, e.g. carve:torus.ply mirror:builtin:sphere torus.")
+    sc.add_argument("items", nargs="+", metavar="ITEM",
+                    help="TECHNIQUE or TECHNIQUE:PATH (a model for carve and mirror, a "
+                         "texture for torus)")
+    sc.add_argument("-o", "--output", required=True, help="output image (.png, .ppm, .jpg)")
     sc.add_argument("--lookup", choices=("normal", "reflect"), default=None,
                     help="mirror lookup (default reflect)")
-    add_common(sc)
+    add_common(sc, size=(1024, 400))
     add_camera_light_outputs(sc)
-    sc.set_defaults(func=cmd_scene, size=(1024, 400))
+    sc.set_defaults(func=cmd_scene)
 
     d = sub.add_parser("demo", help="render every technique from built-in resources into out/")
     d.add_argument("--out", default="out", help="output folder (default out/)")
-    d.add_argument("--size", type=size_arg, default=(512, 512), metavar="W[xH]")
+    d.add_argument("--size", type=size_arg, default=(512, 512), metavar="W[xH]",
+                   help="image size in pixels (default 512)")
     d.set_defaults(func=cmd_demo)
 
     v = sub.add_parser("make-volume", help="write the procedural marble volume as raw RGB")
-    v.add_argument("-o", "--output", required=True)
+    v.add_argument("-o", "--output", required=True,
+                   help="output volume file (headerless RGB, x fastest; e.g. marble.rgb)")
     v.add_argument("--size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
-                   help="default 128 128 128")
+                   help="volume size in voxels (default 128 128 128)")
     v.add_argument("--seed", type=seed_arg, default=0, help="random seed, 0 or more (default 0)")
     v.set_defaults(func=cmd_make_volume)
 
     m = sub.add_parser("make-probe", help="write the synthetic hills sphere map, or convert a panorama")
-    m.add_argument("-o", "--output", required=True)
+    m.add_argument("-o", "--output", required=True, help="output image (.ppm, .png, ...)")
     m.add_argument("--size", type=positive_int, default=256, help="probe size in pixels (default 256)")
     m.add_argument("--from-equirect", metavar="PANO", help="convert this equirectangular panorama instead")
     m.set_defaults(func=cmd_make_probe)
@@ -199,6 +209,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _set_verbosity(verbose: int, quiet: bool) -> None:
+    """-v: info messages of wgpu_tex and wgpu on stderr; -vv: wgpu's debug log too (its
+    native log follows the "wgpu" logger's level); -q: no informational lines."""
+    import logging
+    from wgpu_tex.apps import options
+    options.QUIET = bool(quiet)
+    if verbose:
+        level = logging.DEBUG if verbose >= 2 else logging.INFO
+        logging.basicConfig(level=level, format="%(name)s: %(levelname)s: %(message)s")
+        import wgpu  # noqa: F401  (wgpu installs its own logger class: import it first)
+        for name in ("wgpu", "wgpu_tex"):
+            logging.getLogger(name).setLevel(level)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -207,6 +231,7 @@ def main(argv=None) -> int:
         if exc.code == 2:
             return 2
         raise
+    _set_verbosity(args.verbose, args.quiet)
     try:
         args.func(args)
     except BadInputError as exc:  # one line, even when a library's message had several

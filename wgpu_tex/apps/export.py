@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wgpu_tex.apps.options import say
 from wgpu_tex.scene.mesh import Mesh
 
 
@@ -61,7 +62,7 @@ def cmd_export_torus(args):
                       segments=args.segments, tiles=args.tiles)
     mesh = export_torus(args.output, obj.params)
     tu, tv = obj.params["tiles"]
-    print(f"wrote {args.output} ({mesh.n_vertices} vertices, {mesh.n_triangles} triangles, "
+    say(f"wrote {args.output} ({mesh.n_vertices} vertices, {mesh.n_triangles} triangles, "
           f"tiles {tu:g},{tv:g})")
 
 

@@ -188,10 +188,12 @@ def light_from_args(args):
         raise BadInputError(f"{flag}: {exc}" if flag else str(exc)) from None
 
 
-def add_common(p: argparse.ArgumentParser):
+def add_common(p: argparse.ArgumentParser, size=(512, 512)):
+    """The scene options every rendering command takes (``size``: its default size)."""
     g = p.add_argument_group("scene options (all techniques)")
-    g.add_argument("--size", type=size_arg, default=(512, 512), metavar="W[xH]",
-                   help="output size in pixels (default 512)")
+    w, h = size
+    g.add_argument("--size", type=size_arg, default=tuple(size), metavar="W[xH]",
+                   help=f"output size in pixels (default {w if w == h else f'{w}x{h}'})")
     g.add_argument("--rotate", type=angles, default=(0.0, 0.0, 0.0), metavar="RX,RY,RZ",
                    help="model rotation in degrees, about x, then y, then z (default 0,0,0)")
     g.add_argument("--projection", choices=("perspective", "ortho"), default="perspective",
@@ -281,7 +283,16 @@ def check_output(path, suffixes=IMAGE_SUFFIXES, what: str = "output image"):
     return check_output_path(path, suffixes, what)
 
 
+QUIET = False   # -q: no "wrote ..." lines (errors and warnings still go to stderr)
+
+
+def say(message: str) -> None:
+    """An informational line on stdout, unless -q was given."""
+    if not QUIET:
+        print(message)
+
+
 def save(path, img):
     from wgpu_tex.io import save_image
     save_image(path, img)
-    print(f"wrote {path} ({img.shape[1]}x{img.shape[0]})")
+    say(f"wrote {path} ({img.shape[1]}x{img.shape[0]})")

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wgpu_tex.apps.options import say
 from wgpu_tex.errors import BadInputError
 
 ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
@@ -95,7 +96,7 @@ def write(args, got: dict, float_image=None):
             _save_png(path, np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8))
         else:
             _save_png(path, np.round(np.clip(arr, 0, 1) * 255).astype(np.uint8))
-        print(f"wrote {path} ({name})")
+        say(f"wrote {path} ({name})")
     if float_image is not None:
         save_array(args.float_image, float_image)
-        print(f"wrote {args.float_image} (float32 image)")
+        say(f"wrote {args.float_image} (float32 image)")

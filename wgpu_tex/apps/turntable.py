@@ -104,7 +104,7 @@ def add_commands(sub, add_common, add_technique_options):
     t = sub.add_parser("turntable", help="render a rotation about the y axis to a GIF or MP4",
                        description="Render TECHNIQUE turning once about the vertical axis, headless, "
                                    "to an animated GIF or (with imageio-ffmpeg) an MP4.")
-    t.add_argument("technique", choices=TECHNIQUES)
+    t.add_argument("technique", choices=TECHNIQUES, help="the technique to turn: carve, mirror or torus")
     t.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
     from wgpu_tex.apps.options import in_range, positive_int
     t.add_argument("--frames", type=positive_int, default=36, help="frames in one turn (default 36)")

@@ -318,8 +318,9 @@ def add_commands(sub, add_common, add_technique_options):
                        description="Read input.t, envmap.ppm, tilable.ppm and marble.rgb from FOLDER "
                                    "(built-in resources replace missing ones) and open the viewer.",
                        epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
-    c.add_argument("folder", nargs="?", default=".", help="folder with the course files (default: current)")
-    c.add_argument("--technique", choices=TECHNIQUES, default="carve", help="technique shown first")
+    c.add_argument("folder", nargs="?", default=".", help="folder with the course files (default . , the current folder)")
+    c.add_argument("--technique", choices=TECHNIQUES, default="carve",
+                   help="technique shown first (default carve)")
     _viewer_options(c)
     add_common(c)
     c.set_defaults(func=cmd_course)
