@@ -12,9 +12,9 @@ from wgpu_tex.gpu import warmup
 added = warmup.preparse() if sys.argv[1] == "batch" else 0
 if sys.argv[1] == "lazy":
     for t in warmup.FFI_TYPES:
-        ffi.typeof(t)
+        ffi._typeof(t, consider_function_as_funcptr=True)
 def described(t):
-    ct = ffi.typeof(t)
+    ct = ffi._typeof(t, consider_function_as_funcptr=True)
     item = getattr(ct, "item", None)
     size = ffi.sizeof(item) if item is not None and item.kind in ("struct", "primitive") else None
     return [ffi.getctype(ct), ct.kind, size]

@@ -86,6 +86,12 @@ FFI_TYPES = (
     "WGPUComputeState *",
     "WGPUComputePipelineDescriptor *",
     "WGPUComputePassDescriptor *",
+    # from ffi.cast / from_buffer / callbacks (the readback's map callback)
+    "uint8_t []",
+    "uintptr_t",
+    "uint8_t *",
+    "intptr_t",
+    "void(WGPUMapAsyncStatus, WGPUStringView, void *, void *)",
 )
 
 _done = False
