@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-from wgpu_tex.apps import export, turntable, window
+from wgpu_tex.apps import batch, export, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_common, add_technique_options,
                                    check_output, object_from_args, save, scene_from_args,
                                    size_arg, triple)
@@ -144,7 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="list adapters and show the one selected")
     i.set_defaults(func=cmd_info)
 
-    for module in (export, turntable, window, benchmark):
+    for module in (export, turntable, window, benchmark, batch):
         module.add_commands(sub, add_common, add_technique_options)
     return p
 

@@ -1,0 +1,509 @@
+"""``wgpu-tex batch`` and :func:`batch`: many renders in one run, one renderer per process.
+
+A job is the argument list of the ``render`` subcommand, parsed by the same parser the
+command line uses, so a manifest row takes any render option without this module naming
+it: column ``technique`` is the positional, every other column ``foo_bar`` becomes
+``--foo-bar VALUE`` (a flag when the option takes no value), ``views`` N turns the row
+into N rotations about y (``{view}`` in its output). Rows come from a CSV or JSON-lines
+manifest or from the shorthand ``batch carve mirror --models 'm/*.obj' --views 8 -o ...``.
+
+Executors: ``local`` (this process, or ``--jobs N`` spawned worker processes fed from a
+queue, each with its own device) and ``dask`` (an existing scheduler at ``--address``, or
+a local cluster; each worker keeps its own renderer, the images come back to the driver,
+which writes them). Outputs are written atomically; a job whose output exists is skipped
+unless forced; a failing job is reported with its row and the others go on."""
+from __future__ import annotations
+
+import argparse
+import csv
+import functools
+import glob
+import json
+import os
+import platform
+import shlex
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from wgpu_tex.errors import BadInputError
+
+EXECUTORS = ("local", "dask")
+TRUE = ("1", "true", "yes", "y", "on")
+FALSE = ("", "0", "false", "no", "n", "off")
+TMP_MARK = ".batch-tmp"          # in the name of an output being written
+TEXTURE_OPTION = {"carve": "volume", "mirror": "envmap", "torus": "texture"}
+
+
+@dataclass
+class Job:
+    """One render: ``argv`` for the ``render`` subcommand; ``row`` its place in the input
+    (1-based) and ``where`` how to name that place in a message."""
+    row: int
+    argv: list[str]
+    where: str = ""
+    error: str | None = None     # a row that could not even be turned into arguments
+
+
+@dataclass
+class Result:
+    row: int
+    where: str
+    status: str                  # "ok", "skipped" (output exists) or "failed"
+    output: str | None = None
+    error: str | None = None
+    seconds: float = 0.0
+    worker: str = ""
+    image: object = field(default=None, repr=False)   # only on the way back to the driver
+
+
+# -- rows -> argument lists -------------------------------------------------------------
+@functools.lru_cache(maxsize=1)
+def render_parser() -> argparse.ArgumentParser:
+    """The command line's own ``render`` subparser; its errors raise BadInputError."""
+    from wgpu_tex.apps.cli import build_parser   # late: cli imports this module
+    top = build_parser()
+    sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
+    parser = sub.choices["render"]
+
+    def error(message):
+        raise BadInputError(message)
+    parser.error = error
+    return parser
+
+
+def parse_job(argv: list[str]) -> argparse.Namespace:
+    try:
+        return render_parser().parse_args(argv)
+    except SystemExit:  # -h in a row
+        raise BadInputError("a row asked for help instead of a render") from None
+
+
+def _option(column: str) -> str:
+    return "--" + column.strip().lstrip("-").replace("_", "-")
+
+
+def _values(column: str, value, action) -> list[str]:
+    """The argument strings for one cell (empty: the column is not given)."""
+    opt = _option(column)
+    if value is None:
+        return []
+    if action is not None and action.nargs == 0:       # a flag
+        text = str(value).strip().lower()
+        if isinstance(value, bool) or text in TRUE + FALSE:
+            return [opt] if (value is True or text in TRUE) else []
+        raise BadInputError(f"column {column!r} is a flag: give true or false, not {value!r}")
+    if isinstance(value, (list, tuple)):
+        parts = [str(v) for v in value]
+        single = action is None or action.nargs in (None, "?")
+        return [f"{opt}={','.join(parts)}"] if single else [opt, *parts]
+    text = str(value)
+    if text.strip() == "":
+        return []
+    if action is not None and action.nargs not in (None, "?"):
+        return [opt, *shlex.split(text)]
+    return [f"{opt}={text}"]       # '=': a value may start with '-' (-30,0,0)
+
+
+def row_to_argv(row: dict) -> list[str]:
+    """A manifest row (column -> value) as ``render`` arguments; no option is named here."""
+    actions = render_parser()._option_string_actions
+    tech = row.get("technique")
+    if tech is None or str(tech).strip() == "":
+        raise BadInputError("no technique in this row")
+    argv = [str(tech).strip()]
+    for column, value in row.items():
+        if column is None:
+            raise BadInputError(f"more cells than columns: {value!r}")
+        if column.strip() in ("technique", ""):
+            continue
+        argv += _values(column, value, actions.get(_option(column)))
+    return argv
+
+
+def _name(path) -> str:
+    return Path(str(path)).stem if path else ""
+
+
+def expand_views(row: dict, row_no: int) -> list[dict]:
+    """``views`` N: N copies of the row turned about y (after its ``rotate``), evenly
+    spaced; ``{model}``, ``{technique}``, ``{view}``, ``{row}`` in ``output`` filled in."""
+    from wgpu_tex.apps.options import triple
+    from wgpu_tex.apps.turntable import turntable_rotations
+    row = {k: v for k, v in row.items() if k is not None}
+    views = row.pop("views", None)
+    n = int(views) if views not in (None, "") else 0
+    if n < 0:
+        raise BadInputError(f"views must be a positive number, got {views!r}")
+    rots = [None]
+    if n:
+        base = row.get("rotate")
+        base = (triple(",".join(map(str, base)) if isinstance(base, (list, tuple)) else base)
+                if base not in (None, "") else (0.0, 0.0, 0.0))
+        rots = turntable_rotations(base, n)
+    out = []
+    for i, rot in enumerate(rots):
+        r = dict(row)
+        if rot is not None:
+            r["rotate"] = ",".join(repr(float(a)) for a in rot)
+        if isinstance(r.get("output"), str):
+            fields = {"model": _name(row.get("model")) or "default",
+                      "technique": row.get("technique"), "view": i, "row": row_no}
+            try:
+                r["output"] = r["output"].format(**fields)
+            except (KeyError, IndexError, ValueError) as exc:
+                raise BadInputError(f"output {r['output']!r}: cannot fill in {exc} "
+                                    "(fields: model, technique, view, row)") from None
+        out.append(r)
+    return out
+
+
+def _rows_to_jobs(rows, defaults: dict) -> list[Job]:
+    """(row number, where, row dict or an error) -> jobs, views expanded."""
+    jobs = []
+    for row_no, where, row in rows:
+        if isinstance(row, str):
+            jobs.append(Job(row_no, [], where, row))
+            continue
+        try:
+            views = expand_views({**defaults, **row}, row_no)
+            for i, r in enumerate(views):
+                jobs.append(Job(row_no, row_to_argv(r), where + (f" view {i}" if len(views) > 1 else "")))
+        except (BadInputError, ValueError, TypeError) as exc:
+            jobs.append(Job(row_no, [], where, " ".join(str(exc).split())))
+    return jobs
+
+
+def read_manifest(path) -> list[tuple[int, str, dict | str]]:
+    """(row number, "FILE row N (line L)", row) for each data row of a CSV or JSON-lines
+    file; a JSON line that does not parse is kept as its error message."""
+    path = Path(path)
+    if not path.is_file():
+        raise BadInputError("manifest not found", path)
+    text = path.read_text(encoding="utf-8-sig")
+    first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+    rows = []
+    if first.startswith("["):   # a JSON array of rows
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise BadInputError(f"not JSON: {exc}", path) from None
+        return [(k, f"{path} row {k}", r if isinstance(r, dict) else "not a JSON object")
+                for k, r in enumerate(data, 1)]
+    if path.suffix.lower() in (".jsonl", ".ndjson", ".json") or first.startswith("{"):
+        for line_no, line in enumerate(text.splitlines(), 1):
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            where = f"{path} row {len(rows) + 1} (line {line_no})"
+            try:
+                row = json.loads(line)
+                if not isinstance(row, dict):
+                    raise ValueError(f"expected an object {{...}}, got {type(row).__name__}")
+            except ValueError as exc:
+                row = f"not a JSON object: {exc}"
+            rows.append((len(rows) + 1, where, row))
+        return rows
+    reader = csv.DictReader(text.splitlines())
+    if not reader.fieldnames or "technique" not in [f.strip() for f in reader.fieldnames]:
+        raise BadInputError("CSV manifest needs a header line with a 'technique' column",
+                            path, "line 1")
+    for row in reader:
+        row = {(k.strip() if k else k): v for k, v in row.items()}
+        rows.append((len(rows) + 1, f"{path} row {len(rows) + 1} (line {reader.line_num})", row))
+    return rows
+
+
+def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[int, str, dict]]:
+    """Every technique x model (techniques that make their own geometry once) x view."""
+    from wgpu_tex import techniques as registry
+    paths = []
+    for pattern in models or []:
+        found = sorted(glob.glob(pattern)) if glob.has_magic(pattern) else [pattern]
+        if not found:
+            raise BadInputError(f"--models {pattern!r} matches no file")
+        paths += found
+    rows = []
+    for tech in techniques:
+        generated = registry.get(tech).compute is not None
+        for model in ([None] if generated or not paths else paths):
+            row = {"technique": tech, "output": output, "views": views}
+            if model:
+                row["model"] = model
+            rows.append((len(rows) + 1, f"{tech} {model or ''}".strip(), row))
+    return rows
+
+
+def _as_jobs(jobs) -> list[Job]:
+    """Jobs from Job objects, rows (dicts) or ``render`` argument lists."""
+    out, rows = [], []
+    for k, j in enumerate(jobs, 1):
+        if isinstance(j, Job):
+            out.append(j)
+        elif isinstance(j, dict):
+            rows.append((k, f"job {k}", j))
+        else:
+            out.append(Job(k, [str(a) for a in j], f"job {k}"))
+    return out + _rows_to_jobs(rows, {})
+
+
+# -- running one job (in whichever process holds the renderer) ----------------------------
+@functools.lru_cache(maxsize=64)
+def _mesh(spec: str):
+    from wgpu_tex.api import _mesh as load
+    return load(spec)
+
+
+@functools.lru_cache(maxsize=16)
+def _texture(technique: str, path: str, volume_size, wrap, filter, border):
+    from wgpu_tex import techniques
+    from wgpu_tex.api import _texture as load
+    return load(techniques.get(technique), path, volume_size)
+
+
+def shared_inputs(args) -> argparse.Namespace:
+    """``args`` with its model and texture paths replaced by objects loaded once per
+    process (and per sampling setting, which make_object sets on the texture): the
+    renderer then keeps one GPU texture for all the jobs that use it."""
+    from wgpu_tex import techniques
+    tech = techniques.get(args.technique)
+    args = argparse.Namespace(**vars(args))
+    if tech.compute is None:
+        args.model = _mesh(args.model or f"builtin:{tech.default_model or 'knot'}")
+    slot = TEXTURE_OPTION.get(args.technique)       # as object_from_args reads it
+    path = getattr(args, slot) if slot else None
+    if isinstance(path, str):
+        vs = tuple(args.volume_size) if args.volume_size else None
+        border = tuple(args.border_color) if args.border_color else None
+        setattr(args, slot, _texture(args.technique, path, vs, args.wrap, args.filter, border))
+    return args
+
+
+def temp_path(output: Path) -> Path:
+    """Where ``output`` is written before it is renamed (same folder, same suffix)."""
+    return output.with_name(f".{output.stem}{TMP_MARK}{os.getpid()}{output.suffix}")
+
+
+def write_atomic(output, img) -> None:
+    from wgpu_tex.io import save_image
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temp_path(output)
+    try:
+        save_image(tmp, img)
+        os.replace(tmp, output)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+_render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
+
+
+def run_job(job: Job, write: bool = True) -> Result:
+    """Render ``job`` with this process's renderer; write its output (``write``) or send
+    the image back in the result. Never raises for a bad job: the result says why."""
+    from wgpu_tex.apps.options import check_output, object_from_args, scene_from_args
+    from wgpu_tex.errors import GPUError
+    from wgpu_tex.gpu.renderer import default_renderer
+    t0 = time.perf_counter()
+    res = Result(job.row, job.where, "failed", worker=f"{platform.node()}:{os.getpid()}")
+    try:
+        args = parse_job(job.argv)
+        res.output = args.output
+        check_output(args.output)
+        with _render_lock:
+            args = shared_inputs(args)
+            scene = scene_from_args(args, [object_from_args(args, args.technique)])
+            img = default_renderer().render(scene)
+        if write:
+            write_atomic(args.output, img)
+        else:
+            res.image = img
+        res.status = "ok"
+    except (BadInputError, GPUError, OSError, ValueError) as exc:
+        res.error = " ".join(f"{exc}".split()) or type(exc).__name__
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+# -- executors ----------------------------------------------------------------------------
+def _local(jobs, workers: int):
+    if workers <= 1:
+        for job in jobs:
+            yield run_job(job)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = {pool.submit(run_job, job): job for job in jobs}
+        for fut in as_completed(futures):
+            yield _collect(fut, futures[fut])
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _collect(fut, job: Job) -> Result:
+    try:
+        return fut.result()
+    except Exception as exc:  # the worker died (a crash in the driver of the GPU, ...)
+        return Result(job.row, job.where, "failed",
+                      error=f"worker lost: {type(exc).__name__}: {exc}")
+
+
+def _dask(jobs, workers: int, address: str | None):
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise BadInputError("--executor dask needs dask distributed: "
+                            "pip install 'wgpu-tex[cluster]'") from None
+    cluster = None
+    if address is None:   # a cluster on this machine, loopback only
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
+                               processes=True, host="127.0.0.1", dashboard_address=None)
+        address = cluster.scheduler_address
+    try:
+        with Client(address) as client:
+            futures = {client.submit(run_job, job, False, pure=False): job for job in jobs}
+            for fut in as_completed(futures):
+                res = _collect(fut, futures[fut])
+                if res.status == "ok":   # the driver writes: workers need no shared folder
+                    try:
+                        write_atomic(res.output, res.image)
+                    except (BadInputError, OSError) as exc:
+                        res.status, res.error = "failed", " ".join(str(exc).split())
+                res.image = None
+                yield res
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
+    """Jobs to run, and the results known before rendering: rows that do not parse, the
+    same output twice, outputs that exist (skipped unless ``force``)."""
+    todo, known, owners = [], [], {}
+    for job in jobs:
+        if job.error is None:
+            try:
+                output = parse_job(job.argv).output
+            except BadInputError as exc:
+                job.error = " ".join(str(exc).split())
+        if job.error is not None:
+            known.append(Result(job.row, job.where, "failed", error=job.error))
+            continue
+        key = os.path.abspath(output)
+        if key in owners:
+            known.append(Result(job.row, job.where, "failed", output,
+                                f"output {output} is also written by {owners[key]}"))
+            continue
+        owners[key] = job.where
+        if os.path.exists(key) and not force:
+            known.append(Result(job.row, job.where, "skipped", output))
+        else:
+            todo.append(job)
+    for folder in {Path(k).parent for k in owners}:   # left by a run that was killed
+        for stale in folder.glob(f".*{TMP_MARK}*"):
+            stale.unlink(missing_ok=True)
+    return todo, known
+
+
+def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | None = None,
+          force: bool = False):
+    """Render ``jobs`` (rows as dicts, ``render`` argument lists, or :class:`Job`) and
+    yield a :class:`Result` for each as it finishes: first the ones known without
+    rendering (failed rows, skipped outputs), then the renders in completion order."""
+    if executor not in EXECUTORS:
+        raise BadInputError(f"executor must be one of {', '.join(EXECUTORS)}, not {executor!r}")
+    todo, known = plan(_as_jobs(jobs), force)
+    yield from known
+    if not todo:
+        return
+    yield from (_local(todo, workers) if executor == "local" else _dask(todo, workers, address))
+
+
+# -- the command --------------------------------------------------------------------------
+def _defaults(settings) -> dict:
+    out = {}
+    for item in settings or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise BadInputError(f"--set takes COLUMN=VALUE, got {item!r}")
+        out[key.strip()] = value
+    return out
+
+
+def collect_jobs(args) -> list[Job]:
+    from wgpu_tex.apps.options import TECHNIQUES
+    techs = [i for i in args.items if i in TECHNIQUES]
+    others = [i for i in args.items if i not in TECHNIQUES]
+    defaults = _defaults(args.set)
+    if others:
+        if techs or len(others) > 1 or args.models:
+            raise BadInputError("give one manifest file, or techniques with --models/--views")
+        return _rows_to_jobs(read_manifest(others[0]), defaults)
+    if not techs:
+        raise BadInputError(f"nothing to render: give a manifest or techniques ({', '.join(TECHNIQUES)})")
+    if not args.output:
+        raise BadInputError("the shorthand needs -o, e.g. 'out/{model}_{technique}_{view}.png'")
+    if args.views < 1:
+        raise BadInputError(f"--views must be at least 1, got {args.views}")
+    return _rows_to_jobs(shorthand_rows(techs, args.models, args.views, args.output), defaults)
+
+
+def cmd_batch(args):
+    from tqdm import tqdm
+    jobs = collect_jobs(args)
+    counts = {"ok": 0, "skipped": 0, "failed": 0}
+    t0 = time.perf_counter()
+    bar = tqdm(total=len(jobs), desc="batch", unit="img", disable=args.quiet,
+               file=sys.stderr, dynamic_ncols=True)
+    with bar:
+        for res in batch(jobs, args.executor, workers=args.jobs, address=args.address,
+                         force=args.force):
+            counts[res.status] += 1
+            if res.status == "failed":
+                bar.write(f"wgpu-tex batch: {res.where}: {res.error}", file=sys.stderr)
+            if res.status == "skipped":   # the bar's images/s and ETA count renders only
+                bar.total -= 1
+                bar.refresh()
+            else:
+                bar.update(1)
+            bar.set_postfix(failed=counts["failed"], skipped=counts["skipped"], refresh=False)
+    secs = time.perf_counter() - t0
+    rate = counts["ok"] / secs if secs > 0 else 0.0
+    print(f"batch: {counts['ok']} rendered, {counts['skipped']} skipped (output exists), "
+          f"{counts['failed']} failed, {secs:.1f} s, {rate:.2f} images/s")
+    if counts["failed"]:
+        print(f"wgpu-tex batch: {counts['failed']} of {len(jobs)} jobs failed", file=sys.stderr)
+        raise SystemExit(1)
+
+
+def add_commands(sub, add_common, add_technique_options):
+    b = sub.add_parser(
+        "batch", help="render many jobs (a manifest, or techniques x models x views) in one run",
+        description="Render many images with one device and one renderer. ITEMS is a CSV or "
+                    "JSON-lines manifest (one job per row: column 'technique', and any "
+                    "render option as a column, e.g. model, texture, rotate, size, output, "
+                    "no_light; 'views' N renders N turns about y), or techniques, with "
+                    "--models and --views. Outputs that exist are skipped; exit status 1 "
+                    "when a job failed.")
+    b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")
+    b.add_argument("--models", nargs="+", metavar="GLOB", help="shorthand: mesh files (globs)")
+    b.add_argument("--views", type=int, default=1, help="shorthand: turns about y per model (default 1)")
+    b.add_argument("-o", "--output", help="shorthand: output name with {model} {technique} {view} {row}")
+    b.add_argument("--set", action="append", metavar="COLUMN=VALUE",
+                   help="a column for every row, e.g. --set size=256 --set no_light=1 "
+                        "(a row's own value wins); repeatable")
+    b.add_argument("--force", action="store_true", help="render even when the output exists")
+    b.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes, each with its own device (local), or local "
+                        "cluster workers (dask without --address); default 1")
+    b.add_argument("--executor", choices=EXECUTORS, default="local",
+                   help="local (default) or dask (pip install 'wgpu-tex[cluster]')")
+    b.add_argument("--address", metavar="tcp://HOST:PORT",
+                   help="dask: the scheduler to use (default: start a local cluster)")
+    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.set_defaults(func=cmd_batch)
