@@ -5,6 +5,12 @@ from wgpu_tex.errors import BadInputError, GPUError
 from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D
 
-__all__ = ["render", "make_object", "make_scene", "BadInputError", "GPUError", "Mesh",
+__all__ = ["render", "batch", "make_object", "make_scene", "BadInputError", "GPUError", "Mesh",
            "Texture", "Texture2D", "Texture3D"]
 __version__ = "0.1.0"
+
+
+def batch(jobs, executor: str = "local", **options):
+    """Render many jobs, yielding results as they finish: see :func:`wgpu_tex.apps.batch.batch`."""
+    from wgpu_tex.apps.batch import batch as run
+    return run(jobs, executor, **options)

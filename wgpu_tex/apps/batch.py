@@ -124,7 +124,9 @@ def row_to_argv(row: dict) -> list[str]:
 
 
 def _name(path) -> str:
-    return Path(str(path)).stem if path else ""
+    """``{model}``: the file's stem, or NAME of builtin:NAME."""
+    text = str(path) if path else ""
+    return text.split(":", 1)[1] if text.startswith("builtin:") else Path(text).stem
 
 
 def expand_views(row: dict, row_no: int) -> list[dict]:
@@ -249,14 +251,23 @@ def _as_jobs(jobs) -> list[Job]:
 
 
 # -- running one job (in whichever process holds the renderer) ----------------------------
+def _file_key(path: str):
+    """What a cached load depends on besides the name: the folder a relative name is
+    read from, and the file's modification time."""
+    try:
+        return os.getcwd(), os.stat(path).st_mtime_ns
+    except OSError:
+        return os.getcwd(), None
+
+
 @functools.lru_cache(maxsize=64)
-def _mesh(spec: str):
+def _mesh(spec: str, file_key=None):
     from wgpu_tex.api import _mesh as load
     return load(spec)
 
 
 @functools.lru_cache(maxsize=16)
-def _texture(technique: str, path: str, volume_size, wrap, filter, border):
+def _texture(technique: str, path: str, file_key, volume_size, wrap, filter, border):
     from wgpu_tex import techniques
     from wgpu_tex.api import _texture as load
     return load(techniques.get(technique), path, volume_size)
@@ -270,13 +281,15 @@ def shared_inputs(args) -> argparse.Namespace:
     tech = techniques.get(args.technique)
     args = argparse.Namespace(**vars(args))
     if tech.compute is None:
-        args.model = _mesh(args.model or f"builtin:{tech.default_model or 'knot'}")
+        spec = args.model or f"builtin:{tech.default_model or 'knot'}"
+        args.model = _mesh(spec, None if spec.startswith("builtin:") else _file_key(spec))
     slot = TEXTURE_OPTION.get(args.technique)       # as object_from_args reads it
     path = getattr(args, slot) if slot else None
     if isinstance(path, str):
         vs = tuple(args.volume_size) if args.volume_size else None
         border = tuple(args.border_color) if args.border_color else None
-        setattr(args, slot, _texture(args.technique, path, vs, args.wrap, args.filter, border))
+        setattr(args, slot, _texture(args.technique, path, _file_key(path), vs, args.wrap,
+                                     args.filter, border))
     return args
 
 
