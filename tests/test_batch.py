@@ -177,26 +177,35 @@ SHORT = ["carve", "mirror", "torus", "--views", "2", "-o", "{technique}_{view}.p
          "--set", f"size={SIZE}"]
 
 
-def _same_as_local(tmp_path, *extra):
-    assert run_batch(tmp_path, *SHORT[:-3], f"one/{SHORT[-3]}", *SHORT[-2:]).returncode == 0
-    res = run_batch(tmp_path, *SHORT[:-3], f"two/{SHORT[-3]}", *SHORT[-2:], *extra)
+@pytest.fixture(scope="module")
+def local_images(tmp_path_factory):
+    """The shorthand's images from one local process, to compare the executors with."""
+    cwd = tmp_path_factory.mktemp("local")
+    assert run_batch(cwd, *SHORT[:-3], f"one/{SHORT[-3]}", *SHORT[-2:]).returncode == 0
+    return _images(cwd / "one")
+
+
+def _same_as_local(local_images, cwd, name, *extra):
+    res = run_batch(cwd, *SHORT[:-3], f"{name}/{SHORT[-3]}", *SHORT[-2:], *extra)
     assert res.returncode == 0, res.stderr
     assert "6 rendered" in res.stdout
-    one, two = _images(tmp_path / "one"), _images(tmp_path / "two")
-    assert one.keys() == two.keys() and len(one) == 6
-    assert all(np.array_equal(one[k], two[k]) for k in one)
+    got = _images(cwd / name)
+    assert got.keys() == local_images.keys() and len(got) == 6
+    assert all(np.array_equal(got[k], local_images[k]) for k in got)
 
 
 @pytest.mark.slow
-def test_two_local_workers_same_images(tmp_path):
-    _same_as_local(tmp_path, "--jobs", "2")
+def test_two_local_workers_same_images(tmp_path, local_images):
+    _same_as_local(local_images, tmp_path, "two", "--jobs", "2")
 
 
 @pytest.mark.slow
-def test_dask_local_cluster_same_images(tmp_path):
+def test_dask_local_cluster_same_images(tmp_path, local_images):
     pytest.importorskip("distributed", reason="dask distributed not installed "
                                               "(pip install 'wgpu-tex[cluster]')")
-    _same_as_local(tmp_path, "--executor", "dask", "--jobs", "2")
+    _same_as_local(local_images, tmp_path, "sent", "--executor", "dask", "--jobs", "2")
+    _same_as_local(local_images, tmp_path, "shared", "--executor", "dask", "--jobs", "2",
+                   "--workers-write")
 
 
 def test_python_api_yields_results(inputs, monkeypatch):

@@ -335,8 +335,10 @@ def run_job(job: Job, write: bool = True) -> Result:
         else:
             res.image = img
         res.status = "ok"
-    except (BadInputError, GPUError, OSError, ValueError) as exc:
-        res.error = " ".join(f"{exc}".split()) or type(exc).__name__
+    except (BadInputError, GPUError) as exc:
+        res.error = " ".join(f"{exc}".split())
+    except Exception as exc:  # noqa: BLE001 -- a library's own error: this job only
+        res.error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
     res.seconds = time.perf_counter() - t0
     return res
 
@@ -366,7 +368,7 @@ def _collect(fut, job: Job) -> Result:
                       error=f"worker lost: {type(exc).__name__}: {exc}")
 
 
-def _dask(jobs, workers: int, address: str | None):
+def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -379,10 +381,11 @@ def _dask(jobs, workers: int, address: str | None):
         address = cluster.scheduler_address
     try:
         with Client(address) as client:
-            futures = {client.submit(run_job, job, False, pure=False): job for job in jobs}
+            futures = {client.submit(run_job, job, workers_write, pure=False): job
+                       for job in jobs}
             for fut in as_completed(futures):
                 res = _collect(fut, futures[fut])
-                if res.status == "ok":   # the driver writes: workers need no shared folder
+                if res.image is not None:   # the driver writes: no shared folder needed
                     try:
                         write_atomic(res.output, res.image)
                     except (BadInputError, OSError) as exc:
@@ -424,17 +427,20 @@ def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
 
 
 def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | None = None,
-          force: bool = False):
+          force: bool = False, workers_write: bool = False):
     """Render ``jobs`` (rows as dicts, ``render`` argument lists, or :class:`Job`) and
     yield a :class:`Result` for each as it finishes: first the ones known without
-    rendering (failed rows, skipped outputs), then the renders in completion order."""
+    rendering (failed rows, skipped outputs), then the renders in completion order.
+    ``workers_write`` (dask): each worker writes its outputs (a folder they all share)
+    instead of sending the image back to be written here."""
     if executor not in EXECUTORS:
         raise BadInputError(f"executor must be one of {', '.join(EXECUTORS)}, not {executor!r}")
     todo, known = plan(_as_jobs(jobs), force)
     yield from known
     if not todo:
         return
-    yield from (_local(todo, workers) if executor == "local" else _dask(todo, workers, address))
+    yield from (_local(todo, workers) if executor == "local"
+                else _dask(todo, workers, address, workers_write))
 
 
 # -- the command --------------------------------------------------------------------------
@@ -475,7 +481,7 @@ def cmd_batch(args):
                file=sys.stderr, dynamic_ncols=True)
     with bar:
         for res in batch(jobs, args.executor, workers=args.jobs, address=args.address,
-                         force=args.force):
+                         force=args.force, workers_write=args.workers_write):
             counts[res.status] += 1
             if res.status == "failed":
                 bar.write(f"wgpu-tex batch: {res.where}: {res.error}", file=sys.stderr)
@@ -518,5 +524,8 @@ def add_commands(sub, add_common, add_technique_options):
                    help="local (default) or dask (pip install 'wgpu-tex[cluster]')")
     b.add_argument("--address", metavar="tcp://HOST:PORT",
                    help="dask: the scheduler to use (default: start a local cluster)")
+    b.add_argument("--workers-write", action="store_true",
+                   help="dask: workers write the outputs into a folder they all share "
+                        "(default: images are sent back and written here)")
     b.add_argument("--quiet", action="store_true", help="no progress bar")
     b.set_defaults(func=cmd_batch)
