@@ -18,6 +18,7 @@ import argparse
 import csv
 import functools
 import glob
+import io
 import json
 import os
 import platform
@@ -207,7 +208,7 @@ def read_manifest(path) -> list[tuple[int, str, dict | str]]:
                 row = f"not a JSON object: {exc}"
             rows.append((len(rows) + 1, where, row))
         return rows
-    reader = csv.DictReader(text.splitlines())
+    reader = csv.DictReader(io.StringIO(text, newline=""))   # quoted newlines stay
     if not reader.fieldnames or "technique" not in [f.strip() for f in reader.fieldnames]:
         raise BadInputError("CSV manifest needs a header line with a 'technique' column",
                             path, "line 1")
@@ -351,13 +352,20 @@ def _local(jobs, workers: int):
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_worker_init)
     try:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for fut in as_completed(futures):
             yield _collect(fut, futures[fut])
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _worker_init():
+    """Ctrl-C is the driver's: it stops handing out jobs, a worker finishes the one it has."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _collect(fut, job: Job) -> Result:
