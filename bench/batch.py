@@ -8,12 +8,14 @@ The jobs: every technique x ``--views`` turns about y with the built-in models, 
 3. ``batch --jobs 2``: two spawned worker processes, each with its own device;
 4. ``dask``: ``--executor dask --jobs 2``, a local cluster of two workers (if installed);
 5. one more job in a warm batch (the Python API in this process: parse, scene, render,
-   PNG, rename), per technique, next to the floor program's frame time at the same size
-   (the floor writes no PNG: the PNG write alone is timed too).
+   PNG, rename), per technique, with the built-in models whatever ``--model`` says, next
+   to the floor program's frame time for the same models and size (the floor writes no
+   PNG: the PNG write alone is timed too).
 
 Every mode's images are compared with the separate renders' (they must be identical).
 
     PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--json bench/batch.json]
+    PYTHONPATH=. .venv/bin/python bench/batch.py --views 20 --size 512 --model ../shared/data/models/bunny.t --json bench/batch_60.json
 """
 from __future__ import annotations
 
@@ -53,10 +55,14 @@ def jobs(views: int):
             for t in TECHNIQUES for v, rot in enumerate(turntable_rotations((0, 0, 0), views))]
 
 
+MODEL: list[str] = []    # --model: e.g. the bunny for carve and mirror (torus makes its own)
+
+
 def batch_cmd(out: str, views: int, size: int, *extra):
-    return [sys.executable, "-m", "wgpu_tex", "batch", *TECHNIQUES, "--views", str(views),
-            "-o", f"{out}/{{technique}}_{{view}}.png", "--set", f"size={size}", "--quiet",
-            *extra]
+    models = ["--models", *MODEL] if MODEL else []
+    return [sys.executable, "-m", "wgpu_tex", "batch", *TECHNIQUES, *models, "--views",
+            str(views), "-o", f"{out}/{{technique}}_{{view}}.png", "--set", f"size={size}",
+            "--quiet", *extra]
 
 
 def identical(a: Path, b: Path) -> bool:
@@ -80,14 +86,16 @@ def run(views: int, size: int, log=print) -> dict:
     from wgpu_tex.gpu.device import get_gpu
     n = len(TECHNIQUES) * views
     res = {"adapter": get_gpu().summary(), "jobs": n, "size": size, "cpus": os.cpu_count(),
+           "model": MODEL[0] if MODEL else "built-in",
            "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
         _timed(batch_cmd("warm", views, size), cwd)     # warm the caches (marble, shaders)
         t0 = time.perf_counter()
         for tech, rot, name in jobs(views):
+            model = ["--model", MODEL[0]] if MODEL and tech != "torus" else []
             subprocess.run([sys.executable, "-m", "wgpu_tex", "render", tech, "--size", str(size),
-                            f"--rotate={rot}", "-o", f"separate/{name}"], env=_env(), cwd=cwd,
+                            f"--rotate={rot}", "-o", f"separate/{name}", *model], env=_env(), cwd=cwd,
                            check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         modes = {"separate": time.perf_counter() - t0}
         log(f"separate: {modes['separate']:.1f} s")
@@ -112,8 +120,6 @@ def run(views: int, size: int, log=print) -> dict:
     res["png_write_ms"] = round(png, 1)
     res["floor_frame_ms"] = {t: round(v, 1) for t, v in fl.items()}
     res["per_image_over_floor"] = {t: round(per_image[t] / fl[t], 2) for t in TECHNIQUES}
-    res["per_image_without_png_over_floor"] = {t: round((per_image[t] - png) / fl[t], 2)
-                                               for t in TECHNIQUES}
     return res
 
 
@@ -124,7 +130,7 @@ def in_process_ms(views: int, size: int, cwd: Path):
     from wgpu_tex.io import save_image
     per = {}
     for tech, rot, name in jobs(max(views, 4)):
-        row = {"technique": tech, "size": size, "rotate": rot}
+        row = {"technique": tech, "size": size, "rotate": rot}   # the floor's models
         list(batch([dict(row, output=str(cwd / "warm2" / name))]))
         times = []
         for k in range(5):
@@ -146,8 +152,11 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--views", type=int, default=8, help="views per technique (default 8: 24 jobs)")
     p.add_argument("--size", type=int, default=256)
+    p.add_argument("--model", default=None, help="mesh for carve and mirror (default: built-in)")
     p.add_argument("--json", default=None, help="write the results here")
     a = p.parse_args(argv)
+    if a.model:
+        MODEL[:] = [os.path.abspath(a.model)]
     result = run(a.views, a.size)
     print(json.dumps(result, indent=1))
     if a.json:

@@ -231,6 +231,17 @@ def test_row_to_argv_generic():
     assert args.model is None and not args.explain
     with pytest.raises(Exception, match="is a flag"):
         B.row_to_argv({"technique": "carve", "no_light": "maybe"})
+    # --set columns are every row's defaults; a row's own value wins, an empty cell is none
+    jobs = B._rows_to_jobs([(1, "r1", {"technique": "mirror", "size": "", "zoom": "2"}),
+                            (2, "r2", {"technique": "torus", "size": "16"}),
+                            (3, "r3", "not a JSON object: ...")],
+                           {"size": "24", "zoom": "1.5", "output": "o{row}.png"})
+    args = [B.parse_job(j.argv) for j in jobs[:2]]
+    assert [(a.size, a.zoom, a.output) for a in args] == [((24, 24), 2.0, "o1.png"),
+                                                          ((16, 16), 1.5, "o2.png")]
+    assert jobs[2].error == "not a JSON object: ..." and jobs[2].where == "r3"
+    extra = B._rows_to_jobs([(1, "r1", {"technique": "carve", None: ["x"]})], {})
+    assert extra[0].error.startswith("more cells than columns: ['x']")
 
 
 def test_jobs_share_one_texture_upload_and_mesh_load(inputs, monkeypatch):

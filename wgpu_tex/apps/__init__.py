@@ -1,2 +1,2 @@
 """The applications built on the library: the command line (``cli``), the desktop viewer
-(``window`` + ``viewer_state``), turntables and exports."""
+(``window`` + ``viewer_state``), turntables, exports and batch rendering."""

@@ -116,8 +116,6 @@ def row_to_argv(row: dict) -> list[str]:
         raise BadInputError("no technique in this row")
     argv = [str(tech).strip()]
     for column, value in row.items():
-        if column is None:
-            raise BadInputError(f"more cells than columns: {value!r}")
         if column.strip() in ("technique", ""):
             continue
         argv += _values(column, value, actions.get(_option(column)))
@@ -135,7 +133,9 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
     spaced; ``{model}``, ``{technique}``, ``{view}``, ``{row}`` in ``output`` filled in."""
     from wgpu_tex.apps.options import triple
     from wgpu_tex.apps.turntable import turntable_rotations
-    row = {k: v for k, v in row.items() if k is not None}
+    if None in row:   # csv.DictReader's key for cells past the header's columns
+        raise BadInputError(f"more cells than columns: {row[None]!r} past the last column")
+    row = dict(row)
     views = row.pop("views", None)
     n = int(views) if views not in (None, "") else 0
     if n < 0:
@@ -171,7 +171,8 @@ def _rows_to_jobs(rows, defaults: dict) -> list[Job]:
             jobs.append(Job(row_no, [], where, row))
             continue
         try:
-            views = expand_views({**defaults, **row}, row_no)
+            given = {k: v for k, v in row.items() if v is not None and v != ""}
+            views = expand_views({**defaults, **given}, row_no)   # an empty cell: not given
             for i, r in enumerate(views):
                 jobs.append(Job(row_no, row_to_argv(r), where + (f" view {i}" if len(views) > 1 else "")))
         except (BadInputError, ValueError, TypeError) as exc:
