@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wgpu_tex.apps import export, outputs, turntable, window
+from wgpu_tex.apps import batch, export, outputs, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
                                    add_technique_options, check_output, object_from_args,
                                    positive_int, save, say, scene_from_args, seed_arg,
@@ -29,28 +29,12 @@ def cmd_render(args):
 
 
 def _render_and_save(args, scene, r):
-    """Render ``scene`` with the outputs the flags ask for; save the image (straight alpha
-    with --transparent) and every extra output; print the plan with --explain."""
-    from wgpu_tex.api import straight_alpha
-    from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT
-    # transparent: resolved in half floats, so straight alpha loses nothing on faint edges
-    got = r.render_outputs(scene, outputs.requested(args),
-                           HALF_FORMAT if args.transparent else COLOR_FORMAT)
-    plan = r.last_plan
-    img = got["color"]
-    if args.transparent:
-        img = straight_alpha(img, scene.background, np.uint8)
-    elif "coverage" in got:
-        img = img.copy()
-        img[..., 3] = 255
-    float_image = None
-    if args.float_image:
-        scene.msaa = 1
-        float_image = r.render_outputs(scene, ("color",), FLOAT_FORMAT)["color"]
-    save(args.output, img)   # first: a closed stdout must not lose the image
-    outputs.write(args, got, float_image)
+    """Render ``scene`` with the outputs the flags ask for and save them all; print the
+    plan with --explain (after the files: a closed stdout must not lose them)."""
+    rendered = outputs.render(args, scene, r)
+    outputs.save_all(args, rendered)
     if args.explain:
-        print(plan.explain())
+        print(rendered.plan.explain())
 
 
 def _parse_item(item: str):
@@ -204,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="list adapters and show the one selected")
     i.set_defaults(func=cmd_info)
 
-    for module in (export, turntable, window, benchmark):
+    for module in (export, turntable, window, benchmark, batch):
         module.add_commands(sub, add_common, add_technique_options)
     return p
 
@@ -218,9 +202,9 @@ def _set_verbosity(verbose: int, quiet: bool) -> None:
     if verbose:
         level = logging.DEBUG if verbose >= 2 else logging.INFO
         logging.basicConfig(level=level, format="%(name)s: %(levelname)s: %(message)s")
-        import wgpu  # noqa: F401  (wgpu installs its own logger class: import it first)
-        for name in ("wgpu", "wgpu_tex"):
-            logging.getLogger(name).setLevel(level)
+        from wgpu_tex.gpu.device import set_log_level
+        set_log_level(level)
+        logging.getLogger("wgpu_tex").setLevel(level)
 
 
 def main(argv=None) -> int:

@@ -10,6 +10,7 @@ image. Every file is written to a temporary name in its folder and renamed into 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,52 @@ def depth_png(depth: np.ndarray) -> tuple[np.ndarray, dict]:
     return q, {"near": near, "far": far, "empty": 65535,
                "depth": "near + value / 65534 * (far - near); linear eye-space depth along "
                         "the view axis"}
+
+
+@dataclass
+class Rendered:
+    """A render the flags asked for: the image to save (straight alpha with
+    --transparent), the renderer's outputs, the float image (--float), the plan."""
+
+    image: np.ndarray
+    got: dict
+    float_image: np.ndarray | None
+    plan: object
+
+
+def render(args, scene, r) -> Rendered:
+    """Render ``scene`` with ``r`` producing what the flags ask for (the CLI's render and
+    scene commands, and each batch job)."""
+    from wgpu_tex.api import straight_alpha
+    from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT
+    # transparent: resolved in half floats, so straight alpha loses nothing on faint edges
+    got = r.render_outputs(scene, requested(args),
+                           HALF_FORMAT if getattr(args, "transparent", False) else COLOR_FORMAT)
+    plan = r.last_plan
+    img = got["color"]
+    if getattr(args, "transparent", False):
+        img = straight_alpha(img, scene.background, np.uint8)
+    elif "coverage" in got:
+        img = img.copy()
+        img[..., 3] = 255
+    float_image = None
+    if getattr(args, "float_image", None):
+        scene.msaa = 1
+        float_image = r.render_outputs(scene, ("color",), FLOAT_FORMAT)["color"]
+    return Rendered(img, got, float_image, plan)
+
+
+def paths(args) -> list:
+    """Every file the flags name besides the image (for a batch's skip check)."""
+    return [getattr(args, d) for d in ARRAY_SUFFIXES if getattr(args, d, None)]
+
+
+def save_all(args, rendered: Rendered, save_image=None):
+    """Save the image (``save_image(path, img)``; default the CLI's) and every extra
+    output the flags name."""
+    from wgpu_tex.apps.options import save
+    (save_image or save)(args.output, rendered.image)
+    write(args, rendered.got, rendered.float_image)
 
 
 def write(args, got: dict, float_image=None):

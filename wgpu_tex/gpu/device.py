@@ -147,3 +147,11 @@ def versions() -> dict:
     except Exception:
         pass
     return out
+
+
+def set_log_level(level: int) -> None:
+    """wgpu's own log at ``level`` (a ``logging`` level; wgpu-native's messages follow
+    the "wgpu" logger). wgpu installs its logger class on import, so import it first."""
+    import logging
+    import wgpu  # noqa: F401
+    logging.getLogger("wgpu").setLevel(level)
