@@ -61,11 +61,12 @@ if [ ! -x .venv/bin/python ]; then
 fi
 
 stamp=.venv/.wgpu_tex-installed
-want="$(cat pyproject.toml | sha1sum | cut -d' ' -f1)"
+want="$(cat pyproject.toml constraints.txt | sha1sum | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   log "installing the package and its dependencies into .venv"
   .venv/bin/python -m pip install -q --upgrade pip >/dev/null 2>&1 || true
-  .venv/bin/python -m pip install -q -e ".[test]"
+  # constraints.txt: the exact versions CI tested (the package's own bounds are looser)
+  .venv/bin/python -m pip install -q -c constraints.txt -e ".[test]"
   echo "$want" > "$stamp"
 fi
 log "ready: $(.venv/bin/python -c 'import wgpu; print("wgpu", wgpu.__version__)')"

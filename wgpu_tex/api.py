@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
 
 import numpy as np
 
@@ -10,6 +11,21 @@ from wgpu_tex.scene.view import object_radius
 from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.scene import CameraSpec, Light, Scene, SceneObject
 from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D, texture_from_file, volume_from_file
+
+if TYPE_CHECKING:
+    import trimesh
+    from numpy.typing import ArrayLike, DTypeLike
+    from PIL import Image
+    from wgpu_tex.gpu.renderer import Renderer
+
+#: What ``model`` may be: a path, "builtin:NAME", a trimesh mesh or scene, a
+#: (vertices, faces) pair, a Mesh, or None (the technique's built-in model).
+ModelLike = Union[str, "os.PathLike[str]", "trimesh.Trimesh", "trimesh.Scene",
+                  "tuple[ArrayLike, ArrayLike]", Mesh, None]
+#: What ``texture`` may be: a path, an array, a PIL image, a Texture, or None.
+TextureLike = Union[str, "os.PathLike[str]", "ArrayLike", "Image.Image", Texture, None]
+Vec3 = Sequence[float]
+Size = Union[int, "tuple[int, int]"]
 
 BUILTIN_MODELS = ("knot", "sphere", "tetrahedron")
 
@@ -104,9 +120,11 @@ def _texture(tech, texture, volume_size=None) -> Texture | None:
     return Texture3D(data, label="array") if dim == "3d" else Texture2D(data, label="array")
 
 
-def make_object(technique: str, model=None, texture=None, *, volume_size=None,
-                rotate=(0.0, 0.0, 0.0), wrap=None, filter=None, border_color=None,
-                offset=(0.0, 0.0, 0.0), **options) -> SceneObject:
+def make_object(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
+                volume_size: Sequence[int] | None = None, rotate: Vec3 = (0.0, 0.0, 0.0),
+                wrap: str | None = None, filter: str | None = None,
+                border_color: Sequence[float] | None = None, offset: Vec3 = (0.0, 0.0, 0.0),
+                **options: Any) -> SceneObject:
     """One scene object for ``technique`` (carve, mirror, torus, or any registered).
 
     ``model``: a path (every mesh format trimesh reads; glTF/GLB and other scenes are
@@ -155,8 +173,11 @@ def _camera(camera) -> CameraSpec | None:
                         f"{type(camera).__name__}")
 
 
-def make_scene(objects, *, size=512, projection="perspective", fovy=40.0, zoom=1.0,
-               light=True, background=(0.1, 0.1, 0.12), msaa=4, camera=None) -> Scene:
+def make_scene(objects: Sequence[SceneObject], *, size: Size = 512,
+               projection: str = "perspective", fovy: float = 40.0, zoom: float = 1.0,
+               light: bool | Light | Mapping[str, Any] = True,
+               background: Sequence[float] = (0.1, 0.1, 0.12), msaa: int = 4,
+               camera: CameraSpec | Mapping[str, Any] | None = None) -> Scene:
     """A scene of ``objects``. ``light``: True/False (the default light on or off), a
     :class:`Light` or a dict of its fields; ``camera``: None (the course's camera: on +z,
     framing everything), a :class:`CameraSpec` or a dict of its fields."""
@@ -176,6 +197,13 @@ class RenderResult(dict):
             raise AttributeError(f"{name!r} was not requested; this result has "
                                  f"{', '.join(self)}") from None
 
+    def _repr_png_(self) -> bytes | None:
+        """Notebooks show the colour output inline (when it was requested)."""
+        if "color" not in self:
+            return None
+        from wgpu_tex.display import png_bytes
+        return png_bytes(self["color"])
+
 
 def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
     """A colour image rendered with coverage in its alpha, over ``background``, as straight
@@ -191,10 +219,14 @@ def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
     return np.round(out * 255).astype(np.uint8) if dtype == np.uint8 else out.astype(dtype)
 
 
-def render(technique: str, model=None, texture=None, *, size=512, projection="perspective",
-           fovy=40.0, zoom=1.0, light=True, background=(0.1, 0.1, 0.12), msaa=None,
-           camera=None, outputs=None, dtype=np.uint8, transparent=False, renderer=None,
-           **object_options):
+def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
+           size: Size = 512, projection: str = "perspective", fovy: float = 40.0,
+           zoom: float = 1.0, light: bool | Light | Mapping[str, Any] = True,
+           background: Sequence[float] = (0.1, 0.1, 0.12), msaa: int | None = None,
+           camera: CameraSpec | Mapping[str, Any] | None = None,
+           outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
+           transparent: bool = False, renderer: Renderer | None = None,
+           **object_options: Any) -> np.ndarray | RenderResult:
     """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
 
     ``model``: a path (.t or any mesh format trimesh reads), a trimesh Trimesh or Scene,

@@ -1,6 +1,7 @@
 """The desktop viewer: ``wgpu-tex view`` and ``wgpu-tex course``.
 
-A rendercanvas window (glfw by default, Qt on request) on the GPU ``device.get_gpu()``
+A rendercanvas window (glfw by default, Qt on request; a notebook widget through the
+jupyter backend, from ``wgpu_tex.view``) on the GPU ``device.get_gpu()``
 selects, drawn by the same :class:`Renderer` as offscreen renders: the canvas texture is
 the resolve (or colour) target, the MSAA colour and depth textures are ours, sized to the
 canvas and remade on resize. Keys and pointer events go to :mod:`viewer_state`, which owns
@@ -58,6 +59,13 @@ def _canvas_classes(backend: str):
             raise BadInputError(f"the Qt backend needs one of {', '.join(QT_LIBS)}: "
                                 "pip install pyside6, or use --backend glfw")
         from rendercanvas.qt import RenderCanvas, loop
+        return RenderCanvas, loop
+    if backend == "jupyter":   # a notebook widget (wgpu_tex.view): drawn to a bitmap, no display
+        try:
+            from rendercanvas.jupyter import RenderCanvas, loop
+        except ImportError as exc:
+            raise BadInputError(f"the jupyter backend needs jupyter_rfb ({exc}): "
+                                "pip install 'wgpu-tex[notebook]'") from None
         return RenderCanvas, loop
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise BadInputError("no display (DISPLAY and WAYLAND_DISPLAY are unset); the viewer needs "

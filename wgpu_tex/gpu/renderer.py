@@ -22,6 +22,7 @@ import functools
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -36,6 +37,10 @@ from wgpu_tex.gpu.timers import PassTimer
 from wgpu_tex.gpu.uploads import upload
 from wgpu_tex.scene.view import FrameView, frame_view
 from wgpu_tex.techniques import ATTRIBUTE_FORMATS
+
+if TYPE_CHECKING:
+    import wgpu
+    from wgpu_tex.scene import Scene
 
 COLOR_FORMAT = "rgba8unorm"
 FLOAT_FORMAT = "rgba32float"   # render(scene, FLOAT_FORMAT): unclamped output, NaN/Inf visible
@@ -399,7 +404,7 @@ class Renderer:
         return executor.execute(self, plan, scene, view, external)
 
     @_gpu_faults
-    def render(self, scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
+    def render(self, scene: Scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
         """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
         ``color_format=FLOAT_FORMAT`` (msaa 1 only): float32, the shaders' unclamped output."""
         if color_format not in PIXEL or (color_format not in MSAA_FORMATS and scene.msaa != 1):
@@ -412,7 +417,8 @@ class Renderer:
                    "normal": "normals"}   # each output's host image in the graph
 
     @_gpu_faults
-    def render_outputs(self, scene, outputs=("color",), color_format: str = COLOR_FORMAT) -> dict:
+    def render_outputs(self, scene: Scene, outputs: Sequence[str] = ("color",),
+                       color_format: str = COLOR_FORMAT) -> dict[str, np.ndarray]:
         """Render ``scene`` offscreen producing only ``outputs`` (any of color, coverage,
         depth, normal); returns {name: array}: color (H, W, 4) uint8 (float32 with
         FLOAT_FORMAT; its alpha is the coverage when coverage is asked for), coverage
@@ -434,7 +440,8 @@ class Renderer:
         return {name: got[self.HOST_IMAGES[name]] for name in wanted}
 
     @_gpu_faults
-    def render_to(self, scene, color_view, color_format: str) -> Plan:
+    def render_to(self, scene: Scene, color_view: wgpu.GPUTextureView,
+                  color_format: str) -> Plan:
         """Render ``scene`` into ``color_view`` (a window's current texture, of
         ``color_format``); nothing is read back. Returns the plan it ran."""
         self._frame(scene, Output(color_format, readback=False), {"color": color_view})

@@ -21,10 +21,10 @@ class Light:
     ``shininess`` is the specular exponent, >= 0. Checked when made: a zero or non-finite
     direction, negative or non-finite terms are refused, naming the field."""
 
-    direction: tuple = (0.3, 1.0, 0.6)
-    ambient: float | tuple = 0.25
-    diffuse: float | tuple = 0.65
-    specular: float | tuple = 0.35
+    direction: tuple[float, float, float] = (0.3, 1.0, 0.6)
+    ambient: float | tuple[float, float, float] = 0.25
+    diffuse: float | tuple[float, float, float] = 0.65
+    specular: float | tuple[float, float, float] = 0.35
     shininess: float = 32.0
     enabled: bool = True
 
@@ -86,8 +86,9 @@ class CameraSpec:
     camera's frame: the light direction is given in it, and a mirror's environment stays
     fixed to the camera (the course's convention)."""
 
-    view: tuple | None = None
-    look_at: tuple | None = None
+    view: tuple[float, float] | None = None
+    look_at: tuple[tuple[float, float, float], tuple[float, float, float],
+                   tuple[float, float, float]] | None = None
     distance: float | None = None
     radius: float | None = None
 

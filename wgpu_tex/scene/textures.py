@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ class Texture:
     data: np.ndarray
     filter: str = "linear"
     wrap: str = "repeat"
-    border_color: tuple = (0.0, 0.0, 0.0)
+    border_color: tuple[float, ...] = (0.0, 0.0, 0.0)
     mipmaps: bool = False
     label: str = "texture"
     anisotropy: int = 1        # sampler max_anisotropy (1..16); only with filter "linear"
@@ -85,7 +86,7 @@ class Texture:
         self.filter = mode
         return self
 
-    def set_wrap(self, mode: str, border_color=None) -> "Texture":
+    def set_wrap(self, mode: str, border_color: tuple[float, ...] | None = None) -> "Texture":
         if mode not in WRAPS:
             raise BadInputError(f"wrap must be one of {', '.join(WRAPS)}, not {mode!r}")
         if border_color is not None:
@@ -167,7 +168,7 @@ class Texture:
         return out
 
 
-def Texture2D(data, **kw) -> Texture:
+def Texture2D(data: np.ndarray, **kw: Any) -> Texture:
     """A 2D texture from a uint8 (H, W, 3|4) array (row 0 = top). Mipmapped by default."""
     kw.setdefault("mipmaps", True)
     if np.asarray(data).ndim != 3:
@@ -175,7 +176,7 @@ def Texture2D(data, **kw) -> Texture:
     return Texture(data, **kw)
 
 
-def Texture3D(data, **kw) -> Texture:
+def Texture3D(data: np.ndarray, **kw: Any) -> Texture:
     """A 3D texture from a uint8 (Z, Y, X, 3|4) array (x fastest, as the raw format).
     Mipmapped by default (box-filtered 2x2x2; measured: less error when minified)."""
     if np.asarray(data).ndim != 4:
