@@ -544,3 +544,29 @@ def test_window_fps_benchmark_runs_and_the_window_draws_the_offscreen_picture(xv
     for tech, r in data["techniques"].items():
         assert r["frames"] > 0 and r["fps"] == pytest.approx(r["frames"] / r["seconds"]), (tech, r)
         assert r["window_vs_offscreen_max"] <= 1, (tech, r)
+
+
+@pytest.mark.gpu
+def test_turntable_mp4_has_its_frames_size_and_duration(renderer, tmp_path):
+    """The ``video`` extra's MP4, read back with imageio: 12 frames of 64x48 lasting 1.5 s,
+    each closest to the render it encodes (H.264 is lossy); written atomically."""
+    if not os.environ.get("CI"):
+        pytest.importorskip("imageio_ffmpeg")
+    import imageio.v2 as iio2
+    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.apps.turntable import render_turntable, write_animation
+    scene = make_scene([make_object("torus", rotate=(60, 0, 0))], size=(64, 48), msaa=1)
+    images = render_turntable(scene, renderer, 12, progress=False)
+    out = tmp_path / "turn.mp4"
+    write_animation(out, images, seconds=1.5)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["turn.mp4"]   # no temporary left
+    with iio2.get_reader(out, format="FFMPEG") as rd:
+        meta = rd.get_meta_data()
+        frames = [np.asarray(f) for f in rd]
+    assert meta["codec"] == "h264" and meta["size"] == (64, 48)
+    assert meta["fps"] == 8.0 and abs(meta["duration"] - 1.5) < 1e-6
+    assert len(frames) == 12 and all(f.shape == (48, 64, 3) for f in frames)
+    err = np.array([[np.abs(f.astype(int) - im.astype(int)).mean() for im in images]
+                    for f in frames])
+    assert (err.argmin(axis=1) == np.arange(12)).all(), np.round(err, 1)
+    assert err.diagonal().max() < 4.0, err.diagonal()

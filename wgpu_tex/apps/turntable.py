@@ -63,20 +63,26 @@ def check_output(path, seconds: float) -> str:
 
 
 def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
-    """Write ``images`` as a looping GIF or an MP4 lasting ``seconds``."""
+    """Write ``images`` as a looping GIF or an MP4 (H.264, yuv420p) lasting ``seconds``,
+    atomically (a temporary file in the same folder, keeping the suffix that tells
+    pillow / ffmpeg the container, renamed once whole)."""
     import imageio.v3 as iio
+    from wgpu_tex.apps.outputs import _atomic
     kind = check_output(path, seconds)
-    path = Path(path)
     fps = len(images) / seconds
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if kind == "gif":
-        iio.imwrite(path, np.stack(images), plugin="pillow", extension=".gif",
-                    duration=1000.0 / fps, loop=0)
-    else:
+
+    def write(tmp):
+        if kind == "gif":
+            iio.imwrite(tmp, np.stack(images), plugin="pillow", extension=".gif",
+                        duration=1000.0 / fps, loop=0)
+            return
         import imageio.v2 as iio2
-        with iio2.get_writer(path, fps=fps, codec="libx264", quality=8, macro_block_size=8) as w:
+        with iio2.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
+                             macro_block_size=8, pixelformat="yuv420p") as w:
             for img in images:
                 w.append_data(img)
+
+    _atomic(Path(path), write)
 
 
 def cmd_turntable(args):
