@@ -1,5 +1,6 @@
 """The shaders travel with the package: a built wheel contains wgsl/ and renders from a
 temporary install; the source checkout (editable install) finds the top-level wgsl/."""
+import json
 import os
 import subprocess
 import sys
@@ -35,15 +36,22 @@ def test_editable_install_imports_the_checkout_and_finds_wgsl():
     assert out[1] == str(ROOT / "wgsl") and int(out[2]) > 10
 
 
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    """The package built as a wheel (hatchling, from the test extra)."""
+    dist = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
+                    "-q", "-w", str(dist), str(ROOT)], check=True, timeout=300)
+    return next(dist.glob("wgpu_tex-*.whl"))
+
+
 @pytest.mark.gpu
 @pytest.mark.slow
-def test_wheel_contains_shaders_and_renders(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation",
-                    "-q", "-w", str(tmp_path / "dist"), str(ROOT)], check=True, timeout=300)
-    wheel = next((tmp_path / "dist").glob("wgpu_tex-*.whl"))
+def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
     names = zipfile.ZipFile(wheel).namelist()
     for shader in (ROOT / "wgsl").glob("*.wgsl"):
         assert f"wgpu_tex/wgsl/{shader.name}" in names
+    assert "wgpu_tex/py.typed" in names          # type hints are part of the API
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, timeout=300)
@@ -56,3 +64,61 @@ def test_wheel_contains_shaders_and_renders(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
                          capture_output=True, text=True, timeout=300).stdout
     assert out.startswith("ok " + str(target))
+
+
+def _requirement_names(requirements) -> set:
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+    return {canonicalize_name(Requirement(r).name) for r in requirements}
+
+
+def test_constraints_pin_versions_the_declared_bounds_allow():
+    """constraints.txt (what CI installs) pins every dependency and test-extra package to
+    one exact version inside the range pyproject.toml declares."""
+    tomllib = pytest.importorskip("tomllib")   # Python 3.11+
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    pins = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, _, version = line.partition("==")
+            assert version, f"constraints.txt: {line!r} is not NAME==VERSION"
+            pins[canonicalize_name(name)] = version.strip()
+    extras = project["optional-dependencies"]
+    for spec in project["dependencies"] + extras["test"]:
+        req = Requirement(spec)
+        name = canonicalize_name(req.name)
+        assert name in pins, f"constraints.txt does not pin {req.name}"
+        assert req.specifier.contains(pins[name]), f"{req.name}=={pins[name]} outside {spec}"
+    for name in ("wgpu", "rendercanvas"):   # 0.x APIs change between minor versions
+        spec = next(s for s in project["dependencies"] if s.startswith(name))
+        assert "<" in spec, f"{spec}: no upper bound"
+    assert {"window", "qt", "video", "notebook", "bench", "test"} <= set(extras)
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_wheel_in_a_clean_venv_runs_the_documented_commands(wheel, tmp_path, monkeypatch):
+    """The wheel installed with only its declared dependencies (at CI's versions, from the
+    package index or pip's cache) into a new virtual environment runs every README
+    command that needs no window, in an empty folder, without the checkout on the path."""
+    from test_readme import run_examples
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    py = venv / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                    "-c", str(ROOT / "constraints.txt"), str(wheel)], check=True, timeout=600)
+    listed = subprocess.run([str(py), "-m", "pip", "list", "--format=json"], check=True,
+                            capture_output=True, text=True, timeout=120).stdout
+    installed = _requirement_names(p["name"] for p in json.loads(listed))
+    for extra in ("glfw", "pytest", "matplotlib", "jupyter-rfb", "imageio-ffmpeg"):
+        assert extra not in installed, f"{extra} came with the wheel's own dependencies"
+    subprocess.run([str(py), "-m", "pip", "check"], check=True, timeout=120)
+    monkeypatch.delenv("PYTHONPATH", raising=False)
+    folder = tmp_path / "work"
+    folder.mkdir()
+    where = subprocess.run([str(py), "-c", "import wgpu_tex; print(wgpu_tex.__file__)"],
+                           cwd=folder, check=True, capture_output=True, text=True).stdout
+    assert where.startswith(str(venv)), where
+    assert run_examples(folder, venv) >= 12

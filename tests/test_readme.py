@@ -13,7 +13,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
-NOT_HERE = ("scripts/demo", "scripts/test", ".venv/bin/wgpu-tex view", ".venv/bin/wgpu-tex course")
+NOT_HERE = ("scripts/demo", "scripts/test", ".venv/bin/wgpu-tex view", ".venv/bin/wgpu-tex course",
+            ".venv/bin/pip install")   # the extras' install lines: tests/test_packaging.py
 
 
 def blocks(text: str):
@@ -48,22 +49,29 @@ def test_the_readme_has_examples_of_both_kinds():
     assert kinds.count("sh") >= 10 and kinds.count("python") >= 2
 
 
-@pytest.mark.gpu
-@pytest.mark.slow
-def test_every_readme_example_runs_as_written(tmp_path):
-    venv_bin = Path(sys.executable).parent
+def run_examples(folder: Path, venv: Path) -> int:
+    """Run every example (but ``NOT_HERE``) in README order in ``folder`` with the virtual
+    environment ``venv`` (linked as ``folder/.venv``, on PATH); asserts each succeeds and
+    that the files the examples name were made. Returns how many ran."""
+    venv_bin = venv / "bin"
     env = {**os.environ, "PATH": f"{venv_bin}{os.pathsep}{os.environ.get('PATH', '')}"}
-    (tmp_path / ".venv").symlink_to(venv_bin.parent)      # ".venv/bin/..." as in a checkout
+    (folder / ".venv").symlink_to(venv)      # ".venv/bin/..." as in a checkout
     ran = 0
     for kind, code in examples():
         if kind == "sh" and code.startswith(NOT_HERE):
             continue
-        argv = ["bash", "-c", code] if kind == "sh" else [sys.executable, "-c", code]
-        res = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True,
+        argv = ["bash", "-c", code] if kind == "sh" else [str(venv_bin / "python"), "-c", code]
+        res = subprocess.run(argv, cwd=folder, env=env, capture_output=True, text=True,
                              timeout=300)
         assert res.returncode == 0, f"README example failed:\n{code}\n{res.stderr[-2000:]}"
         ran += 1
-    assert ran >= 12
     for made in ("marble.rgb", "hills.ppm", "torus.ply", "knot.png", "carved.png",
                  "mirror.png", "torus.png", "orbit.png", "depth.npy", "normals.png"):
-        assert (tmp_path / made).stat().st_size > 0, made
+        assert (folder / made).stat().st_size > 0, made
+    return ran
+
+
+@pytest.mark.gpu
+@pytest.mark.slow
+def test_every_readme_example_runs_as_written(tmp_path):
+    assert run_examples(tmp_path, Path(sys.executable).parent.parent) >= 12
