@@ -122,3 +122,21 @@ def test_wheel_in_a_clean_venv_runs_the_documented_commands(wheel, tmp_path, mon
                            cwd=folder, check=True, capture_output=True, text=True).stdout
     assert where.startswith(str(venv)), where
     assert run_examples(folder, venv) >= 12
+
+
+def test_public_api_is_annotated():
+    """Every parameter and the return of the public entry points carries a type hint (the
+    wheel's py.typed promises them)."""
+    import inspect
+    import wgpu_tex
+    from wgpu_tex.gpu.renderer import Renderer
+    for fn in (wgpu_tex.render, wgpu_tex.make_object, wgpu_tex.make_scene, wgpu_tex.show,
+               wgpu_tex.view, Renderer.render, Renderer.render_outputs, Renderer.render_to):
+        sig = inspect.signature(fn)
+        bare = [n for n, p in sig.parameters.items()
+                if n != "self" and p.annotation is inspect.Parameter.empty]
+        assert not bare, f"{fn.__qualname__}: no type hint on {', '.join(bare)}"
+        if fn is not wgpu_tex.view:        # view returns a widget or None, by backend
+            assert sig.return_annotation is not inspect.Signature.empty, fn.__qualname__
+    for cls in (wgpu_tex.Mesh, wgpu_tex.Texture, wgpu_tex.CameraSpec, wgpu_tex.Light):
+        assert all(f.type not in ("tuple", tuple) for f in cls.__dataclass_fields__.values()), cls

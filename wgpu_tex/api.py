@@ -176,7 +176,7 @@ def _camera(camera) -> CameraSpec | None:
 def make_scene(objects: Sequence[SceneObject], *, size: Size = 512,
                projection: str = "perspective", fovy: float = 40.0, zoom: float = 1.0,
                light: bool | Light | Mapping[str, Any] = True,
-               background: Sequence[float] = (0.1, 0.1, 0.12), msaa: int = 4,
+               background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int = 4,
                camera: CameraSpec | Mapping[str, Any] | None = None) -> Scene:
     """A scene of ``objects``. ``light``: True/False (the default light on or off), a
     :class:`Light` or a dict of its fields; ``camera``: None (the course's camera: on +z,
@@ -222,7 +222,7 @@ def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
 def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
            size: Size = 512, projection: str = "perspective", fovy: float = 40.0,
            zoom: float = 1.0, light: bool | Light | Mapping[str, Any] = True,
-           background: Sequence[float] = (0.1, 0.1, 0.12), msaa: int | None = None,
+           background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int | None = None,
            camera: CameraSpec | Mapping[str, Any] | None = None,
            outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
            transparent: bool = False, renderer: Renderer | None = None,

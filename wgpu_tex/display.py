@@ -73,7 +73,7 @@ def show(img: Any) -> InlineImage:
 def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike = None, *,
          backend: str = "glfw", size: Size = 512, projection: str = "perspective",
          fovy: float = 40.0, zoom: float = 1.0, light: bool = True,
-         background: Sequence[float] = (0.1, 0.1, 0.12), msaa: int = 4,
+         background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int = 4,
          rotate: Sequence[float] = (0.0, 0.0, 0.0), speed: float = 45.0, run: bool = False,
          renderer: Renderer | None = None, **options: Any):
     """The viewer of ``wgpu-tex view``, from Python. ``backend="glfw"`` or ``"qt"``
@@ -104,5 +104,6 @@ def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike
         viewer.run()
         return None
     viewer.open()
-    viewer.canvas.viewer = viewer        # the state, renderer and scene behind the widget
-    return viewer.canvas
+    canvas: Any = viewer.canvas
+    canvas.viewer = viewer               # the state, renderer and scene behind the widget
+    return canvas

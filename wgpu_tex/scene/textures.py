@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -86,7 +86,7 @@ class Texture:
         self.filter = mode
         return self
 
-    def set_wrap(self, mode: str, border_color: tuple[float, ...] | None = None) -> "Texture":
+    def set_wrap(self, mode: str, border_color: Sequence[float] | None = None) -> "Texture":
         if mode not in WRAPS:
             raise BadInputError(f"wrap must be one of {', '.join(WRAPS)}, not {mode!r}")
         if border_color is not None:
