@@ -35,7 +35,7 @@ fn vs_main(@location(0) position: vec3f, @location(1) uv: vec2f) -> VOut {
 
 @fragment
 fn fs_main(in: VOut) -> @location(0) vec4f {
-    let tiles = object.params.x;
+    let tiles = object.params[0].x;
     return vec4f(textureSampleLevel(checker, checker_sampler, in.uv * tiles, 0.0).rgb, 1.0);
 }
 """

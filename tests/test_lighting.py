@@ -72,14 +72,14 @@ def test_lighting_space_keeps_the_dot_products_of_world_space(technique, project
 
 
 def wgsl_struct_bytes(name: str) -> int:
-    """Size of a common.wgsl struct made of mat4x4f and vec4f members (16-byte aligned, so
-    no padding), read from the WGSL source."""
+    """Size of a common.wgsl struct made of mat4x4f, vec4f and array<vec4f, N> members
+    (16-byte aligned, so no padding), read from the WGSL source."""
     src = (wgsl_dir() / "common.wgsl").read_text()
     body = re.search(r"struct " + name + r" \{(.*?)\};", src, re.S).group(1)
-    types = re.findall(r"^\s*\w+: (\w+),", body, re.M)
+    members = re.findall(r"^\s*\w+: (array<vec4f, (\d+)>|\w+),", body, re.M)
     sizes = {"mat4x4f": 64, "vec4f": 16}
-    assert types and set(types) <= set(sizes), types
-    return sum(sizes[t] for t in types)
+    assert members and all(n or t in sizes for t, n in members), members
+    return sum(16 * int(n) if n else sizes[t] for t, n in members)
 
 
 @pytest.mark.parametrize("technique", ["carve", "mirror", "torus"])
@@ -90,7 +90,7 @@ def test_uniform_bytes_match_the_wgsl_structs(technique, projection):
     light = Light()
     assert len(uniforms.frame_bytes(cam, light)) == wgsl_struct_bytes("Frame") == 144
     obj_bytes = uniforms.object_bytes(obj, techniques.get(technique), np.zeros(4), cam, light)
-    assert len(obj_bytes) == wgsl_struct_bytes("Object") == 192
+    assert len(obj_bytes) == wgsl_struct_bytes("Object") == 240
     frame = np.frombuffer(uniforms.frame_bytes(cam, light), np.float32)
     assert np.allclose(frame[:16].reshape(4, 4).T, cam.view_proj(), rtol=1e-6, atol=1e-6)
     eye = frame[16:20]

@@ -50,7 +50,7 @@ def test_rotation_rewrites_only_that_objects_uniform(gpu):
     after = dict(r.counters)
     assert not np.array_equal(img0, img1)
     assert after["uniform_writes"] == before["uniform_writes"] + 1
-    assert after["bytes_uploaded"] - before["bytes_uploaded"] == 2 * 64 + 4 * 16   # one Object struct (test_lighting reads its size from the WGSL)
+    assert after["bytes_uploaded"] - before["bytes_uploaded"] == 2 * 64 + 7 * 16   # one Object struct (test_lighting reads its size from the WGSL)
     assert after["compute_passes"] == before["compute_passes"]
     assert after["texture_uploads"] == before["texture_uploads"]
 

@@ -134,6 +134,8 @@ def make_object(technique: str, model=None, texture=None, *, volume_size=None,
         if wrap or border_color:
             tex.set_wrap(wrap or tex.wrap, border_color)
     params = tech.params_for(options, tex)
+    if tech.check_mesh and mesh is not None:
+        tech.check_mesh(params, mesh)
     return SceneObject(technique, mesh=mesh, texture=tex, rotation=tuple(rotate),
                        offset=tuple(offset), params=params)
 

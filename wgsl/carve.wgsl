@@ -35,3 +35,51 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
     return vec4f(phong(base, in.normal, in.tc), 1.0);
 }
+
+// -- cut planes (fs_cut; see wgpu_tex/techniques/carve.py for the method and why) --------
+// CUTS planes in texture-coordinate space, object.params[i]: xyz the unit normal, w the
+// offset; the removed side is dot(n, tc) > w. Front faces there are discarded; a back face
+// seen through the opening is shaded as the cap: walking from it toward the eye, the first
+// plane crossed is where the view ray enters the kept part, and the cap point is there:
+// the volume sampled at that point (the same tc as the uncut model's), lit with the plane's
+// normal. The fragment keeps the back face's own depth: a kept front face behind an opening
+// that lies outside the solid (a concave model) must still win the depth test.
+override CUTS: u32 = 0u;
+
+@fragment
+fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    for (var i = 0u; i < CUTS; i++) {
+        let plane = object.params[i];
+        if (dot(plane.xyz, in.tc) > plane.w) {
+            discard;
+        }
+    }
+    var pos = in.tc;
+    var normal = in.normal;
+    if (!front) {
+        // to_eye: toward the eye, scaled so that s = 1 is the eye (perspective); at
+        // infinity (ortho, w = 0) every s > 0 lies in front of it.
+        let eye = object.lit_eye;
+        let to_eye = eye.xyz - in.tc * eye.w;
+        var s_cap = select(3.0e38, 1.0, eye.w != 0.0);
+        var cap = CUTS;
+        for (var i = 0u; i < CUTS; i++) {
+            let plane = object.params[i];
+            let rate = dot(plane.xyz, to_eye);
+            if (rate > 0.0) {
+                let s = (plane.w - dot(plane.xyz, in.tc)) / rate;
+                if (s < s_cap) {
+                    s_cap = s;
+                    cap = i;
+                }
+            }
+        }
+        if (cap < CUTS) {
+            pos = in.tc + s_cap * to_eye;
+            normal = object.params[cap].xyz;
+        }
+    }
+    let tc = pos * texp.scale.xyz + texp.offset.xyz;
+    let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
+    return vec4f(phong(base, normal, pos), 1.0);
+}

@@ -16,7 +16,7 @@ struct Object {
     model: mat4x4f,       // rotation about the object's centre, then placement
     normal_mat: mat4x4f,  // rotation applied to normals
     unit_box: vec4f,      // the bounding box mapped uniformly into [0, 1]^3: p * w + xyz
-    params: vec4f,        // technique-specific
+    params: array<vec4f, 4>,  // technique-specific (up to 16 floats; unused ones are 0)
     // The camera and the light in the object's lighting space: the space of the uploaded
     // positions, or of the unit box (an object-space point scaled
     // uniformly and moved). Dot products of unit vectors are the same there as in the

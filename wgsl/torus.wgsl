@@ -15,7 +15,7 @@ override LOD_BIAS: f32 = 0.0;
 @group(1) @binding(2) var tile_sampler: sampler;
 
 // Lighting is evaluated in object space (the renderer supplies the eye and the light
-// there); object.params.x is the ring radius R.
+// there); object.params[0].x is the ring radius R.
 //
 // vs_main / fs_main (r < R, a ring torus): the normal is not interpolated but taken from
 // the shaded point itself, the unit vector from the nearest point of the ring circle
@@ -52,7 +52,7 @@ fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f) -> VertexOut {
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let q = in.pos.xy;
-    let ring = object.params.x * q * inverseSqrt(max(dot(q, q), 1e-30));
+    let ring = object.params[0].x * q * inverseSqrt(max(dot(q, q), 1e-30));
     let normal = vec3f(q - ring, in.pos.z);
     return vec4f(phong(textured(in.tc), normal, in.pos), 1.0);
 }

@@ -62,6 +62,7 @@ class ObjectState:
     buffers: dict = field(default_factory=dict)     # attribute name / "index" -> GPUBuffer
     index_count: int = 0
     unit_box: np.ndarray = field(default_factory=lambda: np.array([0, 0, 0, 1], np.float32))
+    box: tuple | None = None    # the uploaded mesh's (lo, hi), model units; None: generated
     uniform: UniformSlot = field(default_factory=UniformSlot)   # common.wgsl's Object
 
 
@@ -289,6 +290,7 @@ class Renderer:
             st.buffers["uv"] = self.buffer(prep.uvs, V)
         st.index_count = prep.triangles.size
         st.unit_box = np.array([*prep.box_offset, prep.box_scale], np.float32)
+        st.box = (prep.lo, prep.hi)
         st.geometry_key = key
         return True
 
@@ -317,6 +319,7 @@ class Renderer:
         self.counters["passes_encoded"] += 1
         st.index_count = dispatch.index_count
         st.unit_box = np.array([0, 0, 0, 1], np.float32)
+        st.box = None
         st.geometry_key = ("compute", dispatch.key)
 
     @_gpu_faults

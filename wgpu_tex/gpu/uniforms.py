@@ -57,11 +57,16 @@ def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None,
     return np.concatenate([eye_h, R.T @ light.unit_direction(), [0.0]])
 
 
-def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None) -> bytes:
+PARAM_FLOATS = 16   # Object.params: array<vec4f, 4>
+
+
+def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None, box=None) -> bytes:
     """Object: model (rotation about the centre, uniform scale, then the offset),
-    normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's),
-    lit_eye, lit_light. ``place``: the object's (rotation, offset, scale) in the GPU's
-    camera-aligned world (the view step's); None: its own rotation, offset and scale."""
+    normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's, up
+    to 16 floats, zero-padded), lit_eye, lit_light. ``place``: the object's (rotation,
+    offset, scale) in the GPU's camera-aligned world (the view step's); None: its own
+    rotation, offset and scale. ``box``: the uploaded geometry's model-unit bounding box
+    (lo, hi), for techniques whose params depend on it (None: unknown)."""
     if place is None:
         R, offset, scale = rotation_matrix(*obj.rotation), np.asarray(obj.offset, float), obj.scale
     else:
@@ -71,7 +76,11 @@ def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None) -> bytes:
     model[:3, 3] = offset
     nmat = np.eye(4)
     nmat[:3, :3] = R
-    return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(unit_box, float),
-                           np.asarray(tech.shader_params_for(obj.params), float),
+    params = np.zeros(PARAM_FLOATS)
+    given = np.asarray(tech.shader_params_for(obj.params, box), float).ravel()
+    if given.size > PARAM_FLOATS:
+        raise ValueError(f"{tech.name}: {given.size} shader params, at most {PARAM_FLOATS}")
+    params[:given.size] = given
+    return np.concatenate([model.T.ravel(), nmat.T.ravel(), np.asarray(unit_box, float), params,
                            lighting_space(tech, unit_box, obj, R, cam, light, offset, scale)]
                           ).astype(np.float32).tobytes()

@@ -4,7 +4,7 @@ A :class:`Technique` declares its WGSL file and entry points, the vertex attribu
 vertex stage takes (in location order), the texture it samples (:class:`TextureSlot`:
 dimension, and its built-in default with the function that makes it), whether Phong
 lighting applies and in which space, its override constants, how its parameters are
-validated and packed into ``Object.params``, the built-in model it draws when given none,
+validated and packed into ``Object.params`` (up to 16 floats), the built-in model it draws when given none,
 and, for generated geometry, a :class:`ComputeStage` (shader, storage outputs, and the hook
 that sizes the dispatch from the parameters, the device limits and the view).
 
@@ -78,8 +78,15 @@ class Technique:
     lighting_space: str = "object"
     # (vertex, fragment) entry points for an object's params; None: vs_main, fs_main
     entry_points: Callable[[dict], tuple[str, str]] | None = None
-    # Object.params (vec4) for an object's params; None: zeros
+    # Object.params (up to 16 floats, zero-padded) for an object's params; None: zeros.
+    # With box_params it is called as shader_params(params, box): box is the object's
+    # model-unit bounding box (lo, hi) as uploaded, or None for generated geometry.
     shader_params: Callable[[dict], tuple] | None = None
+    box_params: bool = False
+    # Override constants computed from the params (beside ``overrides``' choices); None: none
+    constants: Callable[[dict], dict] | None = None
+    # Called by make_object with (params, mesh) to check or warn about the pair; None: none
+    check_mesh: Callable[[dict, object], None] | None = None
     # The options this technique takes besides its overrides' (make_object keywords)
     options: tuple[str, ...] = ()
     # options -> validated params, given the object's texture (None: the default);
@@ -96,13 +103,17 @@ class Technique:
                 raise BadInputError(f"{self.name}: {param} must be one of "
                                     f"{', '.join(map(str, choices))}, not {choice!r}")
             out[const] = choices[choice]
+        if self.constants:
+            out.update(self.constants(params))
         return out
 
     def entry_points_for(self, params: dict) -> tuple[str, str]:
         return self.entry_points(params) if self.entry_points else ("vs_main", "fs_main")
 
-    def shader_params_for(self, params: dict) -> tuple:
-        return tuple(self.shader_params(params)) if self.shader_params else (0.0, 0.0, 0.0, 0.0)
+    def shader_params_for(self, params: dict, box=None) -> tuple:
+        if not self.shader_params:
+            return (0.0, 0.0, 0.0, 0.0)
+        return tuple(self.shader_params(params, box) if self.box_params else self.shader_params(params))
 
     def accepts(self, option: str) -> bool:
         return option in self.options or any(o[0] == option for o in self.overrides)

@@ -6,14 +6,128 @@ and clamped by default, since repeat wraps tc = 1.0 back to 0 and shows a seam a
 box's faces. ``lod_bias`` (default -0.75) sharpens the mip level of the mipmapped volume
 (bench/TIME_VS_ERROR.md has the measurements). Phong is evaluated in texture-coordinate
 space (the unit box), where tc is also the shaded point. The default volume is the
-procedural marble, 128^3."""
+procedural marble, 128^3.
+
+Cut planes (``cuts=[(nx, ny, nz, d), ...]``, up to four, in the model's own frame): the
+part where n.p > d is removed and the opening is closed by the cross-section, carved from
+the same volume at the same texture coordinates (those of the uncut model's box, so a cut
+never shifts the marble) and lit with the plane's normal.
+
+Method, and why: the fragment stage discards fragments on the removed side, and a back
+face seen through the opening is shaded as the cap -- the view ray meets the first plane
+on its way from that back face to the eye, and the volume is sampled there. It needs no
+CPU mesh boolean (a plane moves every frame at no cost: only Object.params change), no
+stencil pass or extra pipeline state in the engine, and one draw as before. For a closed
+mesh it is exact: the back face a ray reaches first behind the plane is the cap's pixel
+exactly when the plane point lies inside the solid. The cap keeps the back face's depth
+rather than writing the plane's (frag_depth): where the plane point lies outside a
+concave model (between a bunny's ear and its head), a kept front face behind it must win
+the depth test, and only the back face's own depth (behind that front face) lets it.
+Writing frag_depth would also turn early depth testing off. The price: the depth buffer
+holds the back face's depth under the cap (another object poking into the opening, and
+the aux z output, see that depth). Meshes that are not closed cannot be capped correctly
+(through a hole the inside shows as a cap): ``check_mesh`` warns with the boundary edge
+count, and the cut is still made. Pipelines: ``fs_cut`` with the override constant CUTS
+(the plane count); no cuts draws ``fs_main``, the uncut shader unchanged.
+"""
+import math
+import warnings
+
+import numpy as np
+
+from wgpu_tex.errors import BadInputError
 from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
+
+MAX_CUTS = 4   # Object.params holds four vec4f
 
 
 def marble():
     from wgpu_tex.scene.procedural import marble_volume
     from wgpu_tex.scene.textures import Texture3D
     return Texture3D(marble_volume(128, seed=0), wrap="clamp", label="marble (procedural)")
+
+
+def unit_plane(plane, where: str = "cut") -> tuple:
+    """(nx, ny, nz, d) scaled so that |n| = 1 (the same half-space n.p > d); refuses a
+    plane that is not four finite numbers or has a zero normal."""
+    try:
+        values = tuple(float(v) for v in plane)
+    except (TypeError, ValueError):
+        raise BadInputError(f"{where}: expected four numbers NX,NY,NZ,D, got {plane!r}") from None
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise BadInputError(f"{where}: expected four finite numbers NX,NY,NZ,D, got {plane!r}")
+    length = math.sqrt(sum(v * v for v in values[:3]))
+    if not length > 0.0 or not math.isfinite(length):
+        raise BadInputError(f"{where}: the normal (nx, ny, nz) must not be zero, got {plane!r}")
+    return tuple(v / length for v in values)
+
+
+def make_params(given: dict, texture=None) -> dict:
+    """The options, with ``cuts`` validated and made unit (left out when empty)."""
+    params = dict(given)
+    cuts = params.pop("cuts", None) or ()
+    if cuts:
+        cuts = tuple(cuts)
+        if len(cuts) > MAX_CUTS:
+            raise BadInputError(f"carve: at most {MAX_CUTS} cut planes, got {len(cuts)}")
+        params["cuts"] = tuple(unit_plane(c, f"cut {i + 1}") for i, c in enumerate(cuts))
+    return params
+
+
+def constants(params: dict) -> dict:
+    """CUTS: the plane count, only when there are planes (no cuts: the uncut pipeline)."""
+    cuts = params.get("cuts") or ()
+    return {"CUTS": len(cuts)} if cuts else {}
+
+
+def entry_points(params: dict) -> tuple:
+    return ("vs_main", "fs_cut") if params.get("cuts") else ("vs_main", "fs_main")
+
+
+def planes_in_unit_box(cuts, box) -> np.ndarray:
+    """The model-frame planes (unit n, d) in texture-coordinate space, tc = (p - lo) / E
+    with E the largest extent of the uncut box: n.p > d  <=>  n.tc > (d - n.lo) / E."""
+    cuts = np.asarray(cuts, float).reshape(-1, 4)
+    lo, hi = (np.asarray(b, float) for b in box)
+    extent = float(np.max(hi - lo))
+    out = cuts.copy()
+    out[:, 3] = (cuts[:, 3] - cuts[:, :3] @ lo) / extent
+    return out
+
+
+def shader_params(params: dict, box) -> tuple:
+    """Object.params of carve.wgsl: the cut planes in texture-coordinate space."""
+    cuts = params.get("cuts") or ()
+    if not cuts:
+        return (0.0,) * 4
+    if box is None:
+        raise BadInputError("carve: cut planes need the model's bounding box")
+    return tuple(planes_in_unit_box(cuts, box).ravel())
+
+
+def boundary_edges(triangles) -> int:
+    """How many undirected edges are used by one triangle only (0 for a closed mesh)."""
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return int(np.count_nonzero(counts == 1))
+
+
+def open_mesh_note(mesh) -> str | None:
+    """The warning for cutting ``mesh``, or None when it is closed."""
+    n = boundary_edges(mesh.triangles)
+    if not n:
+        return None
+    return (f"carve: mesh {mesh.name!r} is not closed ({n} boundary edge{'s' * (n != 1)}): "
+            "its cut cannot be capped correctly (the inside shows through the holes)")
+
+
+def check_mesh(params: dict, mesh) -> None:
+    """Warn (UserWarning) when a cut is asked of a mesh that is not closed."""
+    if params.get("cuts"):
+        note = open_mesh_note(mesh)
+        if note:
+            warnings.warn(note, stacklevel=3)
 
 
 TECHNIQUE = Technique(
@@ -25,5 +139,12 @@ TECHNIQUE = Technique(
     default_model="knot",
     overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -0.75),),
     lighting_space="unit_box",
+    entry_points=entry_points,
+    shader_params=shader_params,
+    box_params=True,
+    constants=constants,
+    options=("cuts",),
+    make_params=make_params,
+    check_mesh=check_mesh,
     summary="3D (solid) texture: the model looks carved from a block of marble",
 )
