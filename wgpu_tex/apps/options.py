@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io.images import IMAGE_SUFFIXES   # the suffixes save_image writes
@@ -233,11 +234,15 @@ def add_technique_options(p: argparse.ArgumentParser):
     g.add_argument("--tiles", default=None, metavar="U,V",
                    help="torus: texture repeats around the tube and the ring (default: keeps the "
                         "texture's aspect ratio)")
+    g.add_argument("--cut", type=numbers(4, "four comma-separated numbers NX,NY,NZ,D"),
+                   action="append", default=None, metavar="NX,NY,NZ,D",
+                   help="carve: remove the part where n.p > d (model frame) and cap the opening "
+                        "with the cross-section; repeatable, up to 4 (default: no cut)")
 
 
 # The technique options each technique reads (options for another are warned about).
 USED_BY = {"volume_size": ("carve",), "radii": ("torus",), "segments": ("torus",),
-           "tiles": ("torus",), "lookup": ("mirror",)}
+           "tiles": ("torus",), "lookup": ("mirror",), "cut": ("carve",)}
 
 
 def warn_unused(args, technique) -> list[str]:
@@ -262,10 +267,16 @@ def object_from_args(args, technique):
     from wgpu_tex.api import make_object
     warn_unused(args, technique)
     texture = {"carve": args.volume, "mirror": args.envmap, "torus": args.texture}[technique]
-    return make_object(technique, args.model, texture, volume_size=args.volume_size,
-                       rotate=args.rotate, wrap=args.wrap, filter=args.filter,
-                       border_color=args.border_color, lookup=args.lookup, radii=args.radii,
-                       segments=args.segments, tiles=args.tiles)
+    with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
+        warnings.simplefilter("always", UserWarning)
+        obj = make_object(technique, args.model, texture, volume_size=args.volume_size,
+                          rotate=args.rotate, wrap=args.wrap, filter=args.filter,
+                          border_color=args.border_color, lookup=args.lookup, radii=args.radii,
+                          segments=args.segments, tiles=args.tiles,
+                          cuts=getattr(args, "cut", None))
+    for w in caught:
+        print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
+    return obj
 
 
 def scene_from_args(args, objects):

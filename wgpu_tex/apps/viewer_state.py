@@ -20,6 +20,11 @@ ZOOM_STEP = 1.25        # + / -
 WHEEL_STEP = 1.1        # per wheel notch (100 units of rendercanvas' dy)
 ZOOM_RANGE = (0.05, 50.0)
 DEFAULT_SPEED = 45.0    # degrees per second about the y axis
+CUT_STEP = 0.05         # [ / ]: the cut plane moves by this fraction of the model's extent
+CUT_TURN = 10.0         # arrow keys: the cut plane turns by this many degrees
+# arrow key -> (view axis the cut plane's normal turns about, sign)
+CUT_TURN_KEYS = {"ArrowLeft": ((0, 1, 0), -1), "ArrowRight": ((0, 1, 0), 1),
+                 "ArrowUp": ((1, 0, 0), -1), "ArrowDown": ((1, 0, 0), 1)}
 
 # (keys, what they do), in the order the help lists them.
 KEY_HELP = (
@@ -36,6 +41,10 @@ KEY_HELP = (
     ("i", "lighting on / off"),
     ("p", "projection: perspective / ortho"),
     ("r", "reset rotation and zoom"),
+    ("c", "carve: cut on / off (the --cut planes, else one through the centre facing you)"),
+    ("[ / ]", "carve: move the cut plane back / forward along its normal (5% of the model)"),
+    ("arrows", "carve: turn the cut plane (10 degrees about the view's axes)"),
+    ("v", "carve: the next cut plane (with several --cut)"),
     ("F12", "save a screenshot (to $WGPU_TEX_SCREENSHOT_DIR or the current folder)"),
     ("? / h", "print this key map"),
     ("Esc / q", "quit"),
@@ -141,6 +150,12 @@ class ViewerState:
     drag: Trackball | None = None
     initial_rotation: np.ndarray | None = None
     initial_zoom: float | None = None
+    # carve's cut planes, (nx, ny, nz, d) with unit n in the model's frame; the keys move
+    # cuts[cut_index]; cut_box: the model's (lo, hi), set by apply()
+    cuts: list = field(default_factory=list)
+    cut_on: bool = False
+    cut_index: int = 0
+    cut_box: tuple | None = None
 
     def __post_init__(self):
         self.rotation = np.asarray(self.rotation, dtype=np.float64)
@@ -153,7 +168,7 @@ class ViewerState:
     def handle_key(self, key: str, modifiers=()) -> str | None:
         """Apply ``key`` (a rendercanvas key name). Returns what happened: a state change
         ('technique', 'zoom', 'speed', 'running', 'wrap', 'filter', 'lookup', 'light',
-        'projection', 'reset'), a request for the window ('help', 'screenshot', 'quit'), or
+        'projection', 'reset', 'cut'), a request for the window ('help', 'screenshot', 'quit'), or
         None for a key that does nothing."""
         if key in ("Escape",):
             return "quit"
@@ -162,6 +177,8 @@ class ViewerState:
         if key in (" ", "Space", "Spacebar"):
             self.running = not self.running
             return "running"
+        if key in CUT_TURN_KEYS:
+            return self.turn_cut(*CUT_TURN_KEYS[key])
         if len(key) != 1:
             return None
         k = key.lower()
@@ -205,7 +222,52 @@ class ViewerState:
             self.rotation = self.initial_rotation.copy()
             self.zoom = self.initial_zoom
             return "reset"
+        if k == "c":
+            return self.toggle_cut()
+        if k in ("[", "]"):
+            return self.move_cut(1.0 if k == "]" else -1.0)
+        if k == "v" and self.cut_on:
+            self.cut_index = (self.cut_index + 1) % len(self.cuts)
+            return "cut"
         return None
+
+    # cuts
+    def _box(self):
+        if self.cut_box is None:
+            return np.full(3, -1.0), np.full(3, 1.0)
+        return (np.asarray(b, dtype=np.float64) for b in self.cut_box)
+
+    def toggle_cut(self) -> str:
+        self.cut_on = not self.cut_on
+        if self.cut_on and not self.cuts:
+            lo, hi = self._box()
+            self.cuts = [(0.0, 0.0, 1.0, float((lo[2] + hi[2]) / 2))]
+        self.cut_index = min(self.cut_index, max(len(self.cuts) - 1, 0))
+        return "cut"
+
+    def move_cut(self, sign: float) -> str | None:
+        if not self.cut_on:
+            return None
+        lo, hi = self._box()
+        nx, ny, nz, d = self.cuts[self.cut_index]
+        self.cuts[self.cut_index] = (nx, ny, nz, d + sign * CUT_STEP * float(np.max(hi - lo)))
+        return "cut"
+
+    def turn_cut(self, axis, sign: float) -> str | None:
+        """Turn the current plane's normal about a view axis (the model's rotation taken
+        into account), pivoting on the plane's point nearest the box centre."""
+        if not self.cut_on:
+            return None
+        lo, hi = self._box()
+        centre = (lo + hi) / 2
+        plane = self.cuts[self.cut_index]
+        n, d = np.asarray(plane[:3], dtype=np.float64), float(plane[3])
+        pivot = centre - (n @ centre - d) * n
+        R = self.rotation
+        turned = R.T @ axis_angle_matrix(axis, sign * CUT_TURN) @ R @ n
+        turned /= np.linalg.norm(turned)
+        self.cuts[self.cut_index] = (*(float(v) for v in turned), float(turned @ pivot))
+        return "cut"
 
     def zoom_by(self, factor: float) -> str:
         self.zoom = float(np.clip(self.zoom * factor, *ZOOM_RANGE))
@@ -245,8 +307,16 @@ class ViewerState:
                   "running": "running" if self.running else "stopped",
                   "wrap": f"{t}: {self.wrap.get(t, '?')}", "filter": f"{t}: {self.filter.get(t, '?')}",
                   "lookup": self.lookup, "light": "on" if self.light else "off",
-                  "projection": self.projection, "reset": "rotation and zoom"}
+                  "projection": self.projection, "reset": "rotation and zoom",
+                  "cut": self._describe_cut()}
         return f"{what}: {values[what]}" if what in values else what
+
+    def _describe_cut(self) -> str:
+        if not self.cut_on:
+            return "off"
+        nx, ny, nz, d = self.cuts[self.cut_index]
+        return (f"plane {self.cut_index + 1} of {len(self.cuts)}: n ({nx:.3g}, {ny:.3g}, "
+                f"{nz:.3g}), d {d:.4g}")
 
     # into a scene
     def apply(self, scene, obj) -> None:
@@ -258,6 +328,13 @@ class ViewerState:
         obj.rotation = euler_xyz_degrees(self.rotation)
         if obj.technique == "mirror":
             obj.params["lookup"] = self.lookup
+        if obj.technique == "carve":
+            if self.cut_box is None and obj.mesh is not None:
+                from wgpu_tex.scene.geometry import bounding_box
+                self.cut_box = bounding_box(obj.mesh)
+            obj.params.pop("cuts", None)
+            if self.cut_on and self.cuts:
+                obj.params["cuts"] = tuple(tuple(float(v) for v in c) for c in self.cuts)
         tex = obj.texture
         if tex is not None:
             want_wrap = self.wrap.setdefault(obj.technique, tex.wrap)

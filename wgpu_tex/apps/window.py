@@ -92,6 +92,7 @@ class Viewer:
         self.canvas = None
         self.explain = explain
         self.explained: set = set()
+        self.noted: set = set()      # objects whose open-mesh cut was warned about
         self.max_fps, self.vsync = max_fps, vsync   # bench/window_fps.py lifts both
 
     def object(self, technique: str):
@@ -143,7 +144,19 @@ class Viewer:
             if what == "running":
                 self.last_time = time.perf_counter()
             self.out(self.state.describe(what))
+            if what == "cut":
+                self.note_open_mesh()
         self.canvas.request_draw()
+
+    def note_open_mesh(self):
+        """Once per model: say that an open mesh's cut cannot be capped correctly."""
+        from wgpu_tex.techniques.carve import open_mesh_note
+        obj = self.object("carve")
+        if self.state.cut_on and obj.mesh is not None and id(obj) not in self.noted:
+            self.noted.add(id(obj))
+            note = open_mesh_note(obj.mesh)
+            if note:
+                self.out(f"warning: {note}")
 
     def on_pointer(self, ev):
         t, x, y = ev["event_type"], ev.get("x", 0.0), ev.get("y", 0.0)
@@ -241,10 +254,12 @@ def _printer(text: str):
 def _state_for(args, technique: str):
     from wgpu_tex.scene.camera import rotation_matrix
     from wgpu_tex.apps.viewer_state import ViewerState
+    from wgpu_tex.techniques.carve import unit_plane
     return ViewerState(technique=technique, rotation=rotation_matrix(*args.rotate), zoom=args.zoom,
                        speed=args.speed, running=args.run,
                        lookup=getattr(args, "lookup", None) or "reflect", light=not args.no_light,
-                       projection=args.projection)
+                       projection=args.projection, cut_on=bool(getattr(args, "cut", None)),
+                       cuts=[unit_plane(c) for c in getattr(args, "cut", None) or ()])
 
 
 def _view_scene(args):

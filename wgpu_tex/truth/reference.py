@@ -2,7 +2,8 @@
 the GPU path's formulas, textures sampled with WebGPU's conventions.
 
 It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
-intersection, :class:`Box`), the Phong model of ``wgsl/common.wgsl`` and
+intersection, :class:`Box`; :class:`Clipped`, one of them cut by planes as carve's cuts),
+the Phong model of ``wgsl/common.wgsl`` and
 :func:`render_reference`, which renders a :class:`~wgpu_tex.scene.Scene`'s first object
 with k x k supersampling (box filter). Textures are sampled, and the mirror's sphere map
 looked up, by :mod:`wgpu_tex.truth.sampling` (``sample_2d``, ``sample_3d``, ``sample_texture``
@@ -67,7 +68,8 @@ class Box:
         h = np.asarray(self.half, dtype=np.float64)
         return -h, h.copy()
 
-    def intersect(self, o, d):
+    def crossings(self, o, d):
+        """(t_in, t_out) along rays o + t d (slabs); both inf where missed."""
         h = np.asarray(self.half, dtype=np.float64)
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / d
@@ -76,8 +78,13 @@ class Box:
         tb = np.where(np.isnan(tb), np.inf, tb)
         tn = np.max(np.minimum(ta, tb), axis=-1)
         tf = np.min(np.maximum(ta, tb), axis=-1)
+        miss = tn > tf
+        return np.where(miss, np.inf, tn), np.where(miss, np.inf, tf)
+
+    def intersect(self, o, d):
+        tn, tf = self.crossings(o, d)
         t = np.where(tn > 0, tn, tf)
-        return np.where((tn <= tf) & (t > 0), t, np.inf)
+        return np.where(np.isfinite(t) & (t > 0), t, np.inf)
 
     def normal(self, p):
         h = np.asarray(self.half, dtype=np.float64)
@@ -207,6 +214,54 @@ class Torus:
         return np.stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)], -1)
 
 
+# -- cut planes: a convex shape clipped by half-spaces --------------------------------------
+@dataclass(frozen=True)
+class Clipped:
+    """``base`` (a convex shape with ``crossings``: Sphere, Box) with the part where
+    n.p > d removed for each plane (nx, ny, nz, d), capped by the planes: carve's
+    ``cuts``. ``bbox`` is the uncut base's (texture coordinates never move with a cut)."""
+
+    base: object
+    planes: tuple
+
+    def bbox(self):
+        return self.base.bbox()
+
+    def _planes(self):
+        from wgpu_tex.techniques.carve import unit_plane
+        return np.array([unit_plane(pl) for pl in self.planes], dtype=np.float64).reshape(-1, 4)
+
+    def intersect(self, o, d):
+        """Nearest t > 0 on the clipped solid's surface (inf where missed)."""
+        t_in, t_out = self.base.crossings(o, d)
+        for nx, ny, nz, dist in self._planes():
+            n = np.array([nx, ny, nz])
+            rate, start = d @ n, o @ n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = (dist - start) / rate
+            t_out = np.where(rate > 0, np.minimum(t_out, s), t_out)
+            t_in = np.where(rate < 0, np.maximum(t_in, s), t_in)
+            t_in = np.where((rate == 0) & (start > dist), np.inf, t_in)
+        t = np.where(t_in > 0, t_in, t_out)
+        return np.where((t_in <= t_out) & np.isfinite(t) & (t > 0), t, np.inf)
+
+    def on_plane(self, p):
+        """Index (...) of the plane a surface point lies on (within 1e-9 of the base's
+        size), -1 for the base's own surface."""
+        lo, hi = self.base.bbox()
+        tol = 1e-9 * float(np.max(hi - lo))
+        which = np.full(p.shape[:-1], -1)
+        for i, (nx, ny, nz, dist) in enumerate(self._planes()):
+            which = np.where((which < 0) & (np.abs(p @ np.array([nx, ny, nz]) - dist) <= tol), i, which)
+        return which
+
+    def normal(self, p):
+        planes = self._planes()
+        which = self.on_plane(p)
+        n = self.base.normal(p)
+        return np.where((which >= 0)[..., None], planes[np.maximum(which, 0), :3], n)
+
+
 def _polyval(coeffs, x):
     """Horner per row: coeffs (N, k+1) highest first, x (N, m) -> (N, m)."""
     finite = np.isfinite(x)
@@ -223,6 +278,8 @@ def framing_radius(shape, technique: str = "carve") -> float:
     ``R + r`` for a torus, generated or meshed)."""
     if isinstance(shape, Torus):
         return shape.R + shape.r
+    if isinstance(shape, Clipped):       # the GPU draws the uncut mesh
+        return framing_radius(shape.base, technique)
     if isinstance(shape, Sphere):
         return float(shape.radius)
     lo, hi = shape.bbox()
