@@ -230,3 +230,35 @@ def test_cli_warns_about_an_open_mesh_and_still_cuts(tmp_path, capsys, renderer)
     err = capsys.readouterr().err
     assert "wgpu-tex: warning: carve: mesh" in err and "(4 boundary edges)" in err
     assert out.is_file()
+
+
+@pytest.mark.gpu
+def test_sphere_cap_is_a_disk_of_the_right_radius(renderer):
+    """An icosphere cut by z = 0.5, seen head-on (ortho): the cap is the disk of radius
+    sqrt(1 - 0.5^2) on screen, one colour (the ramp at tc.z = 0.75), as the reference's."""
+    from wgpu_tex.scene.procedural import icosphere
+    n = 16
+    ramp = np.zeros((n, n, n, 3), np.uint8)
+    ramp[..., 2] = np.round(np.linspace(0, 255, n))[:, None, None]     # blue grows with z
+    plane = (0.0, 0.0, 1.0, 0.5)
+    obj = make_object("carve", Mesh(*icosphere(5)), Texture3D(ramp, filter="linear"),
+                      cuts=[plane])
+    size = 128
+    scene = make_scene([obj], size=size, projection="ortho", light=False, msaa=1)
+    img = renderer.render(scene).astype(float)
+    lo, hi = obj.mesh.positions.min(axis=0), obj.mesh.positions.max(axis=0)
+    cap_blue = sample_clamp_linear(ramp, np.array([[0.5, 0.5, (0.5 - lo[2]) / np.max(hi - lo)]]))[0, 2]
+    cap = np.abs(img[..., 2] - cap_blue) <= 1.0
+    from wgpu_tex.truth.reference import Sphere
+    shape = Clipped(Sphere(1.0), (plane,))
+    ref = render_reference(scene, shape, texture=obj.texture)
+    o, _ = ref.camera.ray(np.array([1.0]), np.array([0.0]))
+    pixels_per_unit = (size / 2) / abs(o[0, 0] - ref.camera.ray(np.array([0.0]), np.array([0.0]))[0][0, 0])
+    radius = np.sqrt(cap.sum() / np.pi) / pixels_per_unit
+    assert cap.sum() > 2000 and abs(radius - np.sqrt(0.75)) < 0.01, radius
+    yy, xx = np.mgrid[0:size, 0:size]
+    r_pix = np.hypot(xx + 0.5 - size / 2, yy + 0.5 - size / 2) / pixels_per_unit
+    assert cap[r_pix < np.sqrt(0.75) - 0.02].all() and not cap[r_pix > np.sqrt(0.75) + 0.02].any()
+    hits = trace(shape, ref.camera, *pixel_ndc(size, size))
+    ref_cap = hits.hit & (shape.on_plane(hits.p_obj) == 0)
+    assert (cap != ref_cap).sum() < 2 * np.pi * np.sqrt(0.75) * pixels_per_unit * 0.5
