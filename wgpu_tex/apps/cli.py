@@ -1,5 +1,5 @@
 """The ``wgpu-tex`` command line: render, demo, make-volume, make-probe, export-torus,
-info, explain. Bad input ends with a one-line message and exit status 2, GPU trouble with
+export-cut, info, explain. Bad input ends with a one-line message and exit status 2, GPU trouble with
 status 3; never a traceback."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wgpu_tex.apps import export, outputs, turntable, window
+from wgpu_tex.apps import export, export_cut, outputs, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
                                    add_technique_options, check_output, object_from_args,
                                    positive_int, save, say, scene_from_args, seed_arg,
@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="list adapters and show the one selected")
     i.set_defaults(func=cmd_info)
 
-    for module in (export, turntable, window, benchmark):
+    for module in (export, export_cut, turntable, window, benchmark):
         module.add_commands(sub, add_common, add_technique_options)
     return p
 
