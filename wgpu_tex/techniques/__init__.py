@@ -3,9 +3,10 @@
 A :class:`Technique` declares its WGSL file and entry points, the vertex attributes its
 vertex stage takes (in location order), the texture it samples (:class:`TextureSlot`:
 dimension, and its built-in default with the function that makes it), whether Phong
-lighting applies and in which space, its override constants, how its parameters are
-validated and packed into ``Object.params`` (up to 16 floats), the built-in model it draws when given none,
-and, for generated geometry, a :class:`ComputeStage` (shader, storage outputs, and the hook
+lighting applies and in which space, its override constants (chosen or computed), how its
+parameters are validated and packed into ``Object.params`` (up to 16 floats), a check of
+the mesh it is given, the built-in model it draws when given none, and, for generated
+geometry, a :class:`ComputeStage` (shader, storage outputs, and the hook
 that sizes the dispatch from the parameters, the device limits and the view).
 
 The engine (``wgpu_tex.graph``, ``wgpu_tex.gpu``) reads only these fields and never names
