@@ -48,12 +48,14 @@ def _image_log(request):
     if not _IMAGE_LOG:
         yield
         return
+    import functools
     import hashlib
     import json
     from wgpu_tex.gpu.renderer import Renderer
     original = Renderer.render_outputs      # render() and the CLI come through here
     count = [0]
 
+    @functools.wraps(original)
     def logged(self, *args, **kwargs):
         got = original(self, *args, **kwargs)
         img = got.get("color")
