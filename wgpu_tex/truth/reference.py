@@ -2,7 +2,9 @@
 the GPU path's formulas, textures sampled with WebGPU's conventions.
 
 It owns the analytic shapes (:class:`Sphere`, :class:`Torus` with its quartic ray
-intersection, :class:`Box`), the Phong model of ``wgsl/common.wgsl`` and
+intersection, :class:`Box`), triangle meshes as the GPU draws them (:class:`MeshShape`:
+candidate hits from trimesh's ray interface, each re-intersected in float64, the normal
+interpolated from the vertex normals with the hit's barycentrics), the Phong model of ``wgsl/common.wgsl`` and
 :func:`render_reference`, which renders a :class:`~wgpu_tex.scene.Scene`'s first object
 with k x k supersampling (box filter). Textures are sampled, and the mirror's sphere map
 looked up, by :mod:`wgpu_tex.truth.sampling` (``sample_2d``, ``sample_3d``, ``sample_texture``
@@ -18,7 +20,7 @@ truth a mipmapped GPU texture approximates. Error metrics live in :mod:`wgpu_tex
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -207,6 +209,201 @@ class Torus:
         return np.stack([np.cos(psi) * np.cos(phi), np.cos(psi) * np.sin(phi), np.sin(psi)], -1)
 
 
+@dataclass(frozen=True, eq=False)
+class MeshShape:
+    """A triangle mesh as the renderer uploads it (:func:`~wgpu_tex.scene.geometry.prepared`:
+    the float32 positions about the bounding-box centre, in model units; outward-oriented
+    triangles; the unit vertex normals), ray cast in float64.
+
+    Candidate hits come from trimesh on the mesh mapped into ray space, where the rays
+    of one camera are parallel to an axis so their box queries are thin: the
+    perspective map (x/z, y/z, 1/z) about the rays' common point (the eye), a rotation
+    for parallel (orthographic) rays. With embreex installed, its ray interface
+    (``mesh.ray.intersects_id``); otherwise trimesh's triangle tree (rtree) queried once
+    per bundle of neighbouring rays (:func:`_bundled_candidates`; rays with no common
+    point or direction go through trimesh's numpy ray interface). Every candidate is re-intersected in float64 in object space
+    (Moller-Trumbore on its triangle) and the nearest hit with t > 0 kept. The normal is
+    ``b0 n0 + b1 n1 + b2 n2`` with the hit's barycentrics, which is what the GPU's
+    perspective-correct interpolation gives at that point (the shaders normalise it)."""
+
+    vertices: np.ndarray        # float64 (V, 3)
+    triangles: np.ndarray       # int64 (T, 3)
+    normals: np.ndarray         # float64 (V, 3)
+    radius: float               # the renderer's framing radius (model units)
+    lo: np.ndarray              # bounding box of the referenced vertices, about the centre
+    hi: np.ndarray
+    _cache: dict = field(default_factory=dict, repr=False)
+    CHUNK = 1 << 20                                       # candidate pairs per step
+
+    @classmethod
+    def from_mesh(cls, mesh) -> "MeshShape":
+        from wgpu_tex.scene.geometry import prepared
+        prep = prepared(mesh)
+        v = prep.positions_rel.astype(np.float64) * prep.unit
+        tris = prep.triangles.astype(np.int64)
+        used = v[np.unique(tris)]
+        return cls(v, tris, prep.normals.astype(np.float64), float(prep.radius),
+                   used.min(axis=0), used.max(axis=0))
+
+    def bbox(self):
+        return self.lo.copy(), self.hi.copy()
+
+    def intersect(self, o, d):
+        return self.surface(o, d)[0]
+
+    def normal(self, p):
+        raise BadInputError("a mesh's normal depends on the triangle hit: use surface()")
+
+    def surface(self, o, d):
+        """(t, n): the nearest t > 0 along unit rays o + t d (inf: missed) and the
+        interpolated, unnormalised vertex normal there (0 where missed)."""
+        o = np.asarray(o, dtype=np.float64)
+        d = np.broadcast_to(np.asarray(d, dtype=np.float64), o.shape)
+        shape = o.shape[:-1]
+        o, d = o.reshape(-1, 3), d.reshape(-1, 3)
+        t = np.full(len(o), np.inf)
+        best = np.zeros((len(o), 3))                      # triangle, b1, b2 of the nearest
+        tri, ray = self._candidates(o, d)
+        for c in range(0, tri.size, self.CHUNK):          # bounded memory per step
+            ct, cr = tri[c:c + self.CHUNK], ray[c:c + self.CHUNK]
+            tc, b1, b2 = _moller_trumbore(o[cr], d[cr], *(self.vertices[self.triangles[ct, k]]
+                                                           for k in range(3)))
+            ok = np.isfinite(tc)
+            ct, cr, tc, b1, b2 = ct[ok], cr[ok], tc[ok], b1[ok], b2[ok]
+            order = np.lexsort((tc, cr))
+            first = order[np.r_[True, cr[order][1:] != cr[order][:-1]]] if order.size else order
+            nearer = tc[first] < t[cr[first]]
+            first = first[nearer]
+            t[cr[first]] = tc[first]
+            best[cr[first]] = np.column_stack([ct[first], b1[first], b2[first]])
+        n = np.zeros((len(o), 3))
+        hit = np.isfinite(t)
+        if hit.any():
+            nv = self.normals[self.triangles[best[hit, 0].astype(np.int64)]]
+            b1, b2 = best[hit, 1:2], best[hit, 2:3]
+            n[hit] = (1.0 - b1 - b2) * nv[:, 0] + b1 * nv[:, 1] + b2 * nv[:, 2]
+        return t.reshape(shape), n.reshape(shape + (3,))
+
+    def _candidates(self, o, d):
+        """(triangle, ray) index pairs that may hit, from trimesh in ray space (the
+        mapped mesh, with its search tree, is kept for the next call with the same
+        camera: the sub-samples of one reference)."""
+        import trimesh
+        space = _ray_space(o, d, self.vertices)
+        if space is None:                      # no common point or direction: as they are
+            key, verts, ro, rd = None, self.vertices, o, d
+        else:
+            key, verts, to_rays = space
+            ro, rd = to_rays(o, d)
+        cache = self._cache
+        if cache.get("key") != key or key is None:
+            cache.clear()
+            cache["key"] = key
+            cache["mesh"] = trimesh.Trimesh(verts, self.triangles, process=False, validate=False)
+        mesh = cache["mesh"]
+        if space is None or trimesh.ray.has_embree:
+            tri, ray = mesh.ray.intersects_id(ro, rd, multiple_hits=True)
+            return np.asarray(tri, np.int64), np.asarray(ray, np.int64)
+        return _bundled_candidates(mesh.triangles_tree, ro[:, :2])
+
+
+def _bundled_candidates(tree, xy, per_cell: int = 4):
+    """The numpy fallback's broad phase for rays along -z through the points ``xy``: the
+    rays are binned into square cells of about ``per_cell`` rays (neighbouring
+    sub-samples), the triangle tree (trimesh's rtree of the triangles' boxes) is queried
+    once per cell with the cell's box, and every triangle found is a candidate for every
+    ray in that cell: all the rays' own box queries would find, in 1/per_cell the calls."""
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    span = np.maximum(hi - lo, 1e-300)
+    cells = max(1, int(np.sqrt(len(xy) / per_cell)))
+    ij = np.minimum(((xy - lo) / span * cells).astype(np.int64), cells - 1)
+    cell = ij[:, 0] * cells + ij[:, 1]
+    order = np.argsort(cell, kind="stable")
+    starts = np.r_[0, np.nonzero(np.diff(cell[order]))[0] + 1]
+    ends = np.r_[starts[1:], len(order)]
+    (zlo, zhi) = tree.bounds[2], tree.bounds[5]
+    tris, rays = [], []
+    pad = 1e-9 * float(np.max(np.abs(xy))) + 1e-300
+    for s, e in zip(starts, ends):
+        members = order[s:e]
+        box_lo, box_hi = xy[members].min(axis=0) - pad, xy[members].max(axis=0) + pad
+        found = np.fromiter(tree.intersection((box_lo[0], box_lo[1], zlo, box_hi[0], box_hi[1], zhi)),
+                            np.int64)
+        if found.size:
+            tris.append(np.repeat(found, len(members)))
+            rays.append(np.tile(members, found.size))
+    if not tris:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(tris), np.concatenate(rays)
+
+
+def _basis(w):
+    w = w / np.linalg.norm(w)
+    a = np.array([1.0, 0.0, 0.0]) if abs(w[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(w, a)
+    u /= np.linalg.norm(u)
+    return u, np.cross(w, u), w
+
+
+def _down_z(n: int) -> np.ndarray:
+    return np.tile([0.0, 0.0, -1.0], (n, 1))
+
+
+def _ray_space(o, d, verts):
+    """(key, vertices', rays') mapping the rays to lines along -z, or None when they share
+    neither a point nor a direction (or a vertex lies behind their common point).
+    Parallel rays: a rotation. Rays through one point (the eye): the projective map
+    (x/z, y/z, 1/z) about it, z along their mean direction, which keeps triangles planar.
+    ``rays'(o, d)`` maps the rays; ``key`` identifies the map (rounded)."""
+    u, v, w = _basis(d.mean(axis=0))
+    if np.allclose(d, d[0], rtol=0, atol=1e-12):
+        rot = np.stack([u, v, -w])
+        q = verts @ rot.T
+        start = q[:, 2].max() + 1.0
+
+        def ortho(o, d):
+            p = o @ rot.T
+            return np.column_stack([p[:, :2], np.full(len(p), start)]), _down_z(len(p))
+        return ("ortho", *np.round(rot.ravel(), 12)), q, ortho
+    # the point nearest all the lines: sum (I - d d^T) x = sum (I - d d^T) o
+    m = len(d) * np.eye(3) - d.T @ d
+    rhs = o.sum(axis=0) - d.T @ np.einsum("ij,ij->i", d, o)
+    eye = np.linalg.lstsq(m, rhs, rcond=None)[0]
+    rel = o - eye
+    off = rel - np.einsum("ij,ij->i", rel, d)[:, None] * d
+    if np.max(np.linalg.norm(off, axis=1)) > 1e-9 * max(1.0, float(np.abs(rel).max())):
+        return None
+    q = verts - eye
+    z = q @ w
+    if np.any(z <= 0) or np.any(d @ w <= 0):
+        return None
+    pv = np.column_stack([(q @ u) / z, (q @ v) / z, 1.0 / z])
+    start = pv[:, 2].max() + 1.0
+
+    def persp(o, d):
+        dz = d @ w
+        return np.column_stack([(d @ u) / dz, (d @ v) / dz, np.full(len(d), start)]), _down_z(len(d))
+    return ("persp", *np.round(np.r_[eye, u, v, w], 12)), pv, persp
+
+
+def _moller_trumbore(o, d, a, b, c, eps: float = 1e-9):
+    """float64 ray-triangle intersection per row: (t, b1, b2), t inf where the ray misses
+    the triangle (barycentrics within ``eps`` of the edges count: no cracks between
+    neighbours) or the hit is not in front (t <= 0)."""
+    e1, e2 = b - a, c - a
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-300
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+    s = o - a
+    b1 = np.einsum("ij,ij->i", s, pv) * inv
+    qv = np.cross(s, e1)
+    b2 = np.einsum("ij,ij->i", d, qv) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hit = ok & (b1 >= -eps) & (b2 >= -eps) & (b1 + b2 <= 1 + eps) & (t > 0)
+    return np.where(hit, t, np.inf), np.clip(b1, 0.0, 1.0), np.clip(b2, 0.0, 1.0)
+
+
 def _polyval(coeffs, x):
     """Horner per row: coeffs (N, k+1) highest first, x (N, m) -> (N, m)."""
     finite = np.isfinite(x)
@@ -225,6 +422,8 @@ def framing_radius(shape, technique: str = "carve") -> float:
         return shape.R + shape.r
     if isinstance(shape, Sphere):
         return float(shape.radius)
+    if isinstance(shape, MeshShape):
+        return shape.radius
     lo, hi = shape.bbox()
     return float(np.linalg.norm(hi - lo)) / 2
 
@@ -259,11 +458,15 @@ def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.
     off = np.asarray(offset, dtype=np.float64)
     o, d = cam.ray(ndc_x, ndc_y)
     o_obj, d_obj = (o - off) @ R, d @ R          # R^T applied to row vectors
-    t = shape.intersect(o_obj, d_obj)
+    if hasattr(shape, "surface"):                # a mesh: the normal of the triangle hit
+        t, n_obj = shape.surface(o_obj, d_obj)
+    else:
+        t = shape.intersect(o_obj, d_obj)
     hit = np.isfinite(t)
     tt = np.where(hit, t, 0.0)[..., None]
     p_obj = o_obj + tt * d_obj
-    n_obj = np.where(hit[..., None], shape.normal(np.where(hit[..., None], p_obj, 1.0)), 0.0)
+    if not hasattr(shape, "surface"):
+        n_obj = np.where(hit[..., None], shape.normal(np.where(hit[..., None], p_obj, 1.0)), 0.0)
     return Hits(hit, t, o, d, p_obj @ R.T + off, p_obj, n_obj @ R.T, n_obj)
 
 
@@ -313,11 +516,14 @@ def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params
 @dataclass
 class ReferenceImage:
     """rgb: float64 (H, W, 3) in [0, 1] over the background; coverage: (H, W) fraction of
-    sub-samples that hit the shape (0 or 1 without supersampling)."""
+    sub-samples that hit the shape (0 or 1 without supersampling); depth_span: (H, W)
+    largest minus smallest hit distance among a pixel's sub-samples (0 where fewer than
+    two hit): large at occlusion edges inside the outline."""
 
     rgb: np.ndarray
     coverage: np.ndarray
     camera: Camera
+    depth_span: np.ndarray | None = None
 
     @property
     def mask(self) -> np.ndarray:
@@ -333,8 +539,8 @@ def subpixel_ndc(width: int, height: int, a: int, b: int, k: int):
 
 
 def render_reference(scene, shape=None, samples: int = 1, texture=None) -> ReferenceImage:
-    """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (for the
-    torus technique None means the object's own radii): samples x samples rays per
+    """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (None: the
+    object's own radii for the torus technique, its mesh as a :class:`MeshShape` otherwise): samples x samples rays per
     pixel, box filtered; each sample clipped to [0, 1] as the unorm target does.
     ``texture`` overrides the object's (default: its texture or the technique's built-in
     one)."""
@@ -343,9 +549,12 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
     obj = scene.objects[0]
     tech = techniques.get(obj.technique)
     if shape is None:
-        if obj.technique != "torus":
-            raise BadInputError(f"the reference needs an analytic shape for {obj.technique}")
-        shape = Torus(*torus_technique.radii(obj.params))
+        if obj.technique == "torus":
+            shape = Torus(*torus_technique.radii(obj.params))
+        elif obj.mesh is not None:
+            shape = MeshShape.from_mesh(obj.mesh)
+        else:
+            raise BadInputError(f"the reference needs a shape for {obj.technique}")
     tex = texture or obj.texture or default_texture(tech.texture.default)
     k = int(samples)
     if k < 1:
@@ -355,6 +564,7 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
     bg = np.asarray(scene.background, dtype=np.float64)
     acc = np.zeros((h, w, 3))
     cov = np.zeros((h, w))
+    t_lo, t_hi = np.full((h, w), np.inf), np.full((h, w), -np.inf)
     for b in range(k):
         for a in range(k):
             hits = trace(shape, cam, *subpixel_ndc(w, h, a, b, k), obj.rotation, obj.offset)
@@ -364,4 +574,7 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
                 col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params)
             acc += col
             cov += hits.hit
-    return ReferenceImage(acc / (k * k), cov / (k * k), cam)
+            t_lo = np.where(hits.hit, np.minimum(t_lo, hits.t), t_lo)
+            t_hi = np.where(hits.hit, np.maximum(t_hi, hits.t), t_hi)
+    span = np.where(np.isfinite(t_lo), t_hi - t_lo, 0.0)
+    return ReferenceImage(acc / (k * k), cov / (k * k), cam, span)
