@@ -96,7 +96,7 @@ def test_auto_segments_grow_with_image_size_and_zoom():
     assert sizes[-1][0] > sizes[0][0] and sizes[-1][1] > sizes[0][1]
     zooms = [auto_for(128, zoom=z) for z in (0.5, 1.0, 2.0)]
     assert zooms[0][1] < zooms[1][1] < zooms[2][1]
-    assert auto_for(128) == (40, 80)          # the benchmark's default case (128 px)
+    assert auto_for(128) == (24, 48)          # the benchmark's default case (128 px, 0.25 px)
 
 
 def test_explicit_segments_ignore_the_camera_and_auto_is_the_default():
@@ -161,8 +161,8 @@ def edge_shift(gpu_coverage, ref_coverage) -> float:
 
 @pytest.mark.gpu
 def test_auto_silhouette_error_is_within_the_target(renderer):
-    # measured at 128 px, MSAA 4 (4x4 reference coverage): auto 40x80 shifts the outline
-    # 0.041 px on average, 12x24 0.33 px, 128x256 0.002 px
+    # measured at 128 px, MSAA 4 (4x4 reference coverage): auto 24x48 (0.25 px target)
+    # shifts the outline 0.090 px on average, 12x24 0.33 px, 128x256 0.002 px
     white = Texture(np.full((4, 4, 3), 255, np.uint8), mipmaps=False)
     shifts = {}
     for seg in (None, (12, 24), (128, 256)):
@@ -176,5 +176,5 @@ def test_auto_silhouette_error_is_within_the_target(renderer):
         shifts[seg] = edge_shift(cov, ref)
     t = torus.AUTO_TARGET_PX
     assert 0 < shifts[None] <= 2 / 3 * t, shifts          # an inscribed polygon: 2/3 s on average
-    assert shifts[(12, 24)] > 2 * t, shifts                # the measure sees a coarse grid
+    assert shifts[(12, 24)] > t, shifts                    # the measure sees a coarse grid
     assert abs(shifts[(128, 256)]) < 0.2 * t, shifts       # and nearly nothing for a fine one

@@ -147,7 +147,8 @@ def test_torus_entry_points_follow_the_shape():
     assert t.entry_points_for({"radii": (1.0, 0.4)}) == ("vs_main", "fs_main")
     assert t.entry_points_for({"radii": (0.5, 0.7)}) == ("vs_spindle", "fs_spindle")
     assert t.entry_points_for({"radii": (1.0, 1.0)}) == ("vs_spindle", "fs_spindle")
-    assert t.shader_params_for({"radii": (1.5, 0.2)}) == (1.5, 0.2, 0.0, 0.0)
+    # (R, r, U, V): the tile counts let the fragment stage continue uv from exact angles
+    assert t.shader_params_for({"radii": (1.5, 0.2)}) == (1.5, 0.2, 2.0, 30.0)
 
 
 @pytest.mark.gpu

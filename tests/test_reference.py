@@ -529,15 +529,41 @@ def test_gpu_torus_matches_reference_with_a_smooth_tile(renderer):
 
 @pytest.mark.gpu
 def test_gpu_torus_default_quality(renderer):
-    # default torus (automatic segments: 40x80 here, brick tiled 2x10, mipmapped, LOD bias
-    # -1, MSAA 4): RMS 3.06, max 37 measured at 128 px (8.44 / 70 with the former 48x96 and
-    # bias 0: a trilinear tap blurs about twice the pixel footprint). The rest is the
-    # filter kernel against the reference's box; 2x2 supersampling reaches 1.39
-    # (bench/TIME_VS_ERROR.md).
+    # default torus (automatic segments at 0.25 px: 24x48 here, brick tiled 2x10 with
+    # Lanczos-2 mip levels, two taps along the footprint at LOD bias -1, the shaded point
+    # moved onto the true surface, MSAA 4): RMS 1.60 measured at 128 px (3.06 with one
+    # hardware tap, box mips, the flat triangle's uv and 40x80; bench/TIME_VS_ERROR.md).
     obj = make_object("torus", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, None)
-    assert c["rms"] < 3.5, c
+    assert c["rms"] < 1.8, c
     assert c["silhouette_mismatches"] <= 4, c
+
+
+def torus_errors(renderer, variants: dict) -> dict:
+    """Interior RMS of default tori (128 px, MSAA 4) with ``variants`` {name: params}
+    against one 4x4 reference (the truth does not depend on these knobs)."""
+    scene = make_scene([make_object("torus", rotate=(30, 40, 10))], size=128)
+    ref = render_reference(scene, None, samples=4)
+    out = {}
+    for name, params in variants.items():
+        obj = make_object("torus", rotate=(30, 40, 10))
+        obj.params.update(params)
+        out[name] = compare(renderer.render(make_scene([obj], size=128)), ref.rgb, ref.coverage)["rms"]
+    return out
+
+
+@pytest.mark.gpu
+def test_gpu_torus_on_surface_and_footprint_taps(renderer):
+    # measured at 128 px: on the surface, 24x48 1.60 and 128x256 1.57; on the flat
+    # triangles 24x48 3.28; one hardware tap 2.79, four taps 1.52
+    err = torus_errors(renderer, {
+        "on 24": {"segments": (24, 48)}, "on 128": {"segments": (128, 256)},
+        "off 24": {"segments": (24, 48), "on_surface": False},
+        "taps 0": {"taps": 0}, "taps 2": {}, "taps 4": {"taps": 4}})
+    assert abs(err["on 24"] - err["on 128"]) < 0.1, err      # the interior is free of the grid
+    assert err["off 24"] > err["on 24"] + 0.3, err
+    assert err["taps 2"] < 0.7 * err["taps 0"] and err["taps 4"] < err["taps 2"], err
+    assert err["taps 2"] < 2.0, err
 
 
 # -- texture filter options (the knobs bench/time_vs_error.py sweeps) -----------------------------
@@ -593,11 +619,11 @@ def test_gpu_filter_options_change_the_error_as_measured(renderer):
     # carve marble without mipmaps 3.68, with 3D mipmaps and the default bias 2.46
     from wgpu_tex.techniques import default_texture
     brick = default_texture("brick")
-    iso = make_object("torus", rotate=(30, 40, 10))
-    iso.params["lod_bias"] = 0.0
+    iso = make_object("torus", texture=Texture2D(brick.data, wrap="repeat"), rotate=(30, 40, 10))
     aniso = make_object("torus", texture=Texture2D(brick.data, wrap="repeat", anisotropy=4),
                         rotate=(30, 40, 10))
-    aniso.params["lod_bias"] = 0.0
+    for o in (iso, aniso):
+        o.params.update(lod_bias=0.0, taps=0)      # one hardware tap each, box mip levels
     e_iso = gpu_vs_reference(renderer, iso, None)["rms"]
     e_aniso = gpu_vs_reference(renderer, aniso, None)["rms"]
     assert e_aniso < 0.8 * e_iso, (e_iso, e_aniso)
@@ -611,3 +637,41 @@ def test_gpu_filter_options_change_the_error_as_measured(renderer):
     e_flat = gpu_vs_reference(renderer, flat, Sphere(1.0), zoom=far)["rms"]
     e_mip = gpu_vs_reference(renderer, mipped, Sphere(1.0), zoom=far)["rms"]
     assert e_mip < 0.8 * e_flat, (e_flat, e_mip)
+
+
+@pytest.mark.parametrize("name", ["lanczos2", "lanczos3", "kaiser"])
+def test_filtered_mip_chain_sizes_constants_mean_and_wrap(name):
+    from wgpu_tex.scene.textures import filtered_mip_chain, mip_chain
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (32, 16, 4)).astype(np.uint8)
+    levels = filtered_mip_chain(img, name, "repeat")
+    assert [lv.shape for lv in levels] == [lv.shape for lv in mip_chain(img)]
+    assert all(lv.dtype == np.uint8 for lv in levels)
+    assert abs(float(levels[1].astype(float).mean()) - float(img.astype(float).mean())) < 0.5
+    flat = np.full((16, 16, 4), 77, np.uint8)
+    assert all((lv == 77).all() for lv in filtered_mip_chain(flat, name, "clamp"))
+    # repeat: shifting the texture by 2 texels shifts level 1 by 1 (a periodic filter)
+    rolled = filtered_mip_chain(np.roll(img, 2, axis=1), name, "repeat")[1]
+    assert np.array_equal(rolled, np.roll(levels[1], 1, axis=1))
+    # less aliasing than the box: a 3-texel-period line pattern, above level 1's Nyquist
+    # rate, must vanish there; the box keeps an aliased beat (std 47 against 14 / 4.7 / 4.7)
+    x = np.arange(96)
+    lines = (((x % 3) == 0) * 200 + 20).astype(np.uint8)
+    lines = np.ascontiguousarray(np.broadcast_to(lines[None, :, None], (8, 96, 4)))
+    ours = filtered_mip_chain(lines, name, "repeat")[1].astype(float)
+    box = mip_chain(lines)[1].astype(float)
+    assert ours.std() < 0.35 * box.std()
+
+
+def test_texture_mip_filter_option_box_is_the_mip_chain():
+    from wgpu_tex.scene.textures import mip_chain
+    from wgpu_tex.errors import BadInputError
+    img = np.random.default_rng(1).integers(0, 256, (8, 8, 3)).astype(np.uint8)
+    tex = Texture2D(img)
+    texels = tex.texels()
+    assert all(np.array_equal(a, b) for a, b in zip(tex.mip_levels(texels), mip_chain(texels)))
+    assert len(Texture2D(img, mipmaps=False).mip_levels(texels)) == 1
+    assert not np.array_equal(Texture2D(img, mip_filter="lanczos2").mip_levels(texels)[1],
+                              mip_chain(texels)[1])
+    with pytest.raises(BadInputError, match="mip_filter"):
+        Texture2D(img, mip_filter="bicubic")

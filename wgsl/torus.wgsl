@@ -10,16 +10,30 @@
 // pixel best). No effect without mipmaps.
 override LOD_BIAS: f32 = 0.0;
 
+// The technique's defaults (techniques/torus.py) are TAPS 2, ON_SURFACE 1, LOD_BIAS -1.
+// TAPS: 0 = one hardware tap (textureSampleBias). n >= 1: a software anisotropic filter,
+// n trilinear taps spread along the major axis of the pixel's footprint in texel space
+// (from the screen derivatives of tc), each from the level of the footprint's width
+// max(minor, major / n), plus LOD_BIAS.
+override TAPS: u32 = 0u;
+
+// ON_SURFACE (ring torus): 1 moves the shaded point from the flat triangle onto the true
+// surface along the view ray (one Newton step on the distance function, error of the
+// order of the chord sagitta squared) and samples the texture at that point's exact
+// (psi, phi); the footprint still comes from the interpolated tc (smooth derivatives).
+override ON_SURFACE: u32 = 0u;
+
 @group(1) @binding(0) var<uniform> texp: TexParams;
 @group(1) @binding(1) var tile: texture_2d<f32>;
 @group(1) @binding(2) var tile_sampler: sampler;
 
 // Lighting is evaluated in object space (the renderer supplies the eye and the light
-// there); object.params.x is the ring radius R.
+// there); object.params is (R, r, U, V): the radii and the tile counts.
 //
 // vs_main / fs_main (r < R, a ring torus): the normal is not interpolated but taken from
 // the shaded point itself, the unit vector from the nearest point of the ring circle
-// (radius R about the z axis), as the formula's normal; two varyings instead of three.
+// (radius R about the z axis), as the formula's normal (one varying fewer than the normal;
+// the grid's uv is passed instead, for ON_SURFACE).
 // vs_spindle / fs_spindle (r >= R): a point inside the self-intersection lies on tubes
 // about more than one ring point, so the generated per-vertex normals are interpolated.
 
@@ -31,13 +45,42 @@ fn tex_coord(uv: vec2f) -> vec2f {
 }
 
 fn textured(tc: vec2f) -> vec3f {
-    return textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
+    return textured_at(tc, tc);
+}
+
+// The texture at `tc`, filtered over the pixel footprint of `ftc` (the same coordinate
+// or a smoother one: its screen derivatives set the footprint).
+fn textured_at(tc: vec2f, ftc: vec2f) -> vec3f {
+    let gx = dpdx(ftc);
+    let gy = dpdy(ftc);
+    if (TAPS == 0u) {
+        return textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
+    }
+    let dims = vec2f(textureDimensions(tile, 0));
+    let tx = gx * dims;
+    let ty = gy * dims;
+    let lx = dot(tx, tx);
+    let ly = dot(ty, ty);
+    let major = select(gy, gx, lx >= ly);
+    let lmaj2 = max(max(lx, ly), 1e-20);
+    let area = abs(tx.x * ty.y - tx.y * ty.x);
+    let minor2 = area * area / lmaj2;
+    let n = f32(TAPS);
+    let width2 = max(minor2, lmaj2 / (n * n));
+    let lod = 0.5 * log2(max(width2, 1e-20)) + LOD_BIAS;
+    var acc = vec3f(0.0);
+    for (var i = 0u; i < TAPS; i++) {
+        let off = (f32(i) + 0.5) / n - 0.5;
+        acc += textureSampleLevel(tile, tile_sampler, tc + major * off, lod).rgb;
+    }
+    return acc / n;
 }
 
 struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) tc: vec2f,       // tex_coord(uv)
     @location(1) pos: vec3f,      // object space
+    @location(2) uv: vec2f,       // ON_SURFACE 1: the grid's uv (tiles * angles / 2 pi)
 };
 
 @vertex
@@ -46,15 +89,47 @@ fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f) -> VertexOut {
     out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
     out.tc = tex_coord(uv);
     out.pos = position;
+    out.uv = uv;
     return out;
+}
+
+const TAU: f32 = 6.283185307179586;
+
+// The point where the view ray through `pos` (inside the tube, on a chord) meets the
+// surface: pos + t d with t = -f / (n . d), f the signed distance, n its gradient.
+fn onto_surface(pos: vec3f) -> vec3f {
+    let d = -toward_eye(object.lit_eye, pos, object.lit_light.xyz);
+    let rho = length(pos.xy);
+    let w = vec2f(rho - object.params.x, pos.z);
+    let lw = max(length(w), 1e-30);
+    let f = lw - object.params.y;
+    let n = vec3f(pos.xy * (w.x / (lw * max(rho, 1e-30))), w.y / lw);
+    let nd = dot(n, d);
+    let t = select(0.0, -f / nd, nd < -0.05);
+    return pos + t * d;
+}
+
+// tc at the exact angles of `p`, continued from the interpolated `tc` (no seam jump).
+fn exact_tc(p: vec3f, tc: vec2f, uv: vec2f) -> vec2f {
+    let ang = vec2f(atan2(p.z, length(p.xy) - object.params.x), atan2(p.y, p.x));
+    let tiles = object.params.zw;
+    var delta = tiles * ang / TAU - uv;
+    delta = delta - tiles * round(delta / tiles);
+    return tc + delta * texp.scale.xy;
 }
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
-    let q = in.pos.xy;
+    var pos = in.pos;
+    var tc = in.tc;
+    if (ON_SURFACE == 1u) {
+        pos = onto_surface(in.pos);
+        tc = exact_tc(pos, in.tc, in.uv);
+    }
+    let q = pos.xy;
     let ring = object.params.x * q * inverseSqrt(max(dot(q, q), 1e-30));
-    let normal = vec3f(q - ring, in.pos.z);
-    return vec4f(phong(textured(in.tc), normal, in.pos), 1.0);
+    let normal = vec3f(q - ring, pos.z);
+    return vec4f(phong(textured_at(tc, in.tc), normal, pos), 1.0);
 }
 
 struct SpindleOut {

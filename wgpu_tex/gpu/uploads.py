@@ -3,7 +3,7 @@ chain, built on the CPU) written into a new GPU texture."""
 from __future__ import annotations
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.scene.textures import Texture, mip_chain
+from wgpu_tex.scene.textures import Texture
 
 
 def upload(device, tex: Texture, limits: dict | None = None):
@@ -21,7 +21,7 @@ def upload(device, tex: Texture, limits: dict | None = None):
     if max(w, h, d) > limit:
         raise BadInputError(f"texture {tex.label!r} is {w}x{h}x{d}, over this device's "
                             f"{dim} limit of {limit} texels per side")
-    levels = mip_chain(texels) if tex.uses_mipmaps() else [texels]
+    levels = tex.mip_levels(texels)
     gtex = device.create_texture(
         label=tex.label, size=(w, h, d), dimension=dim, format="rgba8unorm",
         mip_level_count=len(levels),

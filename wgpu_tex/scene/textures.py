@@ -4,7 +4,8 @@ Mirrors the course framework in Python terms: build from an array or a file, the
 ``.linear()/.nearest()``, ``.repeat()/.clamp()/.mirror()/.border(rgb)``. The plain-data part
 (what to sample and how) is separate from its upload, which is ``wgpu_tex.gpu.uploads``'s.
 
-Mipmaps (2D and 3D, box-filtered) and anisotropic filtering (``anisotropy`` > 1, linear
+Mipmaps (2D and 3D; box-filtered by default, ``mip_filter`` picks a windowed-sinc kernel:
+:func:`filtered_mip_chain`) and anisotropic filtering (``anisotropy`` > 1, linear
 filtering only, as WebGPU requires all three sampler filters linear for it) are sampler
 options; see bench/TIME_VS_ERROR.md for what they cost and buy.
 
@@ -24,6 +25,7 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 
 FILTERS = ("nearest", "linear")
+MIP_FILTERS = ("box", "lanczos2", "lanczos3", "kaiser")
 WRAPS = ("repeat", "clamp", "mirror", "border")
 _ADDRESS = {"repeat": "repeat", "clamp": "clamp-to-edge", "mirror": "mirror-repeat",
             "border": "clamp-to-edge"}
@@ -54,6 +56,7 @@ class Texture:
     mipmaps: bool = False
     label: str = "texture"
     anisotropy: int = 1        # sampler max_anisotropy (1..16); only with filter "linear"
+    mip_filter: str = "box"    # how the mip levels are made (MIP_FILTERS)
     version: int = field(default_factory=lambda: next(_versions))
 
     def __post_init__(self):
@@ -67,6 +70,18 @@ class Texture:
         a = self.anisotropy
         if isinstance(a, bool) or not isinstance(a, (int, np.integer)) or not 1 <= a <= 16:
             raise BadInputError(f"anisotropy must be an integer in [1, 16], got {a!r}")
+        if self.mip_filter not in MIP_FILTERS:
+            raise BadInputError(f"mip_filter must be one of {', '.join(MIP_FILTERS)}, "
+                                f"not {self.mip_filter!r}")
+
+    def mip_levels(self, texels: np.ndarray) -> list[np.ndarray]:
+        """The levels to upload for ``texels`` (:meth:`texels`): level 0 alone without
+        mipmaps, else the chain ``mip_filter`` makes."""
+        if not self.uses_mipmaps():
+            return [texels]
+        if self.mip_filter == "box":
+            return mip_chain(texels)
+        return filtered_mip_chain(texels, self.mip_filter, self.wrap)
 
     @property
     def dimension(self) -> str:
@@ -267,4 +282,69 @@ def mip_chain(rgba: np.ndarray) -> list[np.ndarray]:
         for ax in range(nd):
             cur = _halve_axis(cur, ax)
         levels.append(np.ascontiguousarray(np.round(cur).astype(np.uint8)))
+    return levels
+
+
+# -- windowed-sinc mip filters ----------------------------------------------------------------
+def _kernel(name: str, x: np.ndarray) -> np.ndarray:
+    """The continuous downsampling kernel at x, in units of the new level's texels."""
+    x = np.abs(x)
+    if name.startswith("lanczos"):
+        a = int(name[7:])
+        return np.where(x < a, np.sinc(x) * np.sinc(x / a), 0.0)
+    # kaiser: width 3, alpha 4 (a common mipmap choice), normalised by I0(alpha)
+    width, alpha = 3.0, 4.0
+    inside = x < width
+    arg = np.sqrt(np.clip(1.0 - (x / width) ** 2, 0.0, 1.0))
+    return np.where(inside, np.sinc(x) * np.i0(alpha * arg) / np.i0(alpha), 0.0)
+
+
+def _support(name: str) -> float:
+    return float(name[7:]) if name.startswith("lanczos") else 3.0
+
+
+def _filter_halve_axis(cur: np.ndarray, ax: int, name: str, wrap: str) -> np.ndarray:
+    """One mip step along ``ax`` with kernel ``name`` (even length; odd lengths fall
+    back to the box's area weights): new texel j, centred on old coordinate 2 j + 1,
+    is the normalised kernel-weighted sum of the old texels within its support, indices
+    wrapped (repeat, mirror) or clamped (clamp, border) as the sampler addresses them."""
+    n = cur.shape[ax]
+    if n <= 1 or n % 2:
+        return _halve_axis(cur, ax)
+    m = n // 2
+    reach = int(np.ceil(2 * _support(name)))
+    offs = np.arange(1 - reach, reach + 1)               # old texels 2 j + offs, centred
+    w = _kernel(name, (offs - 0.5) / 2.0)                # at 2 j + offs + 1/2
+    w = (w / w.sum()).astype(np.float32)
+    out = np.zeros(cur.shape[:ax] + (m,) + cur.shape[ax + 1:], np.float32)
+    base = 2 * np.arange(m)
+    for o, wk in zip(offs, w):
+        idx = base + o
+        if wrap == "repeat":
+            idx = np.mod(idx, n)
+        elif wrap == "mirror":
+            k = np.mod(idx, 2 * n)
+            idx = np.where(k >= n, 2 * n - 1 - k, k)
+        else:
+            idx = np.clip(idx, 0, n - 1)
+        out += wk * np.take(cur, idx, axis=ax)
+    return out
+
+
+def filtered_mip_chain(rgba: np.ndarray, name: str = "lanczos3", wrap: str = "repeat") -> list[np.ndarray]:
+    """Mip levels of a 2D or 3D RGBA uint8 texture made with the separable kernel ``name``
+    (MIP_FILTERS other than box: sharper than the 2x2 box, with less aliasing), each
+    level from the float one before, WebGPU's level sizes, rounded and clipped to 0..255.
+    Unlike :func:`mip_chain` it holds a float32 copy of level 0."""
+    if name == "box":
+        return mip_chain(rgba)
+    if name not in MIP_FILTERS:
+        raise BadInputError(f"mip_filter must be one of {', '.join(MIP_FILTERS)}, not {name!r}")
+    levels = [rgba]
+    nd = rgba.ndim - 1
+    cur = rgba.astype(np.float32)
+    while max(cur.shape[:nd]) > 1:
+        for ax in range(nd):
+            cur = _filter_halve_axis(cur, ax, name, wrap)
+        levels.append(np.ascontiguousarray(np.clip(np.round(cur), 0, 255).astype(np.uint8)))
     return levels

@@ -16,8 +16,15 @@ of radius rho cut into n chords, for the tube (rho = r) and the outer equator (r
 renderer does this per frame; without a camera (export, ``compute_plan`` without
 ``pixels_per_unit``) auto means DEFAULT_SEGMENTS.
 
-Texture filtering: ``lod_bias`` (default -1: the brick minified ~8x at 128 px is matched
-best by a mip level one finer than the footprint's; bench/TIME_VS_ERROR.md).
+Texture filtering (bench/TIME_VS_ERROR.md measured each knob against the float64 truth):
+``taps`` (default 2): a software anisotropic filter in the shader, that many trilinear
+taps along the major axis of the pixel's footprint in texel space, from the level of the
+footprint's width (0: one hardware tap at the footprint's level); ``lod_bias`` (default
+-1) on top; the brick's mip levels are Lanczos-2 filtered (``BRICK_MIP_FILTER``).
+``on_surface`` (default on, ring torus): the fragment moves the shaded point from the
+flat triangle onto the true surface along the view ray (one Newton step) and samples
+the texture at its exact angles, so the interior no longer depends on the tessellation;
+that is what lets the automatic grid aim at 0.25 px (the outline's chord error).
 
 Shading normals: for a ring torus (r < R) the fragment stage takes the normal from the
 shaded point itself (away from the nearest point of the ring circle), which is the
@@ -51,9 +58,12 @@ TEXELS_AROUND_TUBE = 1024          # default density: about this many texels per
 MAX_TILES = 4096                   # float32 uv still resolves ~1/4 texel of a 512 texture
 ASPECT_TOLERANCE = 0.05            # default tiles: accepted |log(surface / texture aspect)|
 MAX_SEGMENTS = 1 << 24             # the shader's integer angle reduction stays exact
-AUTO_TARGET_PX = 0.1               # auto: the largest chord error on screen, in pixels
+AUTO_TARGET_PX = 0.25              # auto: the largest chord error on screen, in pixels
                                    # (bench/TIME_VS_ERROR.md: its error at each size)
 AUTO_SEGMENT_RANGE = (8, 1024)     # auto: per direction, before the device limits
+TAP_CHOICES = {n: n for n in range(0, 5)}   # 0: one hardware tap; n: n along the footprint
+DEFAULT_TAPS = 2                   # bench/TIME_VS_ERROR.md: the software anisotropic filter
+BRICK_MIP_FILTER = "lanczos2"      # the brick's mip levels (scene.textures.MIP_FILTERS)
 _LIMIT_DEFAULTS = {"max-storage-buffer-binding-size": 134217728,
                    "max-buffer-size": 268435456,
                    "max-compute-workgroups-per-dimension": 65535}
@@ -325,9 +335,9 @@ def entry_points(params: dict) -> tuple[str, str]:
 
 
 def shader_params(params: dict) -> tuple:
-    """Object.params of torus.wgsl: (R, r, 0, 0)."""
+    """Object.params of torus.wgsl: (R, r, U, V) (the tile counts)."""
     R, r = radii(params)
-    return (R, r, 0.0, 0.0)
+    return (R, r, *tiles(params))
 
 
 def pair(value, name: str, cast=float):
@@ -361,10 +371,12 @@ def make_params(options: dict, texture=None) -> dict:
 
 
 def brick():
-    """The default tile: the procedural brick, 512x256, repeating."""
+    """The default tile: the procedural brick, 512x256, repeating, its mip levels made
+    with BRICK_MIP_FILTER."""
     from wgpu_tex.scene.procedural import brick_texture
     from wgpu_tex.scene.textures import Texture2D
-    return Texture2D(brick_texture(), wrap="repeat", label="brick (procedural)")
+    return Texture2D(brick_texture(), wrap="repeat", mip_filter=BRICK_MIP_FILTER,
+                     label="brick (procedural)")
 
 
 def bounding_radius(params: dict) -> float:
@@ -381,7 +393,9 @@ TECHNIQUE = Technique(
     compute=ComputeStage(shader="torus_gen.wgsl", outputs=("position", "normal", "uv", "index"),
                          plan=lambda params, limits, ppu: compute_plan(params, limits, ppu),
                          bounding_radius=bounding_radius, workgroup_size=WORKGROUP_SIZE),
-    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
+    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),
+               ("taps", "TAPS", TAP_CHOICES, DEFAULT_TAPS),
+               ("on_surface", "ON_SURFACE", {False: 0, True: 1}, True)),
     entry_points=entry_points,
     shader_params=shader_params,
     options=("radii", "segments", "tiles", "segment_error_px"),
