@@ -8,7 +8,10 @@ fovy 40, model rotated (30, 40, 10)):
   "8x4 to 1024x512" counted ring x tube) and ``auto``; the fixed fine grid versus auto at
   128/256/512 px (equal error, time saved); the silhouette error of each grid, measured on
   a white, unlit torus on black (GPU coverage = pixel value) against the reference's
-  sub-sample coverage.
+  sub-sample coverage; the footprint taps (0..4), the brick's mip filter (box, kaiser,
+  lanczos3 against the default lanczos2), the flat triangles' uv instead of the surface
+  point, and the previous default (one hardware tap, box mips, flat uv, auto 0.1 px) at
+  128/256/512 px (``summary["torus_vs_previous"]``: RMS and time ratio).
 - mirror: ``normal`` vs ``reflect`` lookup at fovy 20/40/70/100 (each against the exact,
   reflected-ray truth); lookup per vertex (interpolated) vs per fragment on icospheres of
   2..5 subdivisions.
@@ -58,6 +61,10 @@ ROTATE = (30.0, 40.0, 10.0)
 DISPLAY = 128
 FOVY = 40.0
 FINE_FOR_PX = 1024        # the fixed "fine" torus grid: what auto picks for a 1024 px view
+# the torus's defaults before issue 17: one hardware tap, box mips, the flat triangles' uv,
+# automatic tessellation at 0.1 px
+PREVIOUS_TORUS = {"taps": 0, "on_surface": False, "target": 0.1, "filter": "mipmap", "mip_filter": "box",
+                  "lod_bias": -1.0}
 
 
 @dataclass
@@ -119,6 +126,17 @@ def cases(quick: bool) -> list[Case]:
                             size=size, front=size == DISPLAY, silhouette=True))
         out.append(Case("torus", "auto-target", f"converged 128x256 {size}px",
                         {"segments": (128, 256)}, size=size, front=False, silhouette=True))
+    for taps in (0, 1, 3, 4):
+        out.append(Case("torus", "footprint", f"taps {taps}", {"taps": taps}))
+    for mf in ("box", "kaiser", "lanczos3"):
+        out.append(Case("torus", "mip-filter", f"mips {mf}", {"filter": "mipmap", "mip_filter": mf,
+                                                               "lod_bias": -1.0}))
+    out.append(Case("torus", "on-surface", "flat triangles' uv", {"on_surface": False}))
+    out.append(Case("torus", "on-surface", "flat triangles' uv, auto 0.1px",
+                    {"on_surface": False, "target": 0.1}))
+    for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
+        out.append(Case("torus", "previous-default", f"previous default {size}px", dict(PREVIOUS_TORUS),
+                        size=size, front=size == DISPLAY))
     fine = fine_segments()
     for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
         out.append(Case("torus", "auto-vs-fixed", f"fixed {fine[0]}x{fine[1]} {size}px",
@@ -156,13 +174,14 @@ class Builder:
             self.meshes[k] = Mesh(*icosphere(k), name=f"icosphere({k})")
         return self.meshes[k]
 
-    def texture(self, tech: str, flt: str | None) -> Texture | None:
+    def texture(self, tech: str, flt: str | None, mip_filter: str = "box") -> Texture | None:
         if flt is None:
             return None
-        key = (tech, flt)
+        key = (tech, flt, mip_filter)
         if key not in self.textures:
             base = default_texture(get_technique(tech).texture.default)
-            kw = dict(filter="linear", wrap=base.wrap, mipmaps=False, label=f"{base.label} {flt}")
+            kw = dict(filter="linear", wrap=base.wrap, mipmaps=False, label=f"{base.label} {flt}",
+                      mip_filter=mip_filter)
             if flt == "nearest":
                 kw["filter"] = "nearest"
             elif flt == "mipmap":
@@ -175,7 +194,7 @@ class Builder:
     def obj(self, case: Case, white: bool = False):
         k = case.knobs
         tech = case.technique
-        tex = self.texture(tech, k.get("filter"))
+        tex = self.texture(tech, k.get("filter"), k.get("mip_filter", "box"))
         if white:
             tex = self.white()
         model = None if tech == "torus" else self.mesh(k.get("mesh", 4))
@@ -187,7 +206,7 @@ class Builder:
         if "lookup" in k:
             kw["lookup"] = k["lookup"]
         obj = make_object(tech, model, tex, rotate=ROTATE, **kw)
-        for p in ("lod_bias", "evaluate"):
+        for p in ("lod_bias", "evaluate", "taps", "on_surface"):
             if p in k:
                 obj.params[p] = k[p]
         if "target" in k:
@@ -281,6 +300,9 @@ def measure_case(renderer, builder: Builder, case: Case, warmup: int):
         key = renderer.object_state(obj).geometry_key[1]
         row["segments"] = f"{key[2]}x{key[3]}"
         row["auto"] = torus_mod.is_auto(obj.params)
+        consts = tech.constants_for(obj.params)
+        row["taps"], row["on_surface"] = consts["TAPS"], bool(consts["ON_SURFACE"])
+        row["mip_filter"] = (obj.texture or default_texture(tech.texture.default)).mip_filter
     if case.silhouette:
         white = builder.obj(case, white=True)
         wscene = make_scene([white], size=case.size, msaa=4, fovy=case.fovy, light=False,
@@ -378,6 +400,12 @@ def summarize(rows: list[dict]) -> dict:
     # auto versus the fixed fine grid at each size
     auto = {r["size"]: r for r in rows if r["technique"] == "torus" and r["sweep"] in ("default", "size")}
     fixed = {r["size"]: r for r in rows if r["sweep"] == "auto-vs-fixed"}
+    prev = {r["size"]: r for r in rows if r["sweep"] == "previous-default"}
+    out["torus_vs_previous"] = [
+        {"size": size, "previous_gpu_ms": prev[size]["gpu_ms"], "gpu_ms": auto[size]["gpu_ms"],
+         "time_ratio": time_of(auto[size]) / time_of(prev[size]),
+         "previous_rms": prev[size]["rms"], "rms": auto[size]["rms"]}
+        for size in sorted(set(prev) & set(auto))]
     out["auto_vs_fixed"] = []
     for size in sorted(set(auto) & set(fixed)):
         a, f = auto[size], fixed[size]
@@ -469,7 +497,7 @@ def plot(rows: list[dict], summary: dict, path: Path, meta: dict) -> None:
 
 
 CSV_FIELDS = ("technique", "sweep", "label", "size", "fovy", "msaa", "scale", "filter", "lod_bias",
-              "mesh", "lookup", "evaluate", "segments", "auto", "triangles", "gpu_ms", "wall_ms",
+              "mesh", "lookup", "evaluate", "segments", "auto", "taps", "on_surface", "mip_filter", "triangles", "gpu_ms", "wall_ms",
               "compute_ms", "rms", "object_rms", "max", "psnr", "silhouette_mismatches",
               "edge_shift_px", "edge_coverage_rms", "front", "pareto")
 
@@ -532,6 +560,8 @@ def main(argv=None) -> int:
             d = summary[tech]["default"]
             print(f"{tech:6s} default: {d['gpu_ms'] or d['wall_ms']:.1f} ms, RMS {d['rms']:.2f} "
                   f"(object {d['object_rms']:.2f}), on front: {summary[tech]['default_on_front']}")
+    for a in summary.get("torus_vs_previous", []):
+        print(f"torus {a['size']} px: RMS {a['previous_rms']:.2f} -> {a['rms']:.2f}, GPU time x{a['time_ratio']:.2f}")
     for a in summary.get("auto_vs_fixed", []):
         print(f"torus {a['size']} px: auto {a['auto_segments']} {a['auto_gpu_ms']:.1f} ms vs fixed "
               f"{a['fixed_segments']} {a['fixed_gpu_ms']:.1f} ms: saves {100 * a['saved_gpu']:.0f} %")

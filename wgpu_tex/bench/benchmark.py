@@ -119,8 +119,7 @@ class Workload:
 
 
 def _levels(tex) -> list:
-    from wgpu_tex.scene.textures import mip_chain
-    return mip_chain(tex.texels()) if tex.uses_mipmaps() else [tex.texels()]
+    return tex.mip_levels(tex.texels())      # the levels the renderer uploads (its mip filter)
 
 
 def _bias(obj) -> float:
@@ -185,7 +184,8 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
 # ----------------------------------------------------------------------------- contenders
 class Ours:
     """This renderer. ``bare``: the nearest it comes to the floor's work (lighting off;
-    the mirror's per-pixel normal lookup instead of the reflected ray)."""
+    the mirror's per-pixel normal lookup instead of the reflected ray; the torus's one
+    hardware tap at the interpolated uv)."""
 
     name = "ours"
 
@@ -200,6 +200,9 @@ class Ours:
             if wl.technique == "mirror":
                 obj = SceneObject(obj.technique, mesh=obj.mesh, texture=obj.texture,
                                   params={**obj.params, "lookup": "normal"})
+            if wl.technique == "torus":      # one hardware tap at the flat triangle's uv
+                obj = SceneObject(obj.technique, texture=obj.texture,
+                                  params={**obj.params, "taps": 0, "on_surface": False})
         self.scene = make_scene([obj], size=size, msaa=msaa, light=light)
         self.image = self.renderer.render(self.scene)
 
