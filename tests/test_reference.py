@@ -517,7 +517,7 @@ def test_gpu_mirror_default_quality(renderer):
 
 @pytest.mark.gpu
 def test_gpu_torus_matches_reference_with_a_smooth_tile(renderer):
-    # the formulas, on a fine fixed grid: RMS 0.36, max 2.9 (automatic 40x80: 0.40, 3.2)
+    # the formulas, on a fine fixed grid: RMS 0.36, max 2.9 (40x80, the former auto grid: 0.40, 3.2)
     tile = Texture2D(smooth_tile(), wrap="repeat", mipmaps=False)
     obj = make_object("torus", texture=tile, tiles=(1, 2), rotate=(30, 40, 10), segments=(64, 128))
     c = gpu_vs_reference(renderer, obj, None, msaa=4, samples=4)
