@@ -354,3 +354,15 @@ def test_export_torus_command(tmp_path, capsys):
     assert load_mesh(out).n_vertices == 117
     assert cli.main(["export-torus", "-o", str(out), "--segments", "2,12"]) == 2
     assert ">= 3" in capsys.readouterr().err
+
+
+def test_a_copied_default_texture_keeps_its_mip_filter():
+    """--wrap/--filter on a built-in texture (and the viewer's keys) sample a copy of the
+    default: every setting, the mip filter included, must come along."""
+    from wgpu_tex import techniques
+    brick = techniques.default_texture("brick")
+    copy = brick.copy()
+    assert copy.version != brick.version and copy.data is brick.data
+    assert (copy.mip_filter, copy.wrap, copy.filter, copy.mipmaps) == \
+        (brick.mip_filter, brick.wrap, brick.filter, brick.mipmaps)
+    assert make_object("torus", filter="linear").texture.mip_filter == brick.mip_filter

@@ -145,8 +145,7 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     if tex is not None or wrap or filter or border_color:
         if tex is None:
             base = techniques.default_texture(tech.texture.default)
-            tex = Texture(base.data, filter=base.filter, wrap=base.wrap, mipmaps=base.mipmaps,
-                          label=base.label)
+            tex = base.copy()
         if filter:
             tex.set_filter(filter)
         if wrap or border_color:
