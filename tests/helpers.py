@@ -1,6 +1,10 @@
 """Small test helpers: simple meshes and a clamp-to-edge trilinear sampler (the shared
 ``wgpu_tex.truth.sampling`` one, in the volume's own units)."""
+import importlib
+import os
+
 import numpy as np
+import pytest
 
 from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.truth.sampling import sample
@@ -21,3 +25,14 @@ def sample_clamp_linear(vol: np.ndarray, tc: np.ndarray) -> np.ndarray:
     """Trilinear sample of a (Z, Y, X, C) volume at tc (..., 3) = (u, v, w), clamp-to-edge,
     in the volume's own units (0..255 for uint8): ``wgpu_tex.truth.sampling.sample``."""
     return sample(vol, tc, "linear", "clamp")
+
+
+def need_module(module: str, why: str = "the test extra installs it"):
+    """Import ``module`` for a test: in CI a missing one fails the test (the test extra
+    installs it), elsewhere the test is skipped saying so."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI: {module} is missing ({why})")
+        pytest.skip(f"{module} not installed ({why})")

@@ -202,8 +202,8 @@ def test_two_local_workers_same_images(tmp_path, local_images):
 
 @pytest.mark.slow
 def test_dask_local_cluster_same_images(tmp_path, local_images):
-    pytest.importorskip("distributed", reason="dask distributed not installed "
-                                              "(pip install 'wgpu-tex[cluster]')")
+    from helpers import need_module
+    need_module("distributed", "pip install 'wgpu-tex[cluster]'")
     _same_as_local(local_images, tmp_path, "sent", "--executor", "dask", "--jobs", "2")
     _same_as_local(local_images, tmp_path, "shared", "--executor", "dask", "--jobs", "2",
                    "--workers-write")

@@ -71,12 +71,8 @@ def test_an_opengl_program_in_the_same_process_still_draws_after_a_render():
     import subprocess
     import sys
     from pathlib import Path
-    try:
-        import moderngl  # noqa: F401  (the test extra installs it)
-    except ImportError:
-        if os.environ.get("CI"):
-            pytest.fail("CI: moderngl (the test extra) is not installed")
-        pytest.skip("moderngl not installed")
+    from helpers import need_module
+    need_module("moderngl")
     probe = Path(__file__).with_name("gl_interop_probe.py")
     env = {k: v for k, v in os.environ.items() if k != "WGPU_TEX_BACKENDS"}
     res = subprocess.run([sys.executable, str(probe)], capture_output=True, text=True,

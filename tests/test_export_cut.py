@@ -17,13 +17,8 @@ from helpers import cube_mesh
 @pytest.fixture
 def manifold():
     """manifold3d (the test extra installs it; in CI it must be there)."""
-    try:
-        import manifold3d
-    except ImportError:
-        if os.environ.get("CI"):
-            pytest.fail("CI: manifold3d is missing (pip install -e .[test])")
-        pytest.skip("manifold3d not installed")
-    return manifold3d
+    from helpers import need_module
+    return need_module("manifold3d", "pip install -e .[test]")
 
 
 def test_cube_cut_through_its_centre_is_a_closed_half_with_a_unit_box_tc(manifold):

@@ -22,7 +22,7 @@ from wgpu_tex.scene.texels import texture_data
 
 from test_bad_input_cli import _expect_one_line
 
-trimesh = pytest.importorskip("trimesh")
+import trimesh  # noqa: E402  (a dependency of the package)
 
 
 def ico(subdivisions=2):

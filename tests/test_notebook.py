@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers import need_module
+
 NOTEBOOK = Path(__file__).resolve().parents[1] / "examples" / "wgpu_tex.ipynb"
 
 
 def _need(module: str):
     """Import ``module`` (from the test extra); in CI a missing one fails, else skips."""
-    if os.environ.get("CI"):
-        return __import__(module)
-    return pytest.importorskip(module)
+    return need_module(module)
 
 
 def _decode_png(data: bytes) -> np.ndarray:

@@ -68,12 +68,20 @@ def _umount(folder: Path):
     subprocess.run(["umount", str(folder)], capture_output=True)
 
 
+def _no_tmpfs():
+    """Without a tmpfs the disk-full and read-only cases cannot run: a skip off root, a
+    failure in CI, which runs as root and can mount one."""
+    if os.environ.get("CI") and hasattr(os, "geteuid") and os.geteuid() == 0:
+        pytest.fail("CI (root): could not mount a tmpfs for the disk-full / read-only cases")
+    pytest.skip("cannot mount a tmpfs here (needs root)")
+
+
 @pytest.fixture
 def full_disk(tmp_path):
     """A 64 KiB tmpfs holding one small earlier output (root only)."""
     mnt = tmp_path / "full"
     if not _mount_tmpfs(mnt, "size=64k"):
-        pytest.skip("cannot mount a tmpfs here (needs root)")
+        _no_tmpfs()
     try:
         yield mnt
     finally:
@@ -85,7 +93,7 @@ def read_only_dir(tmp_path):
     """A read-only tmpfs holding old.png (EROFS stops root too)."""
     mnt = tmp_path / "ro"
     if not _mount_tmpfs(mnt, "size=1m"):
-        pytest.skip("cannot mount a tmpfs here (needs root)")
+        _no_tmpfs()
     (mnt / "old.png").write_bytes(OLD)
     subprocess.run(["mount", "-o", "remount,ro", str(mnt)], check=True)
     try:

@@ -550,8 +550,8 @@ def test_window_fps_benchmark_runs_and_the_window_draws_the_offscreen_picture(xv
 def test_turntable_mp4_has_its_frames_size_and_duration(renderer, tmp_path):
     """The ``video`` extra's MP4, read back with imageio: 12 frames of 64x48 lasting 1.5 s,
     each closest to the render it encodes (H.264 is lossy); written atomically."""
-    if not os.environ.get("CI"):
-        pytest.importorskip("imageio_ffmpeg")
+    from helpers import need_module
+    need_module("imageio_ffmpeg", "the video extra, in the test extra")
     import imageio.v2 as iio2
     from wgpu_tex.api import make_object, make_scene
     from wgpu_tex.apps.turntable import render_turntable, write_animation
