@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from wgpu_tex.apps import outputs
+from wgpu_tex.io import save_image
 from wgpu_tex.errors import BadInputError
 
 EXECUTORS = ("local", "dask")
@@ -295,12 +296,6 @@ def shared_inputs(args) -> argparse.Namespace:
     return args
 
 
-def write_atomic(output, img) -> None:
-    """The image, written atomically (io.save_image: a temporary file, then rename)."""
-    from wgpu_tex.io import save_image
-    save_image(output, img)
-
-
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
 
 
@@ -327,7 +322,7 @@ def run_job(job: Job, write: bool = True) -> Result:
             scene = scene_from_args(args, [object_from_args(args, args.technique)])
             rendered = outputs.render(args, scene, default_renderer())
         if write:
-            outputs.save_all(args, rendered, write_atomic)
+            outputs.save_all(args, rendered, save_image)
         else:
             res.image = rendered.image
         res.status = "ok"
@@ -390,7 +385,7 @@ def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
                 res = _collect(fut, futures[fut])
                 if res.image is not None:   # the driver writes: no shared folder needed
                     try:
-                        write_atomic(res.output, res.image)
+                        save_image(res.output, res.image)
                     except (BadInputError, OSError) as exc:
                         res.status, res.error = "failed", " ".join(str(exc).split())
                 res.image = None

@@ -17,6 +17,7 @@ import numpy as np
 
 from wgpu_tex.apps.options import say
 from wgpu_tex.errors import BadInputError
+from wgpu_tex.io.atomic import atomic_path, write_text
 
 ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
                   "coverage": (".npy", ".png"), "float_image": (".npy",)}
@@ -50,20 +51,15 @@ def requested(args) -> tuple:
     return tuple(out)
 
 
-def _atomic(path: Path, write):
-    """Call ``write(temporary path)``, then rename it onto ``path`` (io.atomic)."""
-    from wgpu_tex.io.atomic import atomic_path
-    with atomic_path(path) as tmp:
-        write(tmp)
-
-
 def save_array(path, arr: np.ndarray):
-    _atomic(Path(path), lambda tmp: np.save(tmp, arr, allow_pickle=False))
+    with atomic_path(path) as tmp:
+        np.save(tmp, arr, allow_pickle=False)
 
 
 def _save_png(path, img: np.ndarray):
     import imageio.v3 as iio
-    _atomic(Path(path), lambda tmp: iio.imwrite(tmp, img, extension=".png"))
+    with atomic_path(path) as tmp:
+        iio.imwrite(tmp, img, extension=".png")
 
 
 def depth_png(depth: np.ndarray) -> tuple[np.ndarray, dict]:
@@ -138,7 +134,7 @@ def write(args, got: dict, float_image=None):
             q, meta = depth_png(arr)
             _save_png(path, q)
             sidecar = Path(str(path) + ".json")
-            _atomic(sidecar, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1)))
+            write_text(sidecar, json.dumps(meta, indent=1))
         elif name == "normal":
             _save_png(path, np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8))
         else:

@@ -71,7 +71,7 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
     atomically (a temporary file in the same folder, keeping the suffix that tells
     pillow / ffmpeg the container, renamed once whole)."""
     import imageio.v3 as iio
-    from wgpu_tex.apps.outputs import _atomic
+    from wgpu_tex.io.atomic import atomic_path
     kind = check_output(path, seconds)
     fps = len(images) / seconds
 
@@ -86,7 +86,8 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
             for img in images:
                 w.append_data(img)
 
-    _atomic(Path(path), write)
+    with atomic_path(path) as tmp:
+        write(tmp)
 
 
 def cmd_turntable(args):

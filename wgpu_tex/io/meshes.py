@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wgpu_tex.io.atomic import atomic_path, write_text
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io._checks import os_reason as _os_reason, require_file as _require_file, show_token as _show
 from wgpu_tex.scene.mesh import Mesh
@@ -158,7 +159,7 @@ def write_t(path, mesh: Mesh) -> None:
     lines = [f"{len(tris)} {len(pos)}"]
     lines += [f"{a} {b} {c}" for a, b, c in tris.tolist()]
     lines += [f"{x!r} {y!r} {z!r}" for x, y, z in pos.tolist()]
-    path.write_text("\n".join(lines) + "\n", encoding="ascii")
+    write_text(path, "\n".join(lines) + "\n", encoding="ascii")
 
 
 def validate_mesh(mesh: Mesh, path) -> Mesh:
@@ -391,6 +392,7 @@ def save_mesh(path, mesh: Mesh) -> None:
             tm, include_normals=mesh.normals is not None, include_texture=mesh.uvs is not None,
             write_texture=False, digits=12)
         lines = [ln for ln in text.splitlines() if not ln.startswith(("mtllib ", "usemtl "))]
-        path.write_text("\n".join(lines) + "\n", encoding="ascii")
+        write_text(path, "\n".join(lines) + "\n", encoding="ascii")
         return
-    tm.export(os.fspath(path))
+    with atomic_path(path) as tmp:
+        tm.export(os.fspath(tmp), file_type=suffix.lstrip("."))
