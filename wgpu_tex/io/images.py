@@ -1,4 +1,4 @@
-"""Image files: own PPM/PGM parser and writer (P6 P5 P3 P2), everything else via Pillow.
+"""Image files: decoding through Pillow, with our own PPM/PGM header check and writer.
 
 Arrays are uint8 (H, W, 3) or (H, W, 4) with row 0 = the first row stored in the file =
 the TOP of the image (no vertical flip here; whoever uploads to a texture decides).
@@ -13,6 +13,7 @@ show it (a probe photographed with the camera on its side comes out upright).
 Writing is atomic (``io.atomic``); JPEG and BMP get RGB (alpha dropped)."""
 from __future__ import annotations
 
+import io
 import os
 import re
 from pathlib import Path
@@ -62,13 +63,6 @@ def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, in
     return int(tok), start, pos
 
 
-def _scale(values: np.ndarray, maxval: int) -> np.ndarray:
-    if maxval == 255:
-        return values.astype(np.uint8)
-    v = values.astype(np.int64)
-    return ((v * 510 + maxval) // (2 * maxval)).astype(np.uint8)  # round half up
-
-
 def read_ppm(path) -> np.ndarray:
     """Read a PPM/PGM file (P6, P5, P3, P2; maxval 1..65535, 16-bit big-endian) as uint8
     (H, W, 3), grey expanded to RGB, scaled to 0..255. Row 0 is the top of the image.
@@ -80,6 +74,7 @@ def read_ppm(path) -> np.ndarray:
 
 
 def _read_pnm(path: Path, f) -> np.ndarray:
+    """Our header check (limits, byte-precise messages), then Pillow decodes the raster."""
     data = f.read(HEADER_BYTES)
     magic = data[:2]
     if magic not in _CHANNELS:
@@ -103,63 +98,68 @@ def _read_pnm(path: Path, f) -> np.ndarray:
         raise BadInputError("expected one whitespace byte after maxval", path, f"byte {pos}")
     pos += 1
     n_samples = width * height * channels  # Python int: compared before any allocation
-    per = (1 if maxval < 256 else 2) if magic in (b"P6", b"P5") else ASCII_BYTES_PER_SAMPLE
+    binary = magic in (b"P6", b"P5")
+    per = (1 if maxval < 256 else 2) if binary else ASCII_BYTES_PER_SAMPLE
     data += f.read(max(0, pos + n_samples * per - len(data)))
-    if magic in (b"P6", b"P5"):
-        values = _binary_raster(path, data, pos, n_samples, maxval)
+    if binary:
+        raster = _binary_raster(path, data, pos, n_samples, maxval)
     else:
-        values = _ascii_raster(path, data, pos, n_samples, maxval)
-    img = _scale(values, maxval).reshape(height, width, channels)
-    if channels == 1:
-        img = np.repeat(img, 3, axis=2)
-    return img
+        raster = _ascii_raster(path, data, pos, n_samples)
+    # Pillow sees a canonical header (the file's comments and spacing were checked above)
+    canonical = b"%s\n%d %d\n%d\n" % (magic, width, height, maxval)
+    try:
+        img = _decode(path, io.BytesIO(canonical + raster))
+    except ValueError as exc:   # only the plain (ASCII) decoder refuses samples
+        raise _ascii_sample_error(path, data, pos, n_samples, maxval, exc) from exc
+    return _to_uint8(img, path)[:, :, :3]
 
 
-def _binary_raster(path, data, pos, n_samples, maxval) -> np.ndarray:
+def _binary_raster(path, data, pos, n_samples, maxval) -> bytes:
+    """The raster's bytes, after the checks Pillow does not make: the length, and samples
+    above maxval (Pillow clamps them)."""
     width = 1 if maxval < 256 else 2
     expected = n_samples * width
     available = len(data) - pos
     if available < expected:
         raise BadInputError(f"truncated raster: expected {expected} bytes, {available} "
                             "available", path, f"byte {pos}")
-    dtype = np.uint8 if width == 1 else np.dtype(">u2")
-    values = np.frombuffer(data, dtype=dtype, count=n_samples, offset=pos)
     if maxval not in (255, 65535):
+        values = np.frombuffer(data, dtype=np.uint8 if width == 1 else np.dtype(">u2"),
+                               count=n_samples, offset=pos)
         over = values > maxval
         if over.any():
             k = int(np.argmax(over))
             raise BadInputError(f"sample {values[k]} exceeds maxval {maxval}", path,
                                 f"byte {pos + k * width}")
-    return values
+    return data[pos:pos + expected]
 
 
-def _ascii_raster(path, data, pos, n_samples, maxval) -> np.ndarray:
+def _ascii_raster(path, data, pos, n_samples) -> bytes:
+    """The plain raster's bytes (read at most ASCII_BYTES_PER_SAMPLE per sample)."""
     rest = data[pos:]
     if 2 * n_samples - 1 > len(rest):  # each sample: a digit, and separators between
         raise BadInputError(f"truncated raster: {n_samples} samples cannot fit in "
                             f"{len(rest)} bytes", path, f"byte {pos}")
-    tokens = rest.split(maxsplit=n_samples)[:n_samples]
-    if len(tokens) < n_samples:
-        raise BadInputError(f"truncated raster: expected {n_samples} samples, found "
-                            f"{len(tokens)}", path, f"byte {len(data)}")
-    values = None
-    if all(_DIGITS.fullmatch(t) for t in tokens) and all(len(t) <= 6 for t in tokens):
-        values = np.array(tokens, dtype=bytes).astype(np.int64)
-        if not (values > maxval).any():
-            return values
-    offsets = _token_offsets(rest)
-    for k, tok in enumerate(tokens):
-        where = f"byte {pos + next(offsets)}"
+    return rest
+
+
+def _ascii_sample_error(path, data, pos, n_samples, maxval, exc) -> BadInputError:
+    """Pillow refused a plain raster (its message names no byte): find the first sample it
+    could not take, or count the samples there are."""
+    found = 0
+    for found, m in enumerate(re.finditer(rb"\S+", data[pos:]), 1):
+        tok, where = m.group(), f"byte {pos + m.start()}"
         if not _DIGITS.fullmatch(tok):
-            raise BadInputError(f"sample '{_show(tok)}' is not a decimal integer", path, where)
+            return BadInputError(f"sample '{_show(tok)}' is not a decimal integer", path,
+                                 where)
         if len(tok) > 6 or int(tok) > maxval:
-            raise BadInputError(f"sample {_show(tok)} exceeds maxval {maxval}", path,
-                                where)
-    raise AssertionError("unreachable")  # pragma: no cover
-
-
-def _token_offsets(data: bytes):
-    return (m.start() for m in re.finditer(rb"\S+", data))
+            return BadInputError(f"sample {_show(tok)} exceeds maxval {maxval}", path, where)
+        if found == n_samples:
+            break
+    if found < n_samples:
+        return BadInputError(f"truncated raster: expected {n_samples} samples, found "
+                             f"{found}", path, f"byte {len(data)}")
+    return BadInputError(f"cannot read raster: {exc}", path, f"byte {pos}")
 
 
 def write_ppm(path, rgb, binary: bool = True) -> None:
