@@ -277,6 +277,25 @@ def test_ppm_comments_everywhere(tmp_path):
     assert read_ppm(p).tolist() == [[[1, 2, 3], [4, 5, 6]]]
 
 
+def test_plain_raster_comments_are_read(tmp_path):
+    # Pillow decodes the raster: a comment between plain samples is skipped, as netpbm does
+    p = tmp_path / "c.ppm"
+    p.write_bytes(b"P3\n2 1\n255\n1 2 3 # first pixel\n4 5 6\n")
+    assert read_ppm(p).tolist() == [[[1, 2, 3], [4, 5, 6]]]
+
+
+def test_pnm_raster_decoded_by_pillow(tmp_path, monkeypatch):
+    from PIL import Image
+    seen = []
+    real_open = Image.open
+    monkeypatch.setattr(Image, "open", lambda f, *a, **k: seen.append(f.read(2)) or
+                        f.seek(0) or real_open(f, *a, **k))
+    p = tmp_path / "g.pgm"
+    p.write_bytes(b"P5 # c\n2 1\n255\n\x07\x08")
+    assert read_ppm(p)[0, :, 0].tolist() == [7, 8]
+    assert seen == [b"P5"]
+
+
 def test_ppm_16bit_big_endian(tmp_path):
     samples = np.array([0, 65535, 256, 1, 32896, 65280], dtype=">u2")
     (tmp_path / "w.ppm").write_bytes(b"P6 2 1 65535\n" + samples.tobytes())

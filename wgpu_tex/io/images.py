@@ -109,7 +109,10 @@ def _read_pnm(path: Path, f) -> np.ndarray:
     canonical = b"%s\n%d %d\n%d\n" % (magic, width, height, maxval)
     try:
         img = _decode(path, io.BytesIO(canonical + raster))
-    except ValueError as exc:   # only the plain (ASCII) decoder refuses samples
+    except Exception as exc:    # the raster was checked above, except a plain one's samples
+        if binary:
+            raise BadInputError(f"cannot read image: {type(exc).__name__}: {exc}", path,
+                                f"byte {pos}") from exc
         raise _ascii_sample_error(path, data, pos, n_samples, maxval, exc) from exc
     return _to_uint8(img, path)[:, :, :3]
 
