@@ -107,14 +107,19 @@ def _map_readback(run, buf, row, image, timed=()):
 
 
 # -- queue work ---------------------------------------------------------------------
+def _texture(run, p, tex):
+    """Make ``tex`` (its level 0; a mip-chain pass after this one makes its levels)."""
+    run.textures[p.writes[0].name] = run.r.texture_state(tex, run.encoder, mips=False)
+
+
 @step("make-texture")
 def _make_texture(run, p, index):
-    run.textures[p.writes[0].name] = run.r.texture_state(techniques.default_texture(p.subject))
+    _texture(run, p, techniques.default_texture(p.subject))
 
 
 @step("upload-texture")
 def _upload_texture(run, p, index):
-    run.textures[p.writes[0].name] = run.r.texture_state(run.scene.objects[p.subject].texture)
+    _texture(run, p, run.scene.objects[p.subject].texture)
 
 
 @step("upload-mesh")
@@ -132,6 +137,19 @@ def _frame_uniforms(run, p, index):
 
 
 # -- encoder work -------------------------------------------------------------------
+@step("generate-texture")
+def _generate_texture(run, p, index):
+    """The object's texture written by its compute shader (when not made already)."""
+    _texture(run, p, run.scene.objects[p.subject].texture)
+
+
+@step("mip-chain")
+def _mip_chain(run, p, index):
+    """One compute pass per level of the texture the pass reads, when they are still to
+    be made (uploaded levels, or ones made by an earlier frame: nothing to do)."""
+    st = run.textures[p.reads[0].name]
+    run.r.make_mips(st, run.encoder)
+    run.textures[p.writes[0].name] = st
 @step("compute")
 def _compute(run, p, index):
     """The object's compute stage, sized for this view; skipped when the geometry it

@@ -24,7 +24,9 @@ class Pass:
     """One unit of GPU work, executed by the step its ``kind`` names.
 
     Kinds (``wgpu_tex.gpu.executor`` has one step each): "make-texture" (a technique's
-    built-in default texture), "upload-texture", "upload-mesh", "compute" (a technique's
+    built-in default texture), "upload-texture", "generate-texture" (a compute shader
+    writes an object's texture), "mip-chain" (compute passes make the levels of a texture
+    from its level 0), "upload-mesh", "compute" (a technique's
     compute stage writes an object's geometry), "frame-uniforms", "draw" (one object into
     the colour and depth attachments), "clear", "resolve" (MSAA to single-sample),
     "readback" (colour to the host). ``reads`` and ``writes`` are typed resources

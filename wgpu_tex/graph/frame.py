@@ -1,7 +1,9 @@
 """The passes one frame of a scene could run, as plain data for the render graph.
 
-Every registered technique's default texture has a producer pass (the graph culls those
-nothing reads); each object contributes the upload of its own texture if it has one, the
+Every registered technique's default texture has a producer pass and a mip-chain pass
+(the graph culls those nothing reads); each object contributes the passes making its own
+texture if it has one (its upload, or the compute pass generating it, and the mip-chain
+pass when its levels are made on the GPU), the
 pass that makes its geometry (a mesh upload, or its technique's compute stage), and its
 draw into the colour and depth attachments; a frame-uniforms pass writes the camera and
 light the draws read; an empty scene gets a clear; MSAA adds a resolve, offscreen
@@ -39,14 +41,27 @@ class Output:
     normal: bool = False
 
 
+def _texture_passes(name: str, label: str, dim: str, verb: str, kind: str, subject,
+                    needed: bool, mips: bool) -> list[Pass]:
+    """The passes making sampled texture ``name``: "VERB:LABEL" writing its level 0
+    (``kind``), and with ``mips`` "mips:LABEL" making its other levels from it."""
+    final = SampledTexture(name, dim)
+    if not mips:
+        return [Pass(f"{verb}:{label}", kind, writes=(final,), needed=needed, subject=subject)]
+    base = SampledTexture(f"{name}:level0", dim)
+    return [Pass(f"{verb}:{label}", kind, writes=(base,), needed=needed, subject=subject),
+            Pass(f"mips:{label}", "mip-chain", reads=(base,), writes=(final,), needed=needed,
+                 subject=subject)]
+
+
 def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     """The passes of a frame of ``scene`` (before culling), and the requested outputs."""
     size = tuple(int(s) for s in scene.size)
     passes: list[Pass] = []
     for name, slot in techniques.default_textures().items():
-        passes.append(Pass(f"make:{name}", "make-texture",
-                           writes=(SampledTexture(f"default:{name}", slot.dimension),),
-                           subject=name))
+        # the default's mip pass makes nothing when its levels were uploaded
+        passes += _texture_passes(f"default:{name}", name, slot.dimension, "make",
+                                  "make-texture", name, True, mips=True)
     frame = FrameUniforms()
     passes.append(Pass("frame-uniforms", "frame-uniforms", writes=(frame,)))
     clear = (*scene.background, 0.0 if output.coverage else 1.0)
@@ -62,8 +77,10 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
         dim = tech.texture.dimension
         if obj.texture is not None:
             tex = SampledTexture(f"texture:{i}", dim)
-            passes.append(Pass(f"upload:texture:{i}", "upload-texture", writes=(tex,),
-                               needed=obj.visible, subject=i))
+            made = obj.texture.generator() is not None
+            passes += _texture_passes(tex.name, tex.name, dim, "generate" if made else "upload",
+                                      "generate-texture" if made else "upload-texture", i,
+                                      obj.visible, mips=made or obj.texture.gpu_mips())
         else:
             tex = SampledTexture(f"default:{tech.texture.default}", dim)
         geo = Geometry(f"geometry:{i}", tech.attributes)

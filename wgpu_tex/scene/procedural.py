@@ -46,15 +46,12 @@ def _lattice_noise(lattice: np.ndarray, coords) -> np.ndarray:
 
 def _turbulence(rng, coords, base, octaves: int) -> np.ndarray:
     """sum_o |noise_o| / 2^o, lattice period ``base * 2^o`` per unit of ``coords`` (``base``
-    an int, or one int per axis for anisotropic but still periodic noise)."""
+    an int, or one int per axis for anisotropic but still periodic noise), the lattices
+    drawn from ``rng``."""
     bases = (base,) * len(coords) if np.isscalar(base) else tuple(base)
-    total = None
-    for o in range(octaves):
-        ns = tuple(int(b) << o for b in bases)
-        lat = rng.uniform(-1.0, 1.0, size=ns).astype(np.float32)
-        term = np.abs(_lattice_noise(lat, [c * n for c, n in zip(coords, ns)])) * np.float32(0.5 ** o)
-        total = term if total is None else total + term
-    return total
+    lattices = [rng.uniform(-1.0, 1.0, size=tuple(int(b) << o for b in bases)).astype(np.float32)
+                for o in range(octaves)]
+    return _turbulence_of(lattices, coords)
 
 
 def _ramp(v: np.ndarray, stops, colours) -> np.ndarray:
@@ -89,20 +86,59 @@ def _dims(size) -> tuple[int, int, int]:
     return dims
 
 
-def generate_marble(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
-    """Uncached marble generation: uint8 (Z, Y, X, 3). Coordinates are in units of the
-    largest dimension, so non-cubic volumes are crops of the same unstretched pattern."""
+# The lattices each solid draws from its seed, in the order drawn: (nz, ny, nx) shapes,
+# indexed [z][y][x] (the GPU generator, wgsl/solids.wgsl, reads the same values).
+SOLID_LATTICES = {
+    # vein turbulence (periods 2..32), secondary veins (3..24), tint (3)
+    "marble": tuple((2 << o,) * 3 for o in range(5)) + tuple((3 << o,) * 3 for o in range(4))
+    + ((3, 3, 3),),
+    # ring turbulence (x, z periods 4..32, y 1..8: stretched along the grain), the rings'
+    # slow wobble (3), fine streaks along the grain
+    "wood": tuple((4 << o, 1 << o, 4 << o) for o in range(4)) + ((3, 3, 3), (32, 4, 32)),
+}
+
+
+def solid_lattices(name: str, seed: int) -> list[np.ndarray]:
+    """The random lattices of solid ``name`` for ``seed``: float32 in [-1, 1)."""
+    rng = np.random.default_rng(seed)
+    return [rng.uniform(-1.0, 1.0, size=shape).astype(np.float32)
+            for shape in SOLID_LATTICES[name]]
+
+
+def _turbulence_of(lattices, coords) -> np.ndarray:
+    """sum_o |noise of lattices[o]| / 2^o, each lattice periodic over the unit coords."""
+    total = None
+    for o, lat in enumerate(lattices):
+        term = np.abs(_lattice_noise(lat, [c * n for c, n in zip(coords, lat.shape)]))
+        term = term * np.float32(0.5 ** o)
+        total = term if total is None else total + term
+    return total
+
+
+def _noise_of(lattice, coords) -> np.ndarray:
+    return _lattice_noise(lattice, [c * n for c, n in zip(coords, lattice.shape)])
+
+
+def _solid_coords(dims):
+    """(cz, cy, cx): voxel centres in units of the largest dimension, so non-cubic volumes
+    are crops of the same unstretched pattern."""
     from wgpu_tex.io import limits
     X, Y, Z = dims
     limits.check_voxels(X, Y, Z, None, limits.GENERATE_BYTES_PER_VOXEL)
     m = float(max(dims))
-    rng = np.random.default_rng(seed)
-    cz, cy, cx = ((np.arange(k, dtype=np.float64) + 0.5) / m for k in (Z, Y, X))
-    turb = _turbulence(rng, [cz, cy, cx], base=2, octaves=5)
+    return [(np.arange(k, dtype=np.float64) + 0.5) / m for k in (Z, Y, X)]
+
+
+def generate_marble(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
+    """Uncached marble generation: uint8 (Z, Y, X, 3). Coordinates are in units of the
+    largest dimension, so non-cubic volumes are crops of the same unstretched pattern."""
+    coords = _solid_coords(dims)
+    cz, cy, cx = coords
+    lat = solid_lattices("marble", seed)
+    turb = _turbulence_of(lat[0:5], coords)
     # secondary fine veins and a low-frequency tint come from their own lattices
-    turb2 = _turbulence(rng, [cz, cy, cx], base=3, octaves=4)
-    tint = _lattice_noise(rng.uniform(-1, 1, (3, 3, 3)).astype(np.float32),
-                          [cz * 3, cy * 3, cx * 3])
+    turb2 = _turbulence_of(lat[5:9], coords)
+    tint = _noise_of(lat[9], coords)
     phase = (cx[None, None, :] + 0.5 * cy[None, :, None] + 0.3 * cz[:, None, None])
     phase = (2.0 * np.pi * 3.0 * phase).astype(np.float32)
     s = np.sin(phase + np.float32(5.0) * turb)
@@ -115,6 +151,29 @@ def generate_marble(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
                 [(0.95, 0.93, 0.88), (0.85, 0.85, 0.83), (0.58, 0.62, 0.67), (0.33, 0.38, 0.46)])
     rgb += (0.03 * tint)[..., None] * np.array([1.0, 0.6, -0.2], np.float32)
     return _to_u8(rgb)
+
+
+def generate_wood(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
+    """Wood: growth rings around the vertical (y) axis through the block's centre,
+    uint8 (Z, Y, X, 3), in the marble's coordinates. The ring profile is smooth
+    ((1 - cos 2 pi r) / 2)^3 (no jump a rounding difference could flip), its radius
+    disturbed by turbulence stretched along the grain and a slow wobble; fine streaks run
+    along the grain. ``wgsl/solids.wgsl``'s cs_wood is the same formula on the GPU."""
+    coords = _solid_coords(dims)
+    cz, cy, cx = coords
+    lat = solid_lattices("wood", seed)
+    turb = _turbulence_of(lat[0:4], coords)
+    wobble = _noise_of(lat[4], coords)
+    streak = _noise_of(lat[5], coords)
+    r = np.sqrt((cx[None, None, :] - 0.5) ** 2 + (cz[:, None, None] - 0.5) ** 2)
+    rr = r.astype(np.float32) * np.float32(10.0) + np.float32(0.35) * turb + np.float32(0.15) * wobble
+    ring = (np.float32(0.5) - np.float32(0.5) * np.cos(np.float32(2.0 * np.pi) * rr)) ** 3
+    v = np.clip(ring + np.float32(0.08) * streak, 0.0, 1.0)
+    rgb = _ramp(v, [0.0, 0.6, 1.0], [(0.78, 0.55, 0.32), (0.66, 0.43, 0.23), (0.40, 0.23, 0.11)])
+    return _to_u8(rgb)
+
+
+SOLIDS = {"marble": generate_marble, "wood": generate_wood}   # the CPU generators
 
 
 CACHE_MAGIC = b"WGPU_TEX_CACHE\n"

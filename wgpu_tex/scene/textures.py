@@ -31,6 +31,7 @@ WRAPS = ("repeat", "clamp", "mirror", "border")
 _ADDRESS = {"repeat": "repeat", "clamp": "clamp-to-edge", "mirror": "mirror-repeat",
             "border": "clamp-to-edge"}
 _versions = itertools.count(1)
+GPU_MIPS = True   # box-filtered mip chains made on the GPU (False: built here, uploaded)
 
 
 def to_rgba8(data: np.ndarray) -> np.ndarray:
@@ -67,11 +68,7 @@ class Texture:
         return replace(self, version=next(_versions))
 
     def __post_init__(self):
-        nd = np.asarray(self.data).ndim
-        if nd not in (3, 4):
-            raise BadInputError(f"texture data must be (H,W,C) or (D,H,W,C), got shape {np.shape(self.data)}")
-        if any(s == 0 for s in np.shape(self.data)):
-            raise BadInputError(f"texture {self.label!r} is empty: shape {np.shape(self.data)}")
+        self._check_data()
         self.set_filter(self.filter)
         self.set_wrap(self.wrap, self.border_color)
         a = self.anisotropy
@@ -80,6 +77,23 @@ class Texture:
         if self.mip_filter not in MIP_FILTERS:
             raise BadInputError(f"mip_filter must be one of {', '.join(MIP_FILTERS)}, "
                                 f"not {self.mip_filter!r}")
+
+    def _check_data(self):
+        nd = np.asarray(self.data).ndim
+        if nd not in (3, 4):
+            raise BadInputError(f"texture data must be (H,W,C) or (D,H,W,C), got shape {np.shape(self.data)}")
+        if any(s == 0 for s in np.shape(self.data)):
+            raise BadInputError(f"texture {self.label!r} is empty: shape {np.shape(self.data)}")
+
+    def generator(self):
+        """What a compute shader makes level 0 from (``GeneratedTexels``), or None: the
+        texels are uploaded (see ``wgpu_tex.scene.solids``)."""
+        return None
+
+    def gpu_mips(self) -> bool:
+        """Whether the mip chain is made on the GPU (the box filter: the GPU's equals
+        :func:`mip_chain`, bit for bit on even axes) rather than uploaded level by level."""
+        return GPU_MIPS and self.uses_mipmaps() and self.mip_filter == "box"
 
     def mip_levels(self, texels: np.ndarray) -> list[np.ndarray]:
         """The levels to upload for ``texels`` (:meth:`texels`): level 0 alone without
