@@ -262,3 +262,39 @@ def test_sphere_cap_is_a_disk_of_the_right_radius(renderer):
     hits = trace(shape, ref.camera, *pixel_ndc(size, size))
     ref_cap = hits.hit & (shape.on_plane(hits.p_obj) == 0)
     assert (cap != ref_cap).sum() < 2 * np.pi * np.sqrt(0.75) * pixels_per_unit * 0.5
+
+
+@pytest.mark.parametrize("projection", ["ortho", "perspective"])
+def test_depth_and_normals_are_the_caps_where_the_cap_is_drawn(renderer, projection):
+    """A unit icosphere cut by a tilted plane: at the reference's cap pixels the normal
+    output is the plane's normal and the depth that of the view ray meeting the plane;
+    elsewhere on the sphere the depth is in front of the cap plane's removed side."""
+    from wgpu_tex.scene.procedural import icosphere
+    from wgpu_tex.scene.view import frame_view
+    from wgpu_tex.truth.reference import Sphere
+    plane = carve.unit_plane((0.8, -0.2, 1.0, 0.2))
+    obj = make_object("carve", Mesh(*icosphere(5)), Texture3D(volume()), cuts=[plane])
+    size = 96
+    scene = make_scene([obj], size=size, projection=projection, msaa=1)
+    got = renderer.render_outputs(scene, ("depth", "normal"))
+    cam = frame_view(scene).camera
+    nx, ny = pixel_ndc(size, size)
+    o, d = cam.ray(nx, ny)
+    n, off = np.array(plane[:3]), plane[3]
+    t = (off - o @ n) / (d @ n)
+    p = o + t[..., None] * d
+    shape = Clipped(Sphere(1.0), (plane,))
+    hits = trace(shape, cam, nx, ny)
+    cap = erode(hits.hit & (shape.on_plane(hits.p_obj) == 0))
+    assert cap.sum() > 1000
+    assert np.abs(got["normal"][cap] - n).max() < 1e-4
+    err = np.abs(got["depth"][cap] - (cam.distance - p[cap][:, 2]))
+    assert err.max() < 2e-3, err.max()
+    # the rest of the sphere: front faces on the kept side (the point the depth gives,
+    # along each pixel's ray, satisfies n.p <= d)
+    rest = erode(hits.hit) & ~erode(hits.hit & (shape.on_plane(hits.p_obj) == 0), 1) & \
+        np.isfinite(got["depth"])
+    rest &= ~(hits.hit & (shape.on_plane(hits.p_obj) == 0))
+    z = cam.distance - got["depth"][rest]
+    q = o[rest] + ((z - o[rest][:, 2]) / d[rest][:, 2])[:, None] * d[rest]
+    assert rest.sum() > 300 and (q @ n).max() < off + 2e-3, rest.sum()

@@ -641,7 +641,10 @@ def test_bad_numeric_options_one_line_naming_the_flag(tmp_path, capsys, no_rende
 
 
 UNUSED = [
-    (["render", "carve", "--volume-size", "4", "4", "4"], ["--volume-size has no effect without --volume"]),
+    (["render", "carve", "--volume-size", "4", "4", "4"], []),   # the GPU marble at 4^3
+    (["render", "carve", "--seed", "3"], ["--seed has no effect without a procedural volume"]),
+    (["render", "carve", "--volume", "wood", "--seed", "3"], []),
+    (["render", "torus", "--seed", "3"], ["--seed has no effect with torus"]),
     (["render", "mirror", "--volume-size", "4", "4", "4"], ["--volume-size has no effect with mirror"]),
     (["render", "carve", "--radii", "1,0.3"], ["--radii has no effect with carve"]),
     (["render", "mirror", "--segments", "8,8", "--tiles", "1,1"],

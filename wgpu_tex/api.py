@@ -102,11 +102,13 @@ def _mesh(model) -> Mesh | None:
                         "accepted: " + "; ".join(MODEL_KINDS))
 
 
-def _texture(tech, texture, volume_size=None) -> Texture | None:
+def _texture(tech, texture, volume_size=None, seed=None) -> Texture | None:
     from wgpu_tex.scene.texels import texture_data
     dim = tech.texture.dimension
     if texture is None:
         return None
+    if isinstance(texture, str) and texture in tech.texture.procedural:
+        return tech.texture.procedural[texture](volume_size, 0 if seed is None else seed)
     if isinstance(texture, Texture):
         if texture.dimension != dim:
             raise BadInputError(f"the {tech.name} technique needs a {dim.upper()} texture, got "
@@ -141,7 +143,16 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     mesh = None
     if tech.compute is None:
         mesh = _mesh(model) or builtin_mesh(tech.default_model or "knot")
-    tex = _texture(tech, texture, volume_size)
+    slot = tech.texture
+    named = options.pop(slot.option, None) if slot.option else None
+    if named is not None:
+        if named not in slot.procedural:
+            raise BadInputError(f"{slot.option}: {named!r} is not one of "
+                                f"{', '.join(slot.procedural)}")
+        if texture is not None:
+            raise BadInputError(f"give either texture= or {slot.option}=, not both")
+        texture = named
+    tex = _texture(tech, texture, volume_size, options.pop("seed", None))
     if tex is not None or wrap or filter or border_color:
         if tex is None:
             base = techniques.default_texture(tech.texture.default)

@@ -46,16 +46,15 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
 // that lies outside the solid (a concave model) must still win the depth test.
 override CUTS: u32 = 0u;
 
-@fragment
-fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
-    for (var i = 0u; i < CUTS; i++) {
-        let plane = object.params[i];
-        if (dot(plane.xyz, in.tc) > plane.w) {
-            discard;
-        }
-    }
-    var pos = in.tc;
-    var normal = in.normal;
+struct CutSurface {
+    pos: vec3f,      // texture-coordinate space: the fragment's point, or the cap's
+    normal: vec3f,   // object space
+};
+
+// The surface a fragment of the cut model shows (the caller has discarded the removed
+// side): a front face itself; a back face seen through the opening, the cap.
+fn cut_surface(in: VertexOut, front: bool) -> CutSurface {
+    var out = CutSurface(in.tc, in.normal);
     if (!front) {
         // to_eye: toward the eye, scaled so that s = 1 is the eye (perspective); at
         // infinity (ortho, w = 0) every s > 0 lies in front of it.
@@ -75,11 +74,45 @@ fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec
             }
         }
         if (cap < CUTS) {
-            pos = in.tc + s_cap * to_eye;
-            normal = object.params[cap].xyz;
+            out.pos = in.tc + s_cap * to_eye;
+            out.normal = object.params[cap].xyz;
         }
     }
-    let tc = pos * texp.scale.xyz + texp.offset.xyz;
+    return out;
+}
+
+fn removed(tc: vec3f) -> bool {
+    for (var i = 0u; i < CUTS; i++) {
+        let plane = object.params[i];
+        if (dot(plane.xyz, tc) > plane.w) {
+            return true;
+        }
+    }
+    return false;
+}
+
+@fragment
+fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    if (removed(in.tc)) {
+        discard;
+    }
+    let surf = cut_surface(in, front);
+    let tc = surf.pos * texp.scale.xyz + texp.offset.xyz;
     let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
-    return vec4f(phong(base, normal, pos), 1.0);
+    return vec4f(phong(base, surf.normal, surf.pos), 1.0);
+}
+
+// The aux outputs of the cut model (the engine's aux.wgsl layout: the camera-aligned unit
+// normal, and the z of the shown point there): the cap's plane normal and the cap point
+// where the cap is drawn. Uses no group 1 binding (drawn with the aux pipeline layout).
+@fragment
+fn fs_cut_aux(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4f {
+    if (removed(in.tc)) {
+        discard;
+    }
+    let surf = cut_surface(in, front);
+    let p = (surf.pos - object.unit_box.xyz) / object.unit_box.w;   // the model's frame
+    let world = object.model * vec4f(p, 1.0);
+    let n = (object.normal_mat * vec4f(surf.normal, 0.0)).xyz;
+    return vec4f(safe_normalize(n, vec3f(0.0, 0.0, 1.0)), world.z);
 }

@@ -270,10 +270,11 @@ def _mesh(spec: str, file_key=None):
 
 
 @functools.lru_cache(maxsize=16)
-def _texture(technique: str, path: str, file_key, volume_size, wrap, filter, border):
+def _texture(technique: str, path: str, file_key, volume_size, wrap, filter, border,
+             seed=None):
     from wgpu_tex import techniques
     from wgpu_tex.api import _texture as load
-    return load(techniques.get(technique), path, volume_size)
+    return load(techniques.get(technique), path, volume_size, seed)
 
 
 def shared_inputs(args) -> argparse.Namespace:
@@ -292,7 +293,7 @@ def shared_inputs(args) -> argparse.Namespace:
         vs = tuple(args.volume_size) if args.volume_size else None
         border = tuple(args.border_color) if args.border_color else None
         setattr(args, slot, _texture(args.technique, path, _file_key(path), vs, args.wrap,
-                                     args.filter, border))
+                                     args.filter, border, getattr(args, "seed", None)))
     return args
 
 

@@ -82,10 +82,15 @@ def cmd_demo(args):
 
 
 def cmd_make_volume(args):
+    """The procedural volume generated on the GPU and read back (the CPU generator's
+    within 1 level of 255)."""
+    from wgpu_tex.gpu.renderer import default_renderer
     from wgpu_tex.io import save_volume
-    from wgpu_tex.scene.procedural import marble_volume
+    from wgpu_tex.scene.solids import SolidTexture
     check_output(args.output, None, "output volume")
-    vol = marble_volume(tuple(args.size) if args.size else 128, seed=args.seed)
+    tex = SolidTexture(args.volume, tuple(args.size) if args.size else 128, seed=args.seed,
+                       mipmaps=False)
+    vol = default_renderer().read_texture(tex)[..., :3]
     save_volume(args.output, vol)
     z, y, x = vol.shape[:3]
     say(f"wrote {args.output} ({x}x{y}x{z} RGB, {vol[..., :3].nbytes} bytes)")
@@ -171,12 +176,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="image size in pixels (default 512)")
     d.set_defaults(func=cmd_demo)
 
-    v = sub.add_parser("make-volume", help="write the procedural marble volume as raw RGB")
+    v = sub.add_parser("make-volume", help="write a procedural volume (generated on the GPU) "
+                                           "as raw RGB")
     v.add_argument("-o", "--output", required=True,
                    help="output volume file (headerless RGB, x fastest; e.g. marble.rgb)")
     v.add_argument("--size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
                    help="volume size in voxels (default 128 128 128)")
     v.add_argument("--seed", type=seed_arg, default=0, help="random seed, 0 or more (default 0)")
+    v.add_argument("--volume", choices=("marble", "wood"), default="marble",
+                   help="which procedural volume (default marble)")
     v.set_defaults(func=cmd_make_volume)
 
     m = sub.add_parser("make-probe", help="write the synthetic hills sphere map, or convert a panorama")

@@ -220,9 +220,15 @@ def add_technique_options(p: argparse.ArgumentParser):
                                    ".stl .off .glb .gltf ...; scenes flattened with their node "
                                    "transforms); default: a built-in torus knot (carve) or "
                                    "sphere (mirror)")
-    g.add_argument("--volume", help="carve: raw RGB volume file, x fastest (default: procedural marble)")
+    g.add_argument("--volume", metavar="NAME|FILE",
+                   help="carve: 'marble' or 'wood', a procedural volume generated on the GPU, or "
+                        "a raw RGB volume file, x fastest ('./marble' for a file of that name; "
+                        "default: the 128^3 marble made on the CPU)")
     g.add_argument("--volume-size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
-                   help="carve: volume dimensions (default 128 128 128, or n^3 inferred from the file size)")
+                   help="carve: volume dimensions (default 128 128 128, or n^3 inferred from the "
+                        "file size); without --volume: the marble generated on the GPU at this size")
+    g.add_argument("--seed", type=seed_arg, default=None,
+                   help="carve: random seed of a procedural --volume, 0 or more (default 0)")
     g.add_argument("--envmap", help="mirror: sphere-map image (default: the generated hills probe)")
     g.add_argument("--lookup", choices=("normal", "reflect"), default=None,
                    help="mirror: texture lookup, 'normal' (the course's, exact for a parallel view) "
@@ -241,7 +247,7 @@ def add_technique_options(p: argparse.ArgumentParser):
 
 
 # The technique options each technique reads (options for another are warned about).
-USED_BY = {"volume_size": ("carve",), "radii": ("torus",), "segments": ("torus",),
+USED_BY = {"volume_size": ("carve",), "seed": ("carve",), "radii": ("torus",), "segments": ("torus",),
            "tiles": ("torus",), "lookup": ("mirror",), "cut": ("carve",)}
 
 
@@ -253,9 +259,10 @@ def warn_unused(args, technique) -> list[str]:
         if getattr(args, name, None) is not None and technique not in users:
             flag = "--" + name.replace("_", "-")
             notes.append(f"{flag} has no effect with {technique} (only {', '.join(users)})")
-    if getattr(args, "volume_size", None) is not None and technique == "carve" \
-            and getattr(args, "volume", None) is None:
-        notes.append("--volume-size has no effect without --volume (the built-in marble)")
+    if getattr(args, "seed", None) is not None and technique == "carve" \
+            and not _procedural(args):
+        notes.append("--seed has no effect without a procedural volume (--volume marble|wood "
+                     "or --volume-size)")
     if getattr(args, "border_color", None) is not None and getattr(args, "wrap", None) != "border":
         notes.append("--border-color has no effect without --wrap border")
     for note in notes:
@@ -263,17 +270,30 @@ def warn_unused(args, technique) -> list[str]:
     return notes
 
 
+def _procedural(args) -> bool:
+    """Whether carve's volume is generated on the GPU: a procedural --volume name, or a
+    --volume-size without a --volume (the marble at that size)."""
+    from wgpu_tex import techniques
+    volume = getattr(args, "volume", None)
+    if volume is None:
+        return getattr(args, "volume_size", None) is not None
+    return volume in techniques.get("carve").texture.procedural
+
+
 def object_from_args(args, technique):
     from wgpu_tex.api import make_object
     warn_unused(args, technique)
-    texture = {"carve": args.volume, "mirror": args.envmap, "torus": args.texture}[technique]
+    volume = args.volume
+    if technique == "carve" and volume is None and args.volume_size is not None:
+        volume = "marble"
+    texture = {"carve": volume, "mirror": args.envmap, "torus": args.texture}[technique]
     with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
         warnings.simplefilter("always", UserWarning)
         obj = make_object(technique, args.model, texture, volume_size=args.volume_size,
                           rotate=args.rotate, wrap=args.wrap, filter=args.filter,
                           border_color=args.border_color, lookup=args.lookup, radii=args.radii,
                           segments=args.segments, tiles=args.tiles,
-                          cuts=getattr(args, "cut", None))
+                          cuts=getattr(args, "cut", None), seed=getattr(args, "seed", None))
     for w in caught:
         print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
     return obj

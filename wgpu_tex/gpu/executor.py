@@ -289,9 +289,15 @@ def _readback(run, p, index):
 
 @step("draw-aux")
 def _draw_aux(run, p, index):
-    """One object into the aux attachments with the engine's aux shader: its normal and
-    its camera-aligned z, whatever its technique draws."""
-    _draw_object(run, p, index, run.r.aux_pipeline(p.writes[0].format), run.r.empty_bind_group,
+    """One object into the aux attachments: its normal and its camera-aligned z, with the
+    engine's aux shader, or its technique's aux entry points where it has them (a
+    surface the draw changes, such as a cut's cap)."""
+    obj = run.scene.objects[p.subject]
+    tech = techniques.get(obj.technique)
+    own = tech.aux_entry_points(obj.params) if tech.aux_entry_points else None
+    pipeline = run.r.aux_pipeline(p.writes[0].format, tech if own else None, own,
+                                  tech.constants_for(obj.params) if own else {})
+    _draw_object(run, p, index, pipeline, run.r.empty_bind_group,
                  AUX_ATTRIBUTES, "depth and normal outputs need")
     run.r.counters["draws.aux"] += 1
 

@@ -209,25 +209,33 @@ class Renderer:
         self.counters[f"pipelines_created.{tech.name}"] += 1
         return pipe
 
-    def aux_pipeline(self, color_format: str):
-        """The engine's aux pipeline (``wgsl/aux.wgsl``): normals and camera-aligned z of
-        any object with positions and normals, single-sample."""
-        key = ("aux", color_format)
+    def aux_pipeline(self, color_format: str, tech=None, entry_points=None,
+                     constants: dict | None = None):
+        """The aux pipeline: normals and camera-aligned z of any object with positions
+        and normals, single-sample; the engine's ``wgsl/aux.wgsl``, or ``tech``'s shader
+        with its aux ``entry_points`` and override ``constants``."""
+        constants = dict(constants or {})
+        key = ("aux", color_format) if tech is None else (
+            "aux", color_format, tech.name, tech.shader, tuple(entry_points),
+            tuple(sorted(constants.items())))
         if key not in self._pipelines:
-            module = self.shader_module(AUX_SHADER)
+            module = self.shader_module(AUX_SHADER if tech is None else tech.shader)
+            vs, fs = entry_points or ("vs_main", "fs_main")
             buffers = [{"array_stride": ATTRIBUTE_FORMATS[a][1], "step_mode": "vertex",
                         "attributes": [{"format": ATTRIBUTE_FORMATS[a][0], "offset": 0,
                                         "shader_location": loc}]}
                        for loc, a in enumerate(("position", "normal"))]
+            vertex = {"module": module, "entry_point": vs, "buffers": buffers}
+            fragment = {"module": module, "entry_point": fs,
+                        "targets": [{"format": color_format}]}
+            if constants:
+                vertex["constants"] = fragment["constants"] = constants
             self._pipelines[key] = self.device.create_render_pipeline(
                 label="aux pipeline", layout=self._layouts["pipeline"]["aux"],
-                vertex={"module": module, "entry_point": "vs_main", "buffers": buffers},
-                primitive={"topology": "triangle-list", "cull_mode": "none"},
+                vertex=vertex, primitive={"topology": "triangle-list", "cull_mode": "none"},
                 depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
                                "depth_compare": "less"},
-                multisample={"count": 1},
-                fragment={"module": module, "entry_point": "fs_main",
-                          "targets": [{"format": color_format}]})
+                multisample={"count": 1}, fragment=fragment)
             self.counters["pipelines_created"] += 1
             self.counters["pipelines_created.aux"] += 1
         return self._pipelines[key]

@@ -34,7 +34,8 @@ def upload(device, tex: Texture, limits: dict | None = None, gpu_mips: bool = Fa
         gtex = device.create_texture(
             label=tex.label, size=(w, h, d), dimension=dim, format="rgba8unorm",
             mip_level_count=count,
-            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST)
+            usage=wgpu.TextureUsage.TEXTURE_BINDING | wgpu.TextureUsage.COPY_DST
+            | wgpu.TextureUsage.COPY_SRC)
     nbytes = 0
     for level, img in enumerate(levels):
         lw, lh = img.shape[-2], img.shape[-3]

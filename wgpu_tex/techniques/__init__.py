@@ -33,11 +33,15 @@ ATTRIBUTE_FORMATS = {"position": ("float32x3", 12), "normal": ("float32x3", 12),
 class TextureSlot:
     """The texture a technique samples (group 1: TexParams, the texture, its sampler).
     ``default`` names the built-in texture used when an object brings none, and
-    ``make_default`` builds it (once per process)."""
+    ``make_default`` builds it (once per process). ``procedural`` names the textures an
+    object may ask for by name (``make_object(..., texture=NAME)`` or the ``option``
+    keyword), each ``make(size, seed)`` (size None: its default)."""
 
     dimension: str                      # "2d" or "3d"
     default: str
     make_default: Callable[[], object]
+    procedural: dict = field(default_factory=dict, compare=False, hash=False)
+    option: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,10 @@ class Technique:
     lighting_space: str = "object"
     # (vertex, fragment) entry points for an object's params; None: vs_main, fs_main
     entry_points: Callable[[dict], tuple[str, str]] | None = None
+    # (vertex, fragment) entry points of this technique's shader drawing the aux outputs
+    # (depth, normals) for an object's params, in aux.wgsl's output layout and binding no
+    # group 1; None (or returning None): the engine's aux shader
+    aux_entry_points: Callable[[dict], tuple[str, str] | None] | None = None
     # Object.params (up to 16 floats, zero-padded) for an object's params; None: zeros.
     # With box_params it is called as shader_params(params, box): box is the object's
     # model-unit bounding box (lo, hi) as uploaded, or None for generated geometry.

@@ -6,7 +6,9 @@ and clamped by default, since repeat wraps tc = 1.0 back to 0 and shows a seam a
 box's faces. ``lod_bias`` (default -0.75) sharpens the mip level of the mipmapped volume
 (bench/TIME_VS_ERROR.md has the measurements). Phong is evaluated in texture-coordinate
 space (the unit box), where tc is also the shaded point. The default volume is the
-procedural marble, 128^3.
+procedural marble, 128^3, made on the CPU (and cached on disk); ``volume="marble"`` or
+``"wood"`` (``--volume NAME``) asks for a procedural volume generated on the GPU instead,
+at ``volume_size`` (default 128^3) from ``seed`` (default 0).
 
 Cut planes (``cuts=[(nx, ny, nz, d), ...]``, up to four, in the model's own frame): the
 part where n.p > d is removed and the opening is closed by the cross-section, carved from
@@ -24,8 +26,9 @@ rather than writing the plane's (frag_depth): where the plane point lies outside
 concave model (between a bunny's ear and its head), a kept front face behind it must win
 the depth test, and only the back face's own depth (behind that front face) lets it.
 Writing frag_depth would also turn early depth testing off. The price: the depth buffer
-holds the back face's depth under the cap (another object poking into the opening, and
-the aux z output, see that depth). Meshes that are not closed cannot be capped correctly
+holds the back face's depth under the cap (another object poking into the opening sees
+that depth). The depth and normal outputs are the cap's: the aux pass draws ``fs_cut_aux``,
+the same discard and cap with the cap point's z and the plane's normal. Meshes that are not closed cannot be capped correctly
 (through a hole the inside shows as a cap): ``check_mesh`` warns with the boundary edge
 count, and the cut is still made. Pipelines: ``fs_cut`` with the override constant CUTS
 (the plane count); no cuts draws ``fs_main``, the uncut shader unchanged.
@@ -45,6 +48,15 @@ def marble():
     from wgpu_tex.scene.procedural import marble_volume
     from wgpu_tex.scene.textures import Texture3D
     return Texture3D(marble_volume(128, seed=0), wrap="clamp", label="marble (procedural)")
+
+
+def solid(name: str):
+    """The maker of procedural volume ``name`` generated on the GPU: (size, seed) ->
+    SolidTexture (size None: 128^3)."""
+    def make(size=None, seed=0):
+        from wgpu_tex.scene.solids import SolidTexture
+        return SolidTexture(name, 128 if size is None else size, seed)
+    return make
 
 
 def unit_plane(plane, where: str = "cut") -> tuple:
@@ -82,6 +94,11 @@ def constants(params: dict) -> dict:
 
 def entry_points(params: dict) -> tuple:
     return ("vs_main", "fs_cut") if params.get("cuts") else ("vs_main", "fs_main")
+
+
+def aux_entry_points(params: dict):
+    """A cut model's depth and normals are the cap's where the cap is drawn."""
+    return ("vs_main", "fs_cut_aux") if params.get("cuts") else None
 
 
 def planes_in_unit_box(cuts, box) -> np.ndarray:
@@ -134,12 +151,15 @@ TECHNIQUE = Technique(
     name="carve",
     shader="carve.wgsl",
     attributes=("position", "normal"),
-    texture=TextureSlot("3d", "marble", marble),
+    texture=TextureSlot("3d", "marble", marble,
+                        procedural={name: solid(name) for name in ("marble", "wood")},
+                        option="volume"),
     lit=True,
     default_model="knot",
     overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -0.75),),
     lighting_space="unit_box",
     entry_points=entry_points,
+    aux_entry_points=aux_entry_points,
     shader_params=shader_params,
     box_params=True,
     constants=constants,
