@@ -19,7 +19,12 @@ struct MipParams {
 
 @group(0) @binding(0) var<uniform> mp: MipParams;
 
+// the old texels t under new texel j: [floor(j n / m), ceil((j + 1) n / m)); an even
+// axis without integer division (llvmpipe divides one lane at a time)
 fn span(j: u32, n: u32, m: u32) -> vec2u {
+    if (n == 2u * m) {
+        return vec2u(2u * j, 2u * j + 2u);
+    }
     return vec2u((j * n) / m, ((j + 1u) * n + m - 1u) / m);
 }
 

@@ -21,15 +21,13 @@ struct Params {
 
 const TAU: f32 = 6.283185307179586;
 
-fn at(layer: vec4u, i: vec3u) -> f32 {
-    return lattice[layer.x + (i.z * layer.z + i.y) * layer.y + i.x];
-}
-
 fn fade(f: f32) -> f32 {
     return f * f * f * (f * (f * 6.0 - 15.0) + 10.0);
 }
 
-// Value noise of lattice `k` at the unit coordinate c (x, y, z): lattice units c * n.
+// Value noise of lattice `k` at the unit coordinate c (x, y, z) in [0, 1): lattice units
+// c * n, so the cell index is in [0, n) and wraps only at its upper neighbour (no integer
+// division: llvmpipe runs those one lane at a time).
 fn noise(k: u32, c: vec3f) -> f32 {
     let layer = params.layers[k];
     let n = layer.yzw;
@@ -37,19 +35,23 @@ fn noise(k: u32, c: vec3f) -> f32 {
     let fl = floor(p);
     let f = p - fl;
     let w = vec3f(fade(f.x), fade(f.y), fade(f.z));
-    let i0 = vec3u(vec3i(fl) % vec3i(n));
-    let i1 = (i0 + 1u) % n;
+    let i0 = min(vec3u(fl), n - 1u);
+    let up = i0 + 1u;
+    let i1 = select(up, vec3u(0u), up == n);
+    // rows of x (y, z fixed): offsets of the four (y, z) corners
+    let ny = layer.z;
+    let nx = layer.y;
+    let r00 = layer.x + (i0.z * ny + i0.y) * nx;
+    let r10 = layer.x + (i0.z * ny + i1.y) * nx;
+    let r01 = layer.x + (i1.z * ny + i0.y) * nx;
+    let r11 = layer.x + (i1.z * ny + i1.y) * nx;
     // along z first, then y, then x (the CPU's order)
-    var acc: array<f32, 4>;
-    for (var q = 0u; q < 4u; q++) {
-        let ix = select(i0.x, i1.x, (q & 1u) != 0u);
-        let iy = select(i0.y, i1.y, (q & 2u) != 0u);
-        let a0 = at(layer, vec3u(ix, iy, i0.z));
-        let a1 = at(layer, vec3u(ix, iy, i1.z));
-        acc[q] = a0 + (a1 - a0) * w.z;
-    }
-    let y0 = acc[0] + (acc[2] - acc[0]) * w.y;
-    let y1 = acc[1] + (acc[3] - acc[1]) * w.y;
+    let z00 = lattice[r00 + i0.x] + (lattice[r01 + i0.x] - lattice[r00 + i0.x]) * w.z;
+    let z10 = lattice[r10 + i0.x] + (lattice[r11 + i0.x] - lattice[r10 + i0.x]) * w.z;
+    let z01 = lattice[r00 + i1.x] + (lattice[r01 + i1.x] - lattice[r00 + i1.x]) * w.z;
+    let z11 = lattice[r10 + i1.x] + (lattice[r11 + i1.x] - lattice[r10 + i1.x]) * w.z;
+    let y0 = z00 + (z10 - z00) * w.y;
+    let y1 = z01 + (z11 - z01) * w.y;
     return y0 + (y1 - y0) * w.x;
 }
 

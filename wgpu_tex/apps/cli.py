@@ -87,7 +87,9 @@ def cmd_make_volume(args):
     from wgpu_tex.gpu.renderer import default_renderer
     from wgpu_tex.io import save_volume
     from wgpu_tex.scene.solids import SolidTexture
+    from wgpu_tex.io import limits
     check_output(args.output, None, "output volume")
+    limits.check_voxels(*(args.size or (128,) * 3))     # the host's copy of what comes back
     tex = SolidTexture(args.volume, tuple(args.size) if args.size else 128, seed=args.seed,
                        mipmaps=False)
     vol = default_renderer().read_texture(tex)[..., :3]

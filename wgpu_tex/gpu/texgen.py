@@ -189,11 +189,12 @@ def encode_mips(r, enc, gtex, size: tuple, dimension: str, levels: int) -> None:
     r.counters["mip_chains_generated"] += 1
 
 
-def read_level(r, gtex, size: tuple, level: int = 0) -> np.ndarray:
+def read_level(r, gtex, size: tuple, level: int = 0, region: tuple | None = None) -> np.ndarray:
     """A copy of one level of an rgba8unorm texture: uint8 (D, H, W, 4) for 3D sizes (the
-    depth axis dropped for a 2D texture: (H, W, 4))."""
+    depth axis dropped for a 2D texture: (H, W, 4)); ``region`` (w, h, d) from the origin
+    only (a benchmark waits for the GPU by reading one texel)."""
     import wgpu
-    w, h, d = level_sizes(size, level + 1)[level]
+    w, h, d = region or level_sizes(size, level + 1)[level]
     row = -(-4 * w // 256) * 256
     buf = r.device.create_buffer(size=row * h * d,
                                  usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
