@@ -4,7 +4,7 @@ reading a texture's level 0 back to the host.
 
 What to generate comes as plain data (``wgpu_tex.scene.textures.GeneratedTexels``: the
 shader's entry point, the lattice values and their layout); the arithmetic is the
-shaders' (``wgsl/solids.wgsl``, ``wgsl/mip.wgsl``), which follow the CPU's formulas term
+shaders' (``wgsl/solids_gen.wgsl``, ``wgsl/mip_gen.wgsl``), which follow the CPU's formulas term
 for term. The textures made here are rgba8unorm with storage binding (every level a
 compute pass writes) beside the sampled and copy usages.
 """
@@ -12,17 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from wgpu_tex.errors import BadInputError
+from wgpu_tex.errors import BadInputError, GPUError
 
-SOLID_SHADER = "solids.wgsl"
-MIP_SHADER = "mip.wgsl"
+SOLID_SHADER = "solids_gen.wgsl"
+MIP_SHADER = "mip_gen.wgsl"
 WORKGROUP = 4                 # both shaders: @workgroup_size(4, 4, 4)
-MAX_LAYERS = 12               # solids.wgsl's Params.layers
+MAX_LAYERS = 12               # solids_gen.wgsl's Params.layers
 
-# The declarations mip.wgsl takes for each dimension: its source level (unorm level 0 or
-# the float chain), the float chain's next level, and the new level of the texture.
-_MIP_DECLS = {
-    "2d": """
+# mip_gen.wgsl's declarations for a 2D texture, in place of its 3D block
+_MIP_2D = """// -- dimension --
 @group(0) @binding(1) var src: texture_2d<f32>;
 @group(0) @binding(2) var chain: texture_storage_2d<rgba32float, write>;
 @group(0) @binding(3) var level: texture_storage_2d<rgba8unorm, write>;
@@ -31,18 +29,21 @@ fn dst_store(p: vec3u, v: vec4f, stored: vec4f) {
     textureStore(chain, p.xy, v);
     textureStore(level, p.xy, stored);
 }
-""",
-    "3d": """
-@group(0) @binding(1) var src: texture_3d<f32>;
-@group(0) @binding(2) var chain: texture_storage_3d<rgba32float, write>;
-@group(0) @binding(3) var level: texture_storage_3d<rgba8unorm, write>;
-fn src_load(p: vec3u) -> vec4f { return textureLoad(src, p, 0); }
-fn dst_store(p: vec3u, v: vec4f, stored: vec4f) {
-    textureStore(chain, p, v);
-    textureStore(level, p, stored);
-}
-""",
-}
+// -- end dimension --"""
+
+
+def mip_source(dimension: str) -> str:
+    """mip_gen.wgsl for 3D textures, or with the 2D declarations for 2D ones."""
+    import re
+    from wgpu_tex.gpu.shaders import shader_source
+    src, _ = shader_source(MIP_SHADER, with_common=False)
+    if dimension == "3d":
+        return src
+    out, n = re.subn(r"// -- dimension --.*?// -- end dimension --", lambda m: _MIP_2D, src,
+                     flags=re.S)
+    if n != 1:
+        raise GPUError(f"{MIP_SHADER}: expected one '// -- dimension --' block, found {n}")
+    return out
 
 
 def level_sizes(size: tuple, levels: int) -> list[tuple]:
@@ -133,10 +134,8 @@ def _mip_pipeline(r, dimension: str):
     S = wgpu.ShaderStage
 
     def make():
-        from wgpu_tex.gpu.shaders import shader_source
-        src, _ = shader_source(MIP_SHADER, with_common=False)
         module = device.create_shader_module(label=f"mip {dimension}",
-                                             code=_MIP_DECLS[dimension] + src)
+                                             code=mip_source(dimension))
         r.counters["shader_modules"] += 1
         layout = device.create_bind_group_layout(entries=[
             {"binding": 0, "visibility": S.COMPUTE, "buffer": {"type": "uniform"}},
@@ -158,7 +157,7 @@ def _mip_pipeline(r, dimension: str):
 
 def encode_mips(r, enc, gtex, size: tuple, dimension: str, levels: int) -> None:
     """Record one compute pass per level 1.. ``levels``-1 of ``gtex`` (level 0 written):
-    the box filter of ``wgsl/mip.wgsl``, each level from the float level before it (kept
+    the box filter of ``wgsl/mip_gen.wgsl``, each level from the float level before it (kept
     in a scratch rgba32float chain, as the CPU keeps its float32 one)."""
     import wgpu
     if levels < 2:

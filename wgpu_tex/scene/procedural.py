@@ -87,7 +87,7 @@ def _dims(size) -> tuple[int, int, int]:
 
 
 # The lattices each solid draws from its seed, in the order drawn: (nz, ny, nx) shapes,
-# indexed [z][y][x] (the GPU generator, wgsl/solids.wgsl, reads the same values).
+# indexed [z][y][x] (the GPU generator, wgsl/solids_gen.wgsl, reads the same values).
 SOLID_LATTICES = {
     # vein turbulence (periods 2..32), secondary veins (3..24), tint (3)
     "marble": tuple((2 << o,) * 3 for o in range(5)) + tuple((3 << o,) * 3 for o in range(4))
@@ -158,7 +158,7 @@ def generate_wood(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
     uint8 (Z, Y, X, 3), in the marble's coordinates. The ring profile is smooth
     ((1 - cos 2 pi r) / 2)^3 (no jump a rounding difference could flip), its radius
     disturbed by turbulence stretched along the grain and a slow wobble; fine streaks run
-    along the grain. ``wgsl/solids.wgsl``'s cs_wood is the same formula on the GPU."""
+    along the grain. ``wgsl/solids_gen.wgsl``'s cs_wood is the same formula on the GPU."""
     coords = _solid_coords(dims)
     cz, cy, cx = coords
     lat = solid_lattices("wood", seed)

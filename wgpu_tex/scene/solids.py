@@ -1,7 +1,7 @@
 """Procedural solid textures generated on the GPU, as plain data.
 
 :class:`SolidTexture` is a 3D :class:`~wgpu_tex.scene.textures.Texture` whose level 0 a
-compute shader writes (``wgsl/solids.wgsl``) at any size the device allows, from the
+compute shader writes (``wgsl/solids_gen.wgsl``) at any size the device allows, from the
 random lattices its seed gives (``procedural.solid_lattices``, cheap: at most 32^3
 values each), uploaded as one small buffer. Its CPU twin, the generator in
 ``procedural.SOLIDS``, is the truth it is tested against (within 1 level of 255); the CPU

@@ -1,7 +1,8 @@
 // mip: one level of a box-filtered mip chain, one thread per texel of the new level.
-// (Compute shader; common.wgsl is not prepended. wgpu_tex/gpu/texgen.py prepends the
-// declarations of one dimension: `src`, `level`, `chain` and the functions src_load and
-// dst_store, for 2D or 3D textures.)
+// (Compute shader; common.wgsl is not prepended.) The block between the `dimension`
+// markers declares the source level `src`, the float chain's next level `chain`, the new
+// level `level` and their access for 3D textures; wgpu_tex/gpu/texgen.py puts the 2D
+// block in its place for 2D textures.
 //
 // The same arithmetic as wgpu_tex.scene.textures.mip_chain, in its order: each level is
 // made from the float level before it (`src`: level 0 itself, or the float chain), axis by
@@ -18,6 +19,17 @@ struct MipParams {
 };
 
 @group(0) @binding(0) var<uniform> mp: MipParams;
+
+// -- dimension --
+@group(0) @binding(1) var src: texture_3d<f32>;
+@group(0) @binding(2) var chain: texture_storage_3d<rgba32float, write>;
+@group(0) @binding(3) var level: texture_storage_3d<rgba8unorm, write>;
+fn src_load(p: vec3u) -> vec4f { return textureLoad(src, p, 0); }
+fn dst_store(p: vec3u, v: vec4f, stored: vec4f) {
+    textureStore(chain, p, v);
+    textureStore(level, p, stored);
+}
+// -- end dimension --
 
 // the old texels t under new texel j: [floor(j n / m), ceil((j + 1) n / m)); an even
 // axis without integer division (llvmpipe divides one lane at a time)
