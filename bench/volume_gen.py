@@ -60,14 +60,14 @@ def _upload(r, data, gpu_mips: bool):
     """Seconds to make a mipmapped 3D texture of ``data`` on the device."""
     from wgpu_tex.scene import textures
     tex = textures.Texture3D(data)
-    old = textures.GPU_MIPS
-    textures.GPU_MIPS = gpu_mips
+    old = textures.GPU_MIPS, textures.GPU_MIPS_MIN_TEXELS
+    textures.GPU_MIPS, textures.GPU_MIPS_MIN_TEXELS = gpu_mips, 0
     try:
         t0 = time.perf_counter()
         _wait(r, tex)
         return time.perf_counter() - t0
     finally:
-        textures.GPU_MIPS = old
+        textures.GPU_MIPS, textures.GPU_MIPS_MIN_TEXELS = old
 
 
 def _process(tree, extra, out, cache=None) -> float:

@@ -65,10 +65,16 @@ def test_bad_solid_names_sizes_and_seeds_are_refused():
 
 
 # -- mip chains ----------------------------------------------------------------------------------
+@pytest.fixture
+def gpu_mips_always(monkeypatch):
+    from wgpu_tex.scene import textures
+    monkeypatch.setattr(textures, "GPU_MIPS_MIN_TEXELS", 0)
+
+
 @pytest.mark.gpu
 @pytest.mark.parametrize("shape", [(64, 32, 4), (37, 50, 4), (1, 9, 4), (16, 16, 16, 4),
                                    (9, 14, 5, 4), (32, 8, 1, 4)])
-def test_gpu_mip_levels_equal_the_box_filter(renderer, shape):
+def test_gpu_mip_levels_equal_the_box_filter(renderer, gpu_mips_always, shape):
     data = np.random.default_rng(sum(shape)).integers(0, 256, shape, dtype=np.uint8)
     tex = Texture3D(data) if len(shape) == 4 else Texture2D(data)
     assert tex.gpu_mips()
@@ -86,7 +92,16 @@ def test_generated_volume_mips_are_the_box_filter_of_its_level_0(renderer):
 
 
 @pytest.mark.gpu
-def test_non_box_mip_filters_keep_the_cpu_chain(renderer):
+def test_small_textures_and_non_box_filters_keep_the_cpu_chain(renderer):
+    from wgpu_tex.scene import textures
+    big = Texture3D(np.zeros((129, 128, 128, 3), np.uint8))
+    assert big.gpu_mips() and not Texture3D(np.zeros((128,) * 3 + (3,), np.uint8)).gpu_mips()
+    assert not textures.Texture2D(np.zeros((8, 8, 3), np.uint8)).gpu_mips()
+    assert not Texture3D(np.zeros((129, 128, 128, 3), np.uint8), mip_filter="lanczos2").gpu_mips()
+
+
+@pytest.mark.gpu
+def test_non_box_mip_filters_keep_the_cpu_chain(renderer, gpu_mips_always):
     from wgpu_tex.scene.textures import filtered_mip_chain
     data = np.random.default_rng(1).integers(0, 256, (16, 16, 4), dtype=np.uint8)
     tex = Texture2D(data, mip_filter="lanczos2")
@@ -106,6 +121,12 @@ def test_generated_volume_is_a_generate_and_a_mip_pass_read_by_its_draw():
     draw = plan.find("draw")[0]
     assert mips.reads == gen.writes and mips.writes[0] in draw.reads
     assert {"make:marble", "mips:marble"} <= set(plan.culled)     # the default is not made
+
+
+def test_a_big_uploaded_texture_gets_a_mip_pass(gpu_mips_always):
+    plan = _plan(make_object("torus", texture=np.zeros((8, 8, 3), np.uint8)))
+    (mips,) = [p for p in plan.find("mip-chain") if p.name == "mips:texture:0"]
+    assert plan.find("upload-texture")[0].writes == mips.reads
 
 
 def test_a_scene_without_carve_plans_no_volume_pass():

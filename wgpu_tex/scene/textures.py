@@ -31,7 +31,13 @@ WRAPS = ("repeat", "clamp", "mirror", "border")
 _ADDRESS = {"repeat": "repeat", "clamp": "clamp-to-edge", "mirror": "mirror-repeat",
             "border": "clamp-to-edge"}
 _versions = itertools.count(1)
-GPU_MIPS = True   # box-filtered mip chains made on the GPU (False: built here, uploaded)
+# Box-filtered mip chains of uploaded textures are made on the GPU above this many texels
+# of level 0 (bench/README.md, "Procedural volumes and mip chains": on llvmpipe the GPU
+# chain is as fast at 128^3 and faster from 256^3, but a cold process pays for compiling
+# its compute pipeline, which a small texture's CPU chain does not repay). GPU_MIPS False:
+# always on the CPU. Generated textures make theirs on the GPU whatever the size.
+GPU_MIPS = True
+GPU_MIPS_MIN_TEXELS = 128 ** 3
 
 
 def to_rgba8(data: np.ndarray) -> np.ndarray:
@@ -91,9 +97,11 @@ class Texture:
         return None
 
     def gpu_mips(self) -> bool:
-        """Whether the mip chain is made on the GPU (the box filter: the GPU's equals
-        :func:`mip_chain`, bit for bit on even axes) rather than uploaded level by level."""
-        return GPU_MIPS and self.uses_mipmaps() and self.mip_filter == "box"
+        """Whether the mip chain is made on the GPU (the box filter of a texture over
+        ``GPU_MIPS_MIN_TEXELS``: the GPU's equals :func:`mip_chain`, bit for bit on even
+        axes) rather than built here and uploaded level by level."""
+        return (GPU_MIPS and self.uses_mipmaps() and self.mip_filter == "box"
+                and int(np.prod(self.size)) > GPU_MIPS_MIN_TEXELS)
 
     def mip_levels(self, texels: np.ndarray) -> list[np.ndarray]:
         """The levels to upload for ``texels`` (:meth:`texels`): level 0 alone without
