@@ -10,6 +10,7 @@ export, clamp-to-border padding). :class:`GeneratedTexels` is what the GPU side 
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,7 @@ SOLID_NAMES = tuple(procedural.SOLIDS)        # marble, wood
 MAX_SIDE = 2048                               # WebGPU's default max-texture-dimension-3d
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GeneratedTexels:
     """Level 0 of a texture made by a compute shader: ``entry_point`` in the solids
     shader, ``size`` (X, Y, Z), ``lattice`` (flat float32) and ``layers`` ((offset, nx, ny,
@@ -62,17 +63,22 @@ def check_seed(seed) -> int:
     return int(seed)
 
 
-def generated_texels(name: str, size, seed: int = 0) -> GeneratedTexels:
-    """What the GPU needs to make solid ``name`` at ``size`` for ``seed``."""
-    dims = solid_dims(size)
-    lats = procedural.solid_lattices(check_solid(name), check_seed(seed))
+@functools.lru_cache(maxsize=16)      # asked for by every frame's passes
+def _texels(name: str, dims: tuple, seed: int) -> GeneratedTexels:
+    lats = procedural.solid_lattices(name, seed)
     layers, offset = [], 0
     for lat in lats:
         nz, ny, nx = lat.shape
         layers.append((offset, nx, ny, nz))
         offset += lat.size
     flat = np.concatenate([lat.ravel() for lat in lats]).astype(np.float32)
-    return GeneratedTexels(f"cs_{name}", dims, flat, tuple(layers), (name, dims, int(seed)))
+    flat.setflags(write=False)
+    return GeneratedTexels(f"cs_{name}", dims, flat, tuple(layers), (name, dims, seed))
+
+
+def generated_texels(name: str, size, seed: int = 0) -> GeneratedTexels:
+    """What the GPU needs to make solid ``name`` at ``size`` for ``seed``."""
+    return _texels(check_solid(name), solid_dims(size), check_seed(seed))
 
 
 class SolidTexture(Texture):
