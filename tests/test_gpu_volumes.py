@@ -120,7 +120,7 @@ def test_generated_volume_is_a_generate_and_a_mip_pass_read_by_its_draw():
     assert plan.names.index(gen.name) < plan.names.index(mips.name)
     draw = plan.find("draw")[0]
     assert mips.reads == gen.writes and mips.writes[0] in draw.reads
-    assert {"make:marble", "mips:marble"} <= set(plan.culled)     # the default is not made
+    assert "make:marble" in plan.culled                            # the default is not made
 
 
 def test_a_big_uploaded_texture_gets_a_mip_pass(gpu_mips_always):

@@ -49,9 +49,9 @@ def test_renderer_plan_for_a_torus_only_scene_culls_other_resources():
     from wgpu_tex.graph.frame import frame_passes
     scene = make_scene([make_object("torus")], msaa=4)
     plan = compile_graph(*frame_passes(scene))
-    assert plan.names == ["make:brick", "mips:brick", "frame-uniforms", "generate:0:torus",
-                          "draw:0:torus", "resolve", "readback"]
-    assert {"make:marble", "mips:marble", "make:hills", "mips:hills"} <= set(plan.culled)
+    assert plan.names == ["make:brick", "frame-uniforms", "generate:0:torus", "draw:0:torus",
+                          "resolve", "readback"]
+    assert {"make:marble", "make:hills"} <= set(plan.culled)
     text = plan.explain()
     assert "make:marble" in text and "culled" in text
 
@@ -64,5 +64,5 @@ def test_renderer_plan_hidden_object_is_culled_with_reason():
     plan = compile_graph(*frame_passes(make_scene([a, b], msaa=1)))
     assert "draw:1:torus" in plan.culled and plan.culled["draw:1:torus"] == "not needed by the scene"
     assert "make:brick" in plan.culled
-    assert plan.names == ["make:marble", "mips:marble", "frame-uniforms", "upload:mesh:0",
-                          "draw:0:carve", "readback"]
+    assert plan.names == ["make:marble", "frame-uniforms", "upload:mesh:0", "draw:0:carve",
+                          "readback"]

@@ -107,14 +107,16 @@ def _map_readback(run, buf, row, image, timed=()):
 
 
 # -- queue work ---------------------------------------------------------------------
-def _texture(run, p, tex):
-    """Make ``tex`` (its level 0; a mip-chain pass after this one makes its levels)."""
-    run.textures[p.writes[0].name] = run.r.texture_state(tex, run.encoder, mips=False)
+def _texture(run, p, tex, mips: bool = False):
+    """Make ``tex``: its level 0, and its other levels too with ``mips`` (else a mip-chain
+    pass after this one makes those it left pending)."""
+    run.textures[p.writes[0].name] = run.r.texture_state(tex, run.encoder, mips=mips)
 
 
 @step("make-texture")
 def _make_texture(run, p, index):
-    _texture(run, p, techniques.default_texture(p.subject))
+    """A default texture, whole (it has no mip-chain pass of its own)."""
+    _texture(run, p, techniques.default_texture(p.subject), mips=True)
 
 
 @step("upload-texture")
@@ -150,6 +152,8 @@ def _mip_chain(run, p, index):
     st = run.textures[p.reads[0].name]
     run.r.make_mips(st, run.encoder)
     run.textures[p.writes[0].name] = st
+
+
 @step("compute")
 def _compute(run, p, index):
     """The object's compute stage, sized for this view; skipped when the geometry it

@@ -1,7 +1,7 @@
 """The passes one frame of a scene could run, as plain data for the render graph.
 
-Every registered technique's default texture has a producer pass and a mip-chain pass
-(the graph culls those nothing reads); each object contributes the passes making its own
+Every registered technique's default texture has a producer pass (the graph culls those
+nothing reads; it makes the whole texture); each object contributes the passes making its own
 texture if it has one (its upload, or the compute pass generating it, and the mip-chain
 pass when its levels are made on the GPU), the
 pass that makes its geometry (a mesh upload, or its technique's compute stage), and its
@@ -59,9 +59,8 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     size = tuple(int(s) for s in scene.size)
     passes: list[Pass] = []
     for name, slot in techniques.default_textures().items():
-        # the default's mip pass makes nothing when its levels were uploaded
         passes += _texture_passes(f"default:{name}", name, slot.dimension, "make",
-                                  "make-texture", name, True, mips=True)
+                                  "make-texture", name, True, mips=False)
     frame = FrameUniforms()
     passes.append(Pass("frame-uniforms", "frame-uniforms", writes=(frame,)))
     clear = (*scene.background, 0.0 if output.coverage else 1.0)
