@@ -107,14 +107,21 @@ def _map_readback(run, buf, row, image, timed=()):
 
 
 # -- queue work ---------------------------------------------------------------------
+def _texture(run, p, tex, mips: bool = False):
+    """Make ``tex``: its level 0, and its other levels too with ``mips`` (else a mip-chain
+    pass after this one makes those it left pending)."""
+    run.textures[p.writes[0].name] = run.r.texture_state(tex, run.encoder, mips=mips)
+
+
 @step("make-texture")
 def _make_texture(run, p, index):
-    run.textures[p.writes[0].name] = run.r.texture_state(techniques.default_texture(p.subject))
+    """A default texture, whole (it has no mip-chain pass of its own)."""
+    _texture(run, p, techniques.default_texture(p.subject), mips=True)
 
 
 @step("upload-texture")
 def _upload_texture(run, p, index):
-    run.textures[p.writes[0].name] = run.r.texture_state(run.scene.objects[p.subject].texture)
+    _texture(run, p, run.scene.objects[p.subject].texture)
 
 
 @step("upload-mesh")
@@ -132,6 +139,21 @@ def _frame_uniforms(run, p, index):
 
 
 # -- encoder work -------------------------------------------------------------------
+@step("generate-texture")
+def _generate_texture(run, p, index):
+    """The object's texture written by its compute shader (when not made already)."""
+    _texture(run, p, run.scene.objects[p.subject].texture)
+
+
+@step("mip-chain")
+def _mip_chain(run, p, index):
+    """One compute pass per level of the texture the pass reads, when they are still to
+    be made (uploaded levels, or ones made by an earlier frame: nothing to do)."""
+    st = run.textures[p.reads[0].name]
+    run.r.make_mips(st, run.encoder)
+    run.textures[p.writes[0].name] = st
+
+
 @step("compute")
 def _compute(run, p, index):
     """The object's compute stage, sized for this view; skipped when the geometry it
@@ -271,9 +293,15 @@ def _readback(run, p, index):
 
 @step("draw-aux")
 def _draw_aux(run, p, index):
-    """One object into the aux attachments with the engine's aux shader: its normal and
-    its camera-aligned z, whatever its technique draws."""
-    _draw_object(run, p, index, run.r.aux_pipeline(p.writes[0].format), run.r.empty_bind_group,
+    """One object into the aux attachments: its normal and its camera-aligned z, with the
+    engine's aux shader, or its technique's aux entry points where it has them (a
+    surface the draw changes, such as a cut's cap)."""
+    obj = run.scene.objects[p.subject]
+    tech = techniques.get(obj.technique)
+    own = tech.aux_entry_points(obj.params) if tech.aux_entry_points else None
+    pipeline = run.r.aux_pipeline(p.writes[0].format, tech if own else None, own,
+                                  tech.constants_for(obj.params) if own else {})
+    _draw_object(run, p, index, pipeline, run.r.empty_bind_group,
                  AUX_ATTRIBUTES, "depth and normal outputs need")
     run.r.counters["draws.aux"] += 1
 

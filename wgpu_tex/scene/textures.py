@@ -31,6 +31,13 @@ WRAPS = ("repeat", "clamp", "mirror", "border")
 _ADDRESS = {"repeat": "repeat", "clamp": "clamp-to-edge", "mirror": "mirror-repeat",
             "border": "clamp-to-edge"}
 _versions = itertools.count(1)
+# Box-filtered mip chains of uploaded textures are made on the GPU above this many texels
+# of level 0 (bench/README.md, "Procedural volumes and mip chains": on llvmpipe the GPU
+# chain is as fast at 128^3 and faster from 256^3, but a cold process pays for compiling
+# its compute pipeline, which a small texture's CPU chain does not repay). GPU_MIPS False:
+# always on the CPU. Generated textures make theirs on the GPU whatever the size.
+GPU_MIPS = True
+GPU_MIPS_MIN_TEXELS = 128 ** 3
 
 
 def to_rgba8(data: np.ndarray) -> np.ndarray:
@@ -67,11 +74,7 @@ class Texture:
         return replace(self, version=next(_versions))
 
     def __post_init__(self):
-        nd = np.asarray(self.data).ndim
-        if nd not in (3, 4):
-            raise BadInputError(f"texture data must be (H,W,C) or (D,H,W,C), got shape {np.shape(self.data)}")
-        if any(s == 0 for s in np.shape(self.data)):
-            raise BadInputError(f"texture {self.label!r} is empty: shape {np.shape(self.data)}")
+        self._check_data()
         self.set_filter(self.filter)
         self.set_wrap(self.wrap, self.border_color)
         a = self.anisotropy
@@ -80,6 +83,25 @@ class Texture:
         if self.mip_filter not in MIP_FILTERS:
             raise BadInputError(f"mip_filter must be one of {', '.join(MIP_FILTERS)}, "
                                 f"not {self.mip_filter!r}")
+
+    def _check_data(self):
+        nd = np.asarray(self.data).ndim
+        if nd not in (3, 4):
+            raise BadInputError(f"texture data must be (H,W,C) or (D,H,W,C), got shape {np.shape(self.data)}")
+        if any(s == 0 for s in np.shape(self.data)):
+            raise BadInputError(f"texture {self.label!r} is empty: shape {np.shape(self.data)}")
+
+    def generator(self):
+        """What a compute shader makes level 0 from (``GeneratedTexels``), or None: the
+        texels are uploaded (see ``wgpu_tex.scene.solids``)."""
+        return None
+
+    def gpu_mips(self) -> bool:
+        """Whether the mip chain is made on the GPU (the box filter of a texture over
+        ``GPU_MIPS_MIN_TEXELS``: the GPU's equals :func:`mip_chain`, bit for bit on even
+        axes) rather than built here and uploaded level by level."""
+        return (GPU_MIPS and self.uses_mipmaps() and self.mip_filter == "box"
+                and int(np.prod(self.size)) > GPU_MIPS_MIN_TEXELS)
 
     def mip_levels(self, texels: np.ndarray) -> list[np.ndarray]:
         """The levels to upload for ``texels`` (:meth:`texels`): level 0 alone without
