@@ -6,15 +6,26 @@ it: column ``technique`` is the positional, every other column ``foo_bar`` becom
 ``--foo-bar VALUE`` (a flag when the option takes no value), ``views`` N turns the row
 into N rotations about y (``{view}`` in its output). Rows come from a CSV or JSON-lines
 manifest or from the shorthand ``batch carve mirror --models 'm/*.obj' --views 8 -o ...``.
+A file a manifest cell names (model, texture, output, extra outputs) is relative to the
+manifest's folder unless absolute; paths on the command line (--set, --models, -o) are
+relative to the current folder.
 
 Executors: ``local`` (this process, or ``--jobs N`` spawned worker processes fed from a
 queue, each with its own device) and ``dask`` (an existing scheduler at ``--address``, or
 a local cluster; each worker keeps its own renderer, the images come back to the driver,
 which writes them). Outputs are written atomically; a job whose output exists is skipped
-unless forced; a failing job is reported with its row and the others go on."""
+unless forced; a failing job is reported with its row and the others go on.
+
+In one process the jobs share more than the renderer: each model and texture file is
+loaded once, each distinct scene object is made once and turned to each job's rotation
+(its GPU state stays), a mesh is uploaded once for all the objects drawing it (the
+renderer's cache), and a writer thread encodes and writes each PNG while the next job
+renders."""
 from __future__ import annotations
 
 import argparse
+import collections
+import contextlib
 import csv
 import functools
 import glob
@@ -26,6 +37,7 @@ import shlex
 import sys
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +49,8 @@ EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
 TEXTURE_OPTION = {"carve": "volume", "mirror": "envmap", "torus": "texture"}
+PATH_OPTIONS = ("--output", "--model", "--volume", "--envmap", "--texture", "--depth",
+                "--normals", "--coverage", "--float")   # a manifest cell names a file
 
 
 @dataclass
@@ -164,8 +178,24 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
     return out
 
 
-def _rows_to_jobs(rows, defaults: dict) -> list[Job]:
-    """(row number, where, row dict or an error) -> jobs, views expanded."""
+def relative_to(row: dict, base) -> dict:
+    """``row`` with each file it names (model, textures, outputs) read from the folder
+    ``base`` (a manifest's folder) unless the path is absolute (``~`` expanded) or a
+    ``builtin:`` name."""
+    out, here = dict(row), str(base) in ("", ".")
+    for column, value in row.items():
+        if (not isinstance(column, str) or _option(column) not in PATH_OPTIONS
+                or not isinstance(value, str) or not value.strip()):
+            continue
+        path = os.path.expanduser(value.strip())
+        if not path.startswith("builtin:"):
+            out[column] = path if here or os.path.isabs(path) else os.path.join(base, path)
+    return out
+
+
+def _rows_to_jobs(rows, defaults: dict, base=None) -> list[Job]:
+    """(row number, where, row dict or an error) -> jobs, views expanded; the rows' own
+    paths relative to ``base`` when given (``defaults``' stay as given)."""
     jobs = []
     for row_no, where, row in rows:
         if isinstance(row, str):
@@ -173,6 +203,8 @@ def _rows_to_jobs(rows, defaults: dict) -> list[Job]:
             continue
         try:
             given = {k: v for k, v in row.items() if v is not None and v != ""}
+            if base is not None:
+                given = relative_to(given, base)
             views = expand_views({**defaults, **given}, row_no)   # an empty cell: not given
             for i, r in enumerate(views):
                 jobs.append(Job(row_no, row_to_argv(r), where + (f" view {i}" if len(views) > 1 else "")))
@@ -240,8 +272,9 @@ def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[in
     return rows
 
 
-def _as_jobs(jobs) -> list[Job]:
-    """Jobs from Job objects, rows (dicts) or ``render`` argument lists."""
+def _as_jobs(jobs, base=None) -> list[Job]:
+    """Jobs from Job objects, rows (dicts: their paths relative to ``base`` if given) or
+    ``render`` argument lists."""
     out, rows = [], []
     for k, j in enumerate(jobs, 1):
         if isinstance(j, Job):
@@ -250,7 +283,7 @@ def _as_jobs(jobs) -> list[Job]:
             rows.append((k, f"job {k}", j))
         else:
             out.append(Job(k, [str(a) for a in j], f"job {k}"))
-    return out + _rows_to_jobs(rows, {})
+    return out + _rows_to_jobs(rows, {}, base)
 
 
 # -- running one job (in whichever process holds the renderer) ----------------------------
@@ -297,17 +330,58 @@ def shared_inputs(args) -> argparse.Namespace:
 
 
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
+NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image")
+OBJECT_CACHE_SIZE = 16
+_objects: OrderedDict = OrderedDict()   # object key -> (SceneObject, its warning lines)
 
 
-def run_job(job: Job, write: bool = True) -> Result:
-    """Render ``job`` with this process's renderer; write its output (``write``) or send
-    the image back in the result. Never raises for a bad job: the result says why."""
-    from wgpu_tex.apps.options import check_output, object_from_args, scene_from_args
-    from wgpu_tex.errors import GPUError
+def _hashable(value):
+    return tuple(map(_hashable, value)) if isinstance(value, (list, tuple)) else value
+
+
+def _object_key(args) -> tuple:
+    """What a job's scene object depends on: every option but the rotation and the
+    outputs (scene options too: conservative), and the files its paths name."""
+    items = tuple((k, _hashable(v)) for k, v in sorted(vars(args).items())
+                  if k not in NOT_OBJECT and k != "func")
+    files = tuple(_file_key(v) for k, v in items if k in ("model", *TEXTURE_OPTION.values())
+                  and isinstance(v, str) and not v.startswith("builtin:"))
+    return items + files
+
+
+def job_object(args):
+    """The scene object of ``args``: made once per object key (model and texture loaded
+    once, the warnings made then replayed for every job), then turned to this job's
+    rotation. Reusing the object keeps its GPU state (uniform buffer, generated
+    geometry) across jobs; the image is the one a new object gives."""
+    from wgpu_tex.apps.options import object_from_args
+    key = _object_key(args)
+    hit = _objects.get(key)
+    if hit is None:
+        buf = io.StringIO()
+        with contextlib.redirect_stderr(buf):
+            obj = object_from_args(shared_inputs(args), args.technique)
+        hit = _objects[key] = (obj, buf.getvalue())
+        while len(_objects) > OBJECT_CACHE_SIZE:
+            _objects.popitem(last=False)
+    else:
+        _objects.move_to_end(key)
+    obj, warned = hit
+    if warned:
+        sys.stderr.write(warned)
+    obj.rotation = tuple(args.rotate)
+    return obj
+
+
+def render_job(job: Job, write: bool = True):
+    """Render ``job`` with this process's renderer: (result, args, rendered), rendered
+    None when the job failed (the result says why). Writes nothing."""
+    from wgpu_tex.apps.options import check_output, scene_from_args
     from wgpu_tex.gpu.renderer import default_renderer
     t0 = time.perf_counter()
     res = Result(job.row, job.where, "failed", worker=f"{platform.node()}:{os.getpid()}")
-    try:
+    args = rendered = None
+    with _job_errors(res):
         args = parse_job(job.argv)
         res.output = args.output
         for path in (args.output, *outputs.paths(args)):   # a batch makes its folders
@@ -318,27 +392,69 @@ def run_job(job: Job, write: bool = True) -> Result:
             raise BadInputError("extra outputs (--depth, --normals, --coverage, --float) are "
                                 "written where the job runs: use --workers-write")
         with _render_lock:
-            args = shared_inputs(args)
-            scene = scene_from_args(args, [object_from_args(args, args.technique)])
+            scene = scene_from_args(args, [job_object(args)])
             rendered = outputs.render(args, scene, default_renderer())
-        if write:
-            outputs.save_all(args, rendered, save_image)
-        else:
-            res.image = rendered.image
-        res.status = "ok"
-    except (BadInputError, GPUError) as exc:
-        res.error = " ".join(f"{exc}".split())
-    except Exception as exc:  # noqa: BLE001 -- a library's own error: this job only
-        res.error = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
     res.seconds = time.perf_counter() - t0
+    return res, args, rendered
+
+
+@contextlib.contextmanager
+def _job_errors(res: Result):
+    """A bad job's error goes into its result; nothing is raised."""
+    from wgpu_tex.errors import GPUError
+    try:
+        yield
+    except (BadInputError, GPUError) as exc:
+        res.status, res.error = "failed", " ".join(f"{exc}".split())
+    except Exception as exc:  # noqa: BLE001 -- a library's own error: this job only
+        res.status, res.error = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+def save_job(res: Result, args, rendered) -> Result:
+    """Write a rendered job's outputs (atomically, as ``render`` does); ``res`` says ok,
+    or why the write failed."""
+    t0 = time.perf_counter()
+    res.status = "ok"
+    with _job_errors(res):
+        outputs.save_all(args, rendered, save_image)
+    res.seconds += time.perf_counter() - t0
     return res
+
+
+def run_job(job: Job, write: bool = True) -> Result:
+    """Render ``job`` with this process's renderer; write its output (``write``) or send
+    the image back in the result. Never raises for a bad job: the result says why."""
+    res, args, rendered = render_job(job, write)
+    if rendered is None:
+        return res
+    if write:
+        return save_job(res, args, rendered)
+    res.status, res.image = "ok", rendered.image
+    return res
+
+
+def _in_order(jobs, pending: int = 2):
+    """One process: render each job while a writer thread encodes and writes the PNGs of
+    the ones before it (at most ``pending`` waiting); results as their files land."""
+    from concurrent.futures import ThreadPoolExecutor
+    waiting = collections.deque()
+    with ThreadPoolExecutor(1, thread_name_prefix="batch-writer") as writer:
+        for job in jobs:
+            res, args, rendered = render_job(job)
+            if rendered is None:
+                yield res
+            else:
+                waiting.append(writer.submit(save_job, res, args, rendered))
+            while waiting and (waiting[0].done() or len(waiting) > pending):
+                yield waiting.popleft().result()
+        while waiting:
+            yield waiting.popleft().result()
 
 
 # -- executors ----------------------------------------------------------------------------
 def _local(jobs, workers: int):
     if workers <= 1:
-        for job in jobs:
-            yield run_job(job)
+        yield from _in_order(jobs)
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -426,15 +542,17 @@ def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
 
 
 def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | None = None,
-          force: bool = False, workers_write: bool = False):
+          force: bool = False, workers_write: bool = False, base=None):
     """Render ``jobs`` (rows as dicts, ``render`` argument lists, or :class:`Job`) and
     yield a :class:`Result` for each as it finishes: first the ones known without
     rendering (failed rows, skipped outputs), then the renders in completion order.
     ``workers_write`` (dask): each worker writes its outputs (a folder they all share)
-    instead of sending the image back to be written here."""
+    instead of sending the image back to be written here. ``base``: the folder the
+    files named in dict rows are relative to (as a manifest's folder; default: the
+    current folder)."""
     if executor not in EXECUTORS:
         raise BadInputError(f"executor must be one of {', '.join(EXECUTORS)}, not {executor!r}")
-    todo, known = plan(_as_jobs(jobs), force)
+    todo, known = plan(_as_jobs(jobs, base), force)
     yield from known
     if not todo:
         return
@@ -461,7 +579,7 @@ def collect_jobs(args) -> list[Job]:
     if others:
         if techs or len(others) > 1 or args.models:
             raise BadInputError("give one manifest file, or techniques with --models/--views")
-        return _rows_to_jobs(read_manifest(others[0]), defaults)
+        return _rows_to_jobs(read_manifest(others[0]), defaults, Path(others[0]).parent)
     if not techs:
         raise BadInputError(f"nothing to render: give a manifest or techniques ({', '.join(TECHNIQUES)})")
     if not args.output:

@@ -5,8 +5,9 @@ window's texture) take the same path: the view step (``wgpu_tex.scene.view``), t
 frame's passes (``wgpu_tex.graph.frame``), the compiled plan (cached by the passes), and
 ``wgpu_tex.gpu.executor`` running it. This class owns what the passes reuse across
 frames, keyed by what defines each thing: shader modules, pipelines, samplers, bind
-group layouts, uploaded textures (by texture version), per-object geometry and uniform
-buffers (weakly keyed by their object), the attachments and readback buffer
+group layouts, uploaded textures (by texture version), uploaded mesh geometry (weakly
+keyed by the Mesh: objects sharing a mesh share its buffers), per-object uniform buffers
+and generated geometry (weakly keyed by their object), the attachments and readback buffer
 (``targets``), and the GPU timer. ``counters`` records the work done so tests and
 benchmarks can read it.
 
@@ -72,6 +73,16 @@ class ObjectState:
 
 
 @dataclass
+class MeshBuffers:
+    """A mesh's uploaded arrays, shared by every object drawing that mesh."""
+
+    buffers: dict
+    index_count: int
+    unit_box: np.ndarray
+    box: tuple
+
+
+@dataclass
 class TextureState:
     version: int
     texture: object
@@ -116,6 +127,7 @@ class Renderer:
         # when its object does, so building new objects every frame does not leak
         self._textures: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         self._objects: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._meshes: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Mesh -> MeshBuffers
         self.targets = Targets(self.device, self.counters)
         self.frame_uniforms = UniformSlot()   # common.wgsl's Frame
         self._layouts = self._make_layouts()
@@ -281,23 +293,30 @@ class Renderer:
         return st
 
     def mesh_geometry(self, mesh, prep, st: ObjectState) -> bool:
-        """Upload the prepared arrays of ``mesh`` into ``st``'s buffers unless they hold
-        this mesh already; True if they were uploaded."""
+        """Point ``st``'s buffers at the uploaded arrays of ``mesh`` (``prep``, its
+        prepared arrays), uploading them only the first time any object draws this mesh;
+        True if they were uploaded."""
         import wgpu
         key = ("mesh", mesh)
         if st.geometry_key == key:
             return False
-        V = wgpu.BufferUsage.VERTEX
-        st.buffers = {"position": self.buffer(prep.positions_rel, V),
-                      "normal": self.buffer(prep.normals, V),
-                      "index": self.buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
-        if prep.uvs is not None:
-            st.buffers["uv"] = self.buffer(prep.uvs, V)
-        st.index_count = prep.triangles.size
-        st.unit_box = np.array([*prep.box_offset, prep.box_scale], np.float32)
-        st.box = (prep.lo, prep.hi)
+        up = self._meshes.get(mesh)
+        uploaded = up is None
+        if uploaded:
+            V = wgpu.BufferUsage.VERTEX
+            bufs = {"position": self.buffer(prep.positions_rel, V),
+                    "normal": self.buffer(prep.normals, V),
+                    "index": self.buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
+            if prep.uvs is not None:
+                bufs["uv"] = self.buffer(prep.uvs, V)
+            up = self._meshes[mesh] = MeshBuffers(
+                bufs, prep.triangles.size, np.array([*prep.box_offset, prep.box_scale], np.float32),
+                (prep.lo, prep.hi))
+            self.counters["mesh_uploads"] += 1
+        st.buffers = dict(up.buffers)
+        st.index_count, st.unit_box, st.box = up.index_count, up.unit_box, up.box
         st.geometry_key = key
-        return True
+        return uploaded
 
     def encode_compute(self, enc, stage, dispatch, st: ObjectState, timer_slot=None):
         """Record ``stage`` writing fresh output buffers of ``dispatch``'s sizes into ``st``."""
@@ -392,6 +411,7 @@ class Renderer:
         textures and meshes, reruns compute stages, rewrites uniforms and rebuilds bind
         groups. Pipelines, shader modules and samplers stay (they are build-time state)."""
         self._textures.clear()
+        self._meshes.clear()
         for st in self._objects.values():
             st.geometry_key = None
             st.uniform = UniformSlot()
