@@ -1,21 +1,27 @@
-"""Throughput of ``wgpu-tex batch`` against one ``wgpu-tex render`` process per image.
+"""Throughput of ``wgpu-tex batch`` against one ``wgpu-tex render`` process per image, and
+a batch's time per image against the floor program's frame for the same jobs.
 
-The jobs: every technique x ``--views`` turns about y with the built-in models, at
-``--size`` px. Timed, same run, whole-process wall clock, one after the other:
+The jobs: carve, mirror and torus x ``--views`` turns about y, carve and mirror on
+``--model`` (default the built-in models), torus with its own geometry, at ``--size`` px,
+msaa 4 (the command's default). One run:
 
-1. ``separate``: one ``python -m wgpu_tex render`` process per job;
-2. ``batch``: one ``python -m wgpu_tex batch`` process for all jobs;
-3. ``batch --jobs 2``: two spawned worker processes, each with its own device;
-4. ``dask``: ``--executor dask --jobs 2``, a local cluster of two workers (if installed);
-5. one more job in a warm batch (the Python API in this process: parse, scene, render,
-   PNG, rename), per technique, with the built-in models whatever ``--model`` says, next
-   to the floor program's frame time for the same models and size (the floor writes no
-   PNG: the PNG write alone is timed too).
+1. whole-process wall clock, the separate renders split in three parts interleaved with
+   the others (so a change of machine load falls on every mode):
+   ``separate`` (one ``python -m wgpu_tex render`` process per job), ``batch`` (one
+   ``python -m wgpu_tex batch`` process), ``batch --jobs 2`` (two spawned worker
+   processes, each with its own device), ``dask`` (``--executor dask --jobs 2``: a local
+   cluster of two workers; images sent back and written by the driver); every mode's
+   images compared with the separate renders' (they must be identical);
+2. in this process, per technique, ``--rounds`` rounds over the same jobs of: the batch's
+   job without its write (parse, scene object, render, readback) and, right after it, the
+   floor's frame (draw + readback) with the same uploaded triangles, texture levels, LOD
+   bias and that job's model-view-projection, then the floor's frame followed by the PNG
+   write (``io.save_image``: encode, temporary file, rename); then all the technique's
+   jobs through the batch with their PNGs (a writer thread encodes and writes while the
+   next job renders) and the floor's frame-then-PNG for the same jobs.
 
-Every mode's images are compared with the separate renders' (they must be identical).
-
-    PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--json bench/batch.json]
     PYTHONPATH=. .venv/bin/python bench/batch.py --views 20 --size 512 --model ../shared/data/models/bunny.t --json bench/batch_60.json
+    PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--json bench/batch.json]
 """
 from __future__ import annotations
 
@@ -41,25 +47,35 @@ def _env() -> dict:
     return env
 
 
-def _timed(cmd, cwd) -> float:
-    t0 = time.perf_counter()
+def _run(cmd, cwd):
     subprocess.run(cmd, env=_env(), cwd=cwd, check=True, stdout=subprocess.DEVNULL,
                    stderr=subprocess.PIPE)
+
+
+def _timed(cmd, cwd) -> float:
+    t0 = time.perf_counter()
+    _run(cmd, cwd)
     return time.perf_counter() - t0
 
 
-def jobs(views: int):
-    """(technique, rotate argument, output name) of the shorthand's jobs."""
+def _load() -> list | None:
+    return [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None
+
+
+def jobs(views: int, model: str | None, size: int):
+    """(technique, ``render`` options, output name) of the shorthand's jobs."""
     from wgpu_tex.apps.turntable import turntable_rotations
-    return [(t, ",".join(repr(float(a)) for a in rot), f"{t}_{v}.png")
-            for t in TECHNIQUES for v, rot in enumerate(turntable_rotations((0, 0, 0), views))]
+    out = []
+    for t in TECHNIQUES:
+        extra = ["--model", model] if model and t != "torus" else []
+        for v, rot in enumerate(turntable_rotations((0, 0, 0), views)):
+            r = ",".join(repr(float(a)) for a in rot)
+            out.append((t, ["--size", str(size), f"--rotate={r}", *extra], f"{t}_{v}.png"))
+    return out
 
 
-MODEL: list[str] = []    # --model: e.g. the bunny for carve and mirror (torus makes its own)
-
-
-def batch_cmd(out: str, views: int, size: int, *extra):
-    models = ["--models", *MODEL] if MODEL else []
+def batch_cmd(out: str, views: int, size: int, model: str | None, *extra):
+    models = ["--models", model] if model else []
     return [sys.executable, "-m", "wgpu_tex", "batch", *TECHNIQUES, *models, "--views",
             str(views), "-o", f"{out}/{{technique}}_{{view}}.png", "--set", f"size={size}",
             "--quiet", *extra]
@@ -72,80 +88,153 @@ def identical(a: Path, b: Path) -> bool:
         np.array_equal(load_image(a / n), load_image(b / n)) for n in names)
 
 
-def floor_ms(size: int) -> dict:
-    from wgpu_tex.bench.floor import default_inputs, floor_frame_times
+def processes(views: int, size: int, model: str | None, cwd: Path, log=print) -> dict:
+    """Part 1: whole-process seconds of each mode, and whether its images equal the
+    separate renders'."""
+    todo = jobs(views, model, size)
+    n = len(todo)
+    _run(batch_cmd("warm", views, size, model), cwd)     # warm the caches (marble, shaders)
+    runs = {"batch": (), "batch --jobs 2": ("--jobs", "2")}
+    try:
+        import distributed  # noqa: F401
+        runs["dask local cluster, 2 workers"] = ("--executor", "dask", "--jobs", "2")
+    except ImportError:
+        log("dask distributed not installed: no cluster run")
+    (cwd / "separate").mkdir()           # render, unlike batch, makes no folders
+    thirds = [todo[k::3] for k in range(3)]
+    secs = {"separate": 0.0}
+    for k, (mode, extra) in enumerate(runs.items()):
+        t0 = time.perf_counter()
+        for tech, opts, name in thirds[k]:
+            _run([sys.executable, "-m", "wgpu_tex", "render", tech, *opts, "-o",
+                  f"separate/{name}"], cwd)
+        secs["separate"] += time.perf_counter() - t0
+        secs[mode] = _timed(batch_cmd(f"m{k}", views, size, model, *extra), cwd)
+        log(f"{mode}: {secs[mode]:.1f} s ({n / secs[mode]:.2f} images/s)")
+    for part in thirds[len(runs):]:          # without dask: the separate renders left
+        for tech, opts, name in part:
+            _run([sys.executable, "-m", "wgpu_tex", "render", tech, *opts, "-o",
+                  f"separate/{name}"], cwd)
+    log(f"separate: {secs['separate']:.1f} s")
+    same = {m: identical(cwd / "separate", cwd / f"m{k}") for k, m in enumerate(runs)}
+    return {"seconds": {m: round(s, 2) for m, s in secs.items()},
+            "images_per_s": {m: round(n / s, 2) for m, s in secs.items()},
+            "ratio_to_separate": {m: round(secs["separate"] / s, 2) for m, s in secs.items()},
+            "separate_s_per_process": round(secs["separate"] / n, 2),
+            "identical_to_separate": same}
+
+
+def _floor_for(floor_mod, r, job_obj, size: int):
+    """The floor drawing what the renderer uploaded for ``job_obj`` (its last render)."""
+    from wgpu_tex import techniques
+    from wgpu_tex.bench.benchmark import _bias, _levels
+    from wgpu_tex.scene import geometry
+    st = r.object_state(job_obj)
+    if job_obj.mesh is not None:
+        prep = geometry.prepared(job_obj.mesh)
+        pos, nrm, tri, uv = prep.positions_rel, prep.normals, prep.triangles, None
+    else:      # generated on the GPU: read back the very buffers the renderer drew
+        pos = r.read_buffer(st.buffers["position"], np.float32).reshape(-1, 3)
+        nrm = r.read_buffer(st.buffers["normal"], np.float32).reshape(-1, 3)
+        uv = r.read_buffer(st.buffers["uv"], np.float32).reshape(-1, 2)
+        tri = r.read_buffer(st.buffers["index"], np.uint32).reshape(-1, 3)
+    tech = techniques.get(job_obj.technique)
+    tex = job_obj.texture or techniques.default_texture(tech.texture.default)
+    return floor_mod.Floor(pos, nrm, tri, _levels(tex), size, 4, texcoords=uv,
+                           device=r.device, lod_bias=_bias(job_obj)), len(tri)
+
+
+def _mvp(r) -> np.ndarray:
+    """The renderer's model-view-projection of its last frame's one object."""
+    view = r.last_view
+    o = view.objects[0]
+    model = np.eye(4)
+    model[:3, :3] = np.asarray(o.rotation) * float(o.scale)
+    model[:3, 3] = o.offset
+    return view.gpu_camera.view_proj() @ model
+
+
+def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int, log=print) -> dict:
+    """Part 2: per technique, ms per image of the batch (without and with its PNG) and of
+    the floor (frame; frame then PNG) over the same jobs. The unwritten batch job and the
+    floor's two are timed job by job, one after the other (ratios: the median of the
+    per-job ratios); the batch with its writer thread as a block of all the technique's
+    jobs between the rounds (ratio: to the floor-then-PNG of that round)."""
+    from wgpu_tex.apps import batch as B
+    from wgpu_tex.bench import floor as floor_mod
+    from wgpu_tex.gpu.renderer import default_renderer
+    from wgpu_tex.io import save_image
+    r = default_renderer()
     out = {}
     for tech in TECHNIQUES:
-        pos, nrm, tri, tex, uv, bias = default_inputs(tech)
-        out[tech] = statistics.median(floor_frame_times(pos, nrm, tri, tex, (size, size), 4, 20,
-                                                        texcoords=uv, lod_bias=bias))
+        mine = [(o, n) for t, o, n in jobs(views, model, size) if t == tech]
+
+        def batch_jobs(folder):
+            return B._as_jobs([[tech, *o, "-o", str(cwd / folder / n)] for o, n in mine])
+        mvps = []
+        for job in batch_jobs("warm_api"):           # warm, and each job's matrix
+            res, args, rendered = B.render_job(job)
+            assert rendered is not None, res.error
+            mvps.append(_mvp(r))
+        fl, n_tri = _floor_for(floor_mod, r, B.job_object(args), size)
+        fl.frame()
+        t = {"batch_render": [], "floor_frame": [], "floor_frame_then_png": [],
+             "batch_with_png": [], "floor_frame_then_png_block": []}
+        for k in range(rounds):
+            (cwd / f"fpng{k}").mkdir(exist_ok=True)
+            for job, m, (_, name) in zip(batch_jobs(f"nopng{k}"), mvps, mine):
+                t0 = time.perf_counter()
+                B.render_job(job)
+                t1 = time.perf_counter()
+                fl.set_mvp(m)
+                fl.frame()
+                t2 = time.perf_counter()
+                save_image(cwd / f"fpng{k}" / name, fl.frame())
+                t3 = time.perf_counter()
+                t["batch_render"].append(t1 - t0)
+                t["floor_frame"].append(t2 - t1)
+                t["floor_frame_then_png"].append(t3 - t2)
+            t0 = time.perf_counter()
+            done = list(B.write_behind(B._in_order(batch_jobs(f"png{k}"))))
+            t["batch_with_png"].append((time.perf_counter() - t0) / len(mine))
+            assert all(d.status == "ok" for d in done), [d.error for d in done]
+            t0 = time.perf_counter()
+            for m, (_, name) in zip(mvps, mine):
+                fl.set_mvp(m)
+                save_image(cwd / f"fpng{k}" / name, fl.frame())
+            t["floor_frame_then_png_block"].append((time.perf_counter() - t0) / len(mine))
+        png = []
+        img = fl.frame()
+        for k in range(5):
+            t0 = time.perf_counter()
+            save_image(cwd / f"png_only_{k}.png", img)
+            png.append(time.perf_counter() - t0)
+        res = {f"{name}_ms": round(statistics.median(v) * 1e3, 1) for name, v in t.items()}
+        res["png_write_alone_ms"] = round(statistics.median(png) * 1e3, 1)
+        res["triangles"] = int(n_tri)
+        res["batch_render_over_floor_frame"] = round(statistics.median(
+            [a / b for a, b in zip(t["batch_render"], t["floor_frame"])]), 2)
+        res["batch_render_over_floor_frame_then_png"] = round(statistics.median(
+            [a / b for a, b in zip(t["batch_render"], t["floor_frame_then_png"])]), 2)
+        res["batch_with_png_over_floor_frame_then_png"] = round(statistics.median(
+            [a / b for a, b in zip(t["batch_with_png"], t["floor_frame_then_png_block"])]), 2)
+        out[tech] = res
+        log(f"{tech}: {res}")
     return out
 
 
-def run(views: int, size: int, log=print) -> dict:
+def run(views: int, size: int, model: str | None, rounds: int, log=print) -> dict:
     from wgpu_tex.gpu.device import get_gpu
-    n = len(TECHNIQUES) * views
-    res = {"adapter": get_gpu().summary(), "jobs": n, "size": size, "cpus": os.cpu_count(),
-           "model": MODEL[0] if MODEL else "built-in",
-           "load_average": [round(x, 2) for x in os.getloadavg()] if hasattr(os, "getloadavg") else None}
+    res = {"adapter": get_gpu().summary(), "jobs": len(TECHNIQUES) * views, "size": size,
+           "msaa": 4, "cpus": os.cpu_count(), "model": model or "built-in",
+           "load_average_start": _load()}
     with tempfile.TemporaryDirectory() as tmp:
         cwd = Path(tmp)
-        _timed(batch_cmd("warm", views, size), cwd)     # warm the caches (marble, shaders)
-        t0 = time.perf_counter()
-        for tech, rot, name in jobs(views):
-            model = ["--model", MODEL[0]] if MODEL and tech != "torus" else []
-            subprocess.run([sys.executable, "-m", "wgpu_tex", "render", tech, "--size", str(size),
-                            f"--rotate={rot}", "-o", f"separate/{name}", *model], env=_env(), cwd=cwd,
-                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        modes = {"separate": time.perf_counter() - t0}
-        log(f"separate: {modes['separate']:.1f} s")
-        runs = {"batch": (), "batch --jobs 2": ("--jobs", "2")}
-        try:
-            import distributed  # noqa: F401
-            runs["dask local cluster, 2 workers"] = ("--executor", "dask", "--jobs", "2")
-        except ImportError:
-            log("dask distributed not installed: no cluster run")
-        same = {}
-        for k, (mode, extra) in enumerate(runs.items()):
-            modes[mode] = _timed(batch_cmd(f"m{k}", views, size, *extra), cwd)
-            same[mode] = identical(cwd / "separate", cwd / f"m{k}")
-            log(f"{mode}: {modes[mode]:.1f} s, identical to separate: {same[mode]}")
-        per_image, png = in_process_ms(views, size, cwd)
-    res["seconds"] = {m: round(s, 2) for m, s in modes.items()}
-    res["images_per_s"] = {m: round(n / s, 2) for m, s in modes.items()}
-    res["ratio_to_separate"] = {m: round(modes["separate"] / s, 2) for m, s in modes.items()}
-    res["identical_to_separate"] = same
-    fl = floor_ms(size)
-    res["batch_ms_per_image_in_process"] = {t: round(v, 1) for t, v in per_image.items()}
-    res["png_write_ms"] = round(png, 1)
-    res["floor_frame_ms"] = {t: round(v, 1) for t, v in fl.items()}
-    res["per_image_over_floor"] = {t: round(per_image[t] / fl[t], 2) for t in TECHNIQUES}
+        res.update(processes(views, size, model, cwd, log))
+        res["load_average_mid"] = _load()
+        res["per_image_ms"] = in_process(views, size, model, cwd, rounds, log)
+    res["load_average_end"] = _load()
     return res
-
-
-def in_process_ms(views: int, size: int, cwd: Path):
-    """Per technique: median wall ms of one more job in a warm batch (parse, scene, render,
-    PNG, rename), by the Python API in this process; and the median PNG write alone."""
-    from wgpu_tex.apps.batch import batch
-    from wgpu_tex.io import save_image
-    per = {}
-    for tech, rot, name in jobs(max(views, 4)):
-        row = {"technique": tech, "size": size, "rotate": rot}   # the floor's models
-        list(batch([dict(row, output=str(cwd / "warm2" / name))]))
-        times = []
-        for k in range(5):
-            t0 = time.perf_counter()
-            list(batch([dict(row, output=str(cwd / f"api{k}" / name))]))
-            times.append((time.perf_counter() - t0) * 1e3)
-        per.setdefault(tech, []).append(statistics.median(times))
-    from wgpu_tex.io import load_image
-    img = load_image(cwd / "warm2" / name)
-    png = []
-    for k in range(10):
-        t0 = time.perf_counter()
-        save_image(cwd / f"png{k}.png", img)
-        png.append((time.perf_counter() - t0) * 1e3)
-    return {t: statistics.median(v) for t, v in per.items()}, statistics.median(png)
 
 
 def main(argv=None) -> int:
@@ -153,16 +242,15 @@ def main(argv=None) -> int:
     p.add_argument("--views", type=int, default=8, help="views per technique (default 8: 24 jobs)")
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--model", default=None, help="mesh for carve and mirror (default: built-in)")
+    p.add_argument("--rounds", type=int, default=2, help="interleaved rounds of part 2 (default 2)")
     p.add_argument("--json", default=None, help="write the results here")
     a = p.parse_args(argv)
-    if a.model:
-        MODEL[:] = [os.path.abspath(a.model)]
-    result = run(a.views, a.size)
+    model = os.path.abspath(a.model) if a.model else None
+    result = run(a.views, a.size, model, a.rounds)
     print(json.dumps(result, indent=1))
     if a.json:
-        tmp = Path(a.json).with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(result, indent=1) + "\n")
-        os.replace(tmp, a.json)
+        from wgpu_tex.io.atomic import write_text
+        write_text(a.json, json.dumps(result, indent=1) + "\n")
         print(f"wrote {a.json}")
     return 0
 

@@ -433,18 +433,26 @@ def run_job(job: Job, write: bool = True) -> Result:
     return res
 
 
-def _in_order(jobs, pending: int = 2):
-    """One process: render each job while a writer thread encodes and writes the PNGs of
-    the ones before it (at most ``pending`` waiting); results as their files land."""
+def _in_order(jobs):
+    """One process: render each job while a writer thread writes the ones before it."""
+    for job in jobs:
+        res, args, rendered = render_job(job)
+        yield res, (None if rendered is None else functools.partial(save_job, res, args, rendered))
+
+
+def write_behind(items, threads: int = 1):
+    """``items``: (result, write) pairs, ``write`` None or a callable returning the result
+    once the job's files are written. The writes run on ``threads`` writer threads while
+    the next items are made (at most two per thread waiting); yields each result after
+    its write, in the order of ``items``."""
     from concurrent.futures import ThreadPoolExecutor
-    waiting = collections.deque()
-    with ThreadPoolExecutor(1, thread_name_prefix="batch-writer") as writer:
-        for job in jobs:
-            res, args, rendered = render_job(job)
-            if rendered is None:
+    waiting, pending = collections.deque(), 2 * threads
+    with ThreadPoolExecutor(threads, thread_name_prefix="batch-writer") as writer:
+        for res, write in items:
+            if write is None:
                 yield res
             else:
-                waiting.append(writer.submit(save_job, res, args, rendered))
+                waiting.append(writer.submit(write))
             while waiting and (waiting[0].done() or len(waiting) > pending):
                 yield waiting.popleft().result()
         while waiting:
@@ -454,7 +462,7 @@ def _in_order(jobs, pending: int = 2):
 # -- executors ----------------------------------------------------------------------------
 def _local(jobs, workers: int):
     if workers <= 1:
-        yield from _in_order(jobs)
+        yield from write_behind(_in_order(jobs))
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -497,18 +505,23 @@ def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
         with Client(address) as client:
             futures = {client.submit(run_job, job, workers_write, pure=False): job
                        for job in jobs}
-            for fut in as_completed(futures):
-                res = _collect(fut, futures[fut])
-                if res.image is not None:   # the driver writes: no shared folder needed
-                    try:
-                        save_image(res.output, res.image)
-                    except (BadInputError, OSError) as exc:
-                        res.status, res.error = "failed", " ".join(str(exc).split())
-                res.image = None
-                yield res
+            sent = (_collect(f, futures[f]) for f in as_completed(futures))
+            yield from write_behind(    # the driver's PNG encoding is what all workers wait on
+                ((res, None if res.image is None else functools.partial(_save_sent, res))
+                 for res in sent), threads=min(4, os.cpu_count() or 1))
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _save_sent(res: Result) -> Result:
+    """The driver writes an image a worker sent back: no shared folder needed."""
+    try:
+        save_image(res.output, res.image)
+    except (BadInputError, OSError) as exc:
+        res.status, res.error = "failed", " ".join(str(exc).split())
+    res.image = None
+    return res
 
 
 def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
