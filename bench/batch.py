@@ -13,7 +13,8 @@ msaa 4 (the command's default). One run:
    cluster of two workers; images sent back and written by the driver); every mode's
    images compared with the separate renders' (they must be identical);
 2. in this process, per technique, ``--rounds`` rounds over the same jobs of: the batch's
-   job without its write (parse, scene object, render, readback) and, right after it, the
+   job without its write (parse, scene object, render, readback), right after it the
+   renderer alone drawing the same frame (``Renderer.render`` of a built scene), then the
    floor's frame (draw + readback) with the same uploaded triangles, texture levels, LOD
    bias and that job's model-view-projection, then the floor's frame followed by the PNG
    write (``io.save_image``: encode, temporary file, rename); then all the technique's
@@ -117,10 +118,12 @@ def processes(views: int, size: int, model: str | None, cwd: Path, log=print) ->
                   f"separate/{name}"], cwd)
     log(f"separate: {secs['separate']:.1f} s")
     same = {m: identical(cwd / "separate", cwd / f"m{k}") for k, m in enumerate(runs)}
+    pngs = list((cwd / "separate").iterdir())
     return {"seconds": {m: round(s, 2) for m, s in secs.items()},
             "images_per_s": {m: round(n / s, 2) for m, s in secs.items()},
             "ratio_to_separate": {m: round(secs["separate"] / s, 2) for m, s in secs.items()},
             "separate_s_per_process": round(secs["separate"] / n, 2),
+            "png_kib_per_image": round(sum(p.stat().st_size for p in pngs) / len(pngs) / 1024, 1),
             "identical_to_separate": same}
 
 
@@ -161,6 +164,7 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
     per-job ratios); the batch with its writer thread as a block of all the technique's
     jobs between the rounds (ratio: to the floor-then-PNG of that round)."""
     from wgpu_tex.apps import batch as B
+    from wgpu_tex.apps.options import scene_from_args
     from wgpu_tex.bench import floor as floor_mod
     from wgpu_tex.gpu.renderer import default_renderer
     from wgpu_tex.io import save_image
@@ -171,29 +175,36 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
 
         def batch_jobs(folder):
             return B._as_jobs([[tech, *o, "-o", str(cwd / folder / n)] for o, n in mine])
-        mvps = []
+        mvps, rotations = [], []
         for job in batch_jobs("warm_api"):           # warm, and each job's matrix
             res, args, rendered = B.render_job(job)
             assert rendered is not None, res.error
             mvps.append(_mvp(r))
-        fl, n_tri = _floor_for(floor_mod, r, B.job_object(args), size)
+            rotations.append(tuple(args.rotate))
+        obj = B.job_object(args)
+        scene = scene_from_args(args, [obj])      # the renderer alone: the same frames
+        fl, n_tri = _floor_for(floor_mod, r, obj, size)
         fl.frame()
-        t = {"batch_render": [], "floor_frame": [], "floor_frame_then_png": [],
-             "batch_with_png": [], "floor_frame_then_png_block": []}
+        t = {"batch_render": [], "renderer_frame": [], "floor_frame": [],
+             "floor_frame_then_png": [], "batch_with_png": [], "floor_frame_then_png_block": []}
         for k in range(rounds):
             (cwd / f"fpng{k}").mkdir(exist_ok=True)
-            for job, m, (_, name) in zip(batch_jobs(f"nopng{k}"), mvps, mine):
+            for job, m, rot, (_, name) in zip(batch_jobs(f"nopng{k}"), mvps, rotations, mine):
                 t0 = time.perf_counter()
                 B.render_job(job)
                 t1 = time.perf_counter()
+                obj.rotation = rot
+                r.render(scene)
+                t2 = time.perf_counter()
                 fl.set_mvp(m)
                 fl.frame()
-                t2 = time.perf_counter()
-                save_image(cwd / f"fpng{k}" / name, fl.frame())
                 t3 = time.perf_counter()
+                save_image(cwd / f"fpng{k}" / name, fl.frame())
+                t4 = time.perf_counter()
                 t["batch_render"].append(t1 - t0)
-                t["floor_frame"].append(t2 - t1)
-                t["floor_frame_then_png"].append(t3 - t2)
+                t["renderer_frame"].append(t2 - t1)
+                t["floor_frame"].append(t3 - t2)
+                t["floor_frame_then_png"].append(t4 - t3)
             t0 = time.perf_counter()
             done = list(B.write_behind(B._in_order(batch_jobs(f"png{k}"))))
             t["batch_with_png"].append((time.perf_counter() - t0) / len(mine))
@@ -212,6 +223,10 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
         res = {f"{name}_ms": round(statistics.median(v) * 1e3, 1) for name, v in t.items()}
         res["png_write_alone_ms"] = round(statistics.median(png) * 1e3, 1)
         res["triangles"] = int(n_tri)
+        res["batch_render_over_renderer_frame"] = round(statistics.median(
+            [a / b for a, b in zip(t["batch_render"], t["renderer_frame"])]), 2)
+        res["renderer_frame_over_floor_frame"] = round(statistics.median(
+            [a / b for a, b in zip(t["renderer_frame"], t["floor_frame"])]), 2)
         res["batch_render_over_floor_frame"] = round(statistics.median(
             [a / b for a, b in zip(t["batch_render"], t["floor_frame"])]), 2)
         res["batch_render_over_floor_frame_then_png"] = round(statistics.median(
@@ -232,7 +247,12 @@ def run(views: int, size: int, model: str | None, rounds: int, log=print) -> dic
         cwd = Path(tmp)
         res.update(processes(views, size, model, cwd, log))
         res["load_average_mid"] = _load()
-        res["per_image_ms"] = in_process(views, size, model, cwd, rounds, log)
+        res["per_image_ms"] = per = in_process(views, size, model, cwd, rounds, log)
+    # the most any batch could give here: separate processes against the floor's own
+    # frame-then-PNG per image, averaged over the jobs (no start-up at all)
+    floor_s = statistics.mean(p["floor_frame_then_png_block_ms"] for p in per.values()) / 1e3
+    res["floor_bound_ratio_to_separate"] = round(res["separate_s_per_process"] / floor_s, 1)
+    res["batch_s_per_image"] = round(res["seconds"]["batch"] / res["jobs"], 3)
     res["load_average_end"] = _load()
     return res
 
