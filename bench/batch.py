@@ -19,7 +19,8 @@ msaa 4 (the command's default). One run:
    bias and that job's model-view-projection, then the floor's frame followed by the PNG
    write (``io.save_image``: encode, temporary file, rename); then all the technique's
    jobs through the batch with their PNGs (a writer thread encodes and writes while the
-   next job renders) and the floor's frame-then-PNG for the same jobs.
+   next job renders) and the floor's frame-then-PNG for the same jobs. Odd rounds take
+   the four per-job steps in the reverse order.
 
     PYTHONPATH=. .venv/bin/python bench/batch.py --views 20 --size 512 --model ../shared/data/models/bunny.t --json bench/batch_60.json
     PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--json bench/batch.json]
@@ -27,6 +28,7 @@ msaa 4 (the command's default). One run:
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import statistics
@@ -190,21 +192,24 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
         for k in range(rounds):
             (cwd / f"fpng{k}").mkdir(exist_ok=True)
             for job, m, rot, (_, name) in zip(batch_jobs(f"nopng{k}"), mvps, rotations, mine):
-                t0 = time.perf_counter()
-                B.render_job(job)
-                t1 = time.perf_counter()
-                obj.rotation = rot
-                r.render(scene)
-                t2 = time.perf_counter()
-                fl.set_mvp(m)
-                fl.frame()
-                t3 = time.perf_counter()
-                save_image(cwd / f"fpng{k}" / name, fl.frame())
-                t4 = time.perf_counter()
-                t["batch_render"].append(t1 - t0)
-                t["renderer_frame"].append(t2 - t1)
-                t["floor_frame"].append(t3 - t2)
-                t["floor_frame_then_png"].append(t4 - t3)
+                def renderer_frame(rot=rot):
+                    obj.rotation = rot
+                    r.render(scene)
+
+                def floor_frame(m=m):
+                    fl.set_mvp(m)
+                    fl.frame()
+
+                def floor_then_png(m=m, path=cwd / f"fpng{k}" / name):
+                    fl.set_mvp(m)
+                    save_image(path, fl.frame())
+                steps = [("batch_render", functools.partial(B.render_job, job)),
+                         ("renderer_frame", renderer_frame), ("floor_frame", floor_frame),
+                         ("floor_frame_then_png", floor_then_png)]
+                for name_, fn in (steps if k % 2 == 0 else steps[::-1]):   # no order bias
+                    t0 = time.perf_counter()
+                    fn()
+                    t[name_].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             done = list(B.write_behind(B._in_order(batch_jobs(f"png{k}"))))
             t["batch_with_png"].append((time.perf_counter() - t0) / len(mine))
