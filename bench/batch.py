@@ -186,7 +186,9 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
         obj = B.job_object(args)
         scene = scene_from_args(args, [obj])      # the renderer alone: the same frames
         fl, n_tri = _floor_for(floor_mod, r, obj, size)
-        fl.frame()
+        fl.set_mvp(mvps[-1])      # the floor covers the pixels the batch's last job did
+        covered = [np.abs(im[..., :3].astype(int) - np.round(np.array(args.background) * 255)
+                          ).sum(-1) > 3 for im in (rendered.image, fl.frame())]
         t = {"batch_render": [], "renderer_frame": [], "floor_frame": [],
              "floor_frame_then_png": [], "batch_with_png": [], "floor_frame_then_png_block": []}
         for k in range(rounds):
@@ -211,7 +213,7 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
                     fn()
                     t[name_].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            done = list(B.write_behind(B._in_order(batch_jobs(f"png{k}"))))
+            done = list(B.write_behind(B.render_each(batch_jobs(f"png{k}"))))
             t["batch_with_png"].append((time.perf_counter() - t0) / len(mine))
             assert all(d.status == "ok" for d in done), [d.error for d in done]
             t0 = time.perf_counter()
@@ -228,6 +230,8 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
         res = {f"{name}_ms": round(statistics.median(v) * 1e3, 1) for name, v in t.items()}
         res["png_write_alone_ms"] = round(statistics.median(png) * 1e3, 1)
         res["triangles"] = int(n_tri)
+        res["covered_px"] = int(covered[0].sum())
+        res["floor_covered_px_differing"] = int((covered[0] ^ covered[1]).sum())
         res["batch_render_over_renderer_frame"] = round(statistics.median(
             [a / b for a, b in zip(t["batch_render"], t["renderer_frame"])]), 2)
         res["renderer_frame_over_floor_frame"] = round(statistics.median(

@@ -37,7 +37,6 @@ import shlex
 import sys
 import threading
 import time
-from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -332,7 +331,7 @@ def shared_inputs(args) -> argparse.Namespace:
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
 NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image")
 OBJECT_CACHE_SIZE = 16
-_objects: OrderedDict = OrderedDict()   # object key -> (SceneObject, its warning lines)
+_objects: collections.OrderedDict = collections.OrderedDict()   # key -> (object, warnings)
 
 
 def _hashable(value):
@@ -433,8 +432,8 @@ def run_job(job: Job, write: bool = True) -> Result:
     return res
 
 
-def _in_order(jobs):
-    """One process: render each job while a writer thread writes the ones before it."""
+def render_each(jobs):
+    """(result, its write or None) of each job rendered here, for :func:`write_behind`."""
     for job in jobs:
         res, args, rendered = render_job(job)
         yield res, (None if rendered is None else functools.partial(save_job, res, args, rendered))
@@ -462,7 +461,7 @@ def write_behind(items, threads: int = 1):
 # -- executors ----------------------------------------------------------------------------
 def _local(jobs, workers: int):
     if workers <= 1:
-        yield from write_behind(_in_order(jobs))
+        yield from write_behind(render_each(jobs))
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
