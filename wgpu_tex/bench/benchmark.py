@@ -613,13 +613,19 @@ def settings_from_args(args) -> Settings:
         kw["model"] = args.model
     if args.frames:
         kw.update(min_frames=args.frames, max_frames=args.frames, case_budget_s=0.0)
-    kw["msaa"] = args.msaa
+    kw["msaa"] = args.msaa or 1
     kw["pygfx"] = not args.no_pygfx
     return quick_settings(**kw) if args.quick else Settings(**kw)
 
 
 def cmd_bench(args):
     from wgpu_tex.io.atomic import check_output_path, write_text
+    if getattr(args, "peers", False):
+        for out, suffixes in ((args.json, (".json",)), (args.plot, (".png",)), (args.markdown, (".md",))):
+            if out:
+                check_output_path(out, suffixes, "peers benchmark output")
+        from wgpu_tex.bench import peers
+        return peers.cmd_peers(args)
     for out, suffixes in ((args.json, (".json",)), (args.plot, (".png", ".svg", ".pdf")),
                           (args.markdown, (".md",))):
         if out:
@@ -654,10 +660,18 @@ def add_arguments(p):
     p.add_argument("--model", help="real model for the size sweep of carve and mirror "
                                    "(default ../shared/data/models/bunny.t when present)")
     p.add_argument("--frames", type=int, help="timed frames per case (default: adaptive)")
-    p.add_argument("--msaa", type=int, choices=(1, 4), default=1, help="samples per pixel (default 1)")
+    p.add_argument("--msaa", type=int, choices=(1, 4), help="samples per pixel (default 1; "
+                                                            "--peers: both 1 and 4)")
     p.add_argument("--no-pygfx", action="store_true", help="leave pygfx out")
     p.add_argument("--rotation", type=int, nargs="?", const=100, default=0, metavar="FRAMES",
                    help="also time a rotation with per-frame skipping on and off (default 100 frames)")
+    p.add_argument("--peers", action="store_true",
+                   help="instead: the same scenes drawn by moderngl, pyrender, PyVista and Open3D "
+                        "(those installed: the 'peers' extra), interleaved with this renderer, "
+                        "with cold starts and a contact sheet (--plot)")
+    p.add_argument("--peer", dest="peer_names", action="append", choices=("moderngl", "pyrender", "pyvista", "open3d"),
+                   help="with --peers: only these peers (repeatable; default all)")
+    p.add_argument("--no-cold-start", action="store_true", help="with --peers: leave the one-shot runs out")
     p.add_argument("--json", help="write the results here")
     p.add_argument("--plot", help="write the frame-time curves here (PNG)")
     p.add_argument("--markdown", help="write the table here (Markdown)")
