@@ -33,7 +33,7 @@ override ON_SURFACE: u32 = 0u;
 // vs_main / fs_main (r < R, a ring torus): the normal is not interpolated but taken from
 // the shaded point itself, the unit vector from the nearest point of the ring circle
 // (radius R about the z axis), as the formula's normal (one varying fewer than the normal;
-// the grid's uv is passed instead, for ON_SURFACE).
+// ON_SURFACE's grid uv is recovered from tc, no varying either).
 // vs_spindle / fs_spindle (r >= R): a point inside the self-intersection lies on tubes
 // about more than one ring point, so the generated per-vertex normals are interpolated.
 
@@ -76,11 +76,13 @@ fn textured_at(tc: vec2f, ftc: vec2f) -> vec3f {
     return acc / n;
 }
 
+// Two varyings: the grid's uv (for ON_SURFACE) is tc through the inverse of the affine
+// remap, per fragment, rather than a third varying (fewer interpolated floats per pixel
+// and fewer vertex outputs; identical values when the remap is the identity).
 struct VertexOut {
     @builtin(position) clip: vec4f,
     @location(0) tc: vec2f,       // tex_coord(uv)
     @location(1) pos: vec3f,      // object space
-    @location(2) uv: vec2f,       // ON_SURFACE 1: the grid's uv (tiles * angles / 2 pi)
 };
 
 @vertex
@@ -89,7 +91,6 @@ fn vs_main(@location(0) position: vec3f, @location(2) uv: vec2f) -> VertexOut {
     out.clip = frame.view_proj * (object.model * vec4f(position, 1.0));
     out.tc = tex_coord(uv);
     out.pos = position;
-    out.uv = uv;
     return out;
 }
 
@@ -124,7 +125,7 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     var tc = in.tc;
     if (ON_SURFACE == 1u) {
         pos = onto_surface(in.pos);
-        tc = exact_tc(pos, in.tc, in.uv);
+        tc = exact_tc(pos, in.tc, (in.tc - texp.offset.xy) / texp.scale.xy);
     }
     let q = pos.xy;
     let ring = object.params[0].x * q * inverseSqrt(max(dot(q, q), 1e-30));
