@@ -1,7 +1,6 @@
 """Before/after for a shader change, interleaved frame by frame in one process: this
 checkout's renderer, the same renderer compiling the WGSL of another folder (``--before``:
-e.g. ``git show main:wgsl/torus.wgsl > /tmp/before/torus.wgsl``, every file of wgsl/) and
-waiting for its readbacks with map_sync alone (``gpu.targets.POLL_ON_READ`` off), and
+e.g. ``git show main:wgsl/torus.wgsl > /tmp/before/torus.wgsl``, every file of wgsl/), and
 the moderngl port (wgpu_tex/bench/gl_peer.py), on the peers benchmark's scenes. Prints per
 case the medians and the per-round ratios moderngl/after, moderngl/before, after/before,
 and the largest pixel difference between before and after; the same ratios of the
@@ -24,7 +23,7 @@ def main(argv=None) -> int:
     from wgpu_tex.bench.benchmark import default_model
     from wgpu_tex.bench.gl_peer import ModernGLPeer, scene_inputs
     from wgpu_tex.bench.peers import _scene_for
-    from wgpu_tex.gpu import renderer as rmod, shaders, targets
+    from wgpu_tex.gpu import renderer as rmod, shaders
     from wgpu_tex.gpu.device import get_gpu
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--before", required=True, help="folder with the WGSL files before the change")
@@ -32,9 +31,6 @@ def main(argv=None) -> int:
     p.add_argument("--msaa", nargs="+", type=int, default=[1, 4])
     p.add_argument("--size", type=int, default=1024)
     p.add_argument("--rounds", type=int, default=10)
-    p.add_argument("--poll-before", action="store_true",
-                   help="the before renderer also waits for readbacks by polling on the "
-                        "calling thread (default: map_sync alone, as before that change)")
     a = p.parse_args(argv)
     before = Path(a.before)
     gpu = get_gpu()
@@ -60,15 +56,7 @@ def main(argv=None) -> int:
             finally:
                 rmod.shader_source = original
             gl = ModernGLPeer(scene_inputs(scene))
-
-            def before_frame():
-                targets.POLL_ON_READ = a.poll_before
-                try:
-                    return before_r.render(scene)
-                finally:
-                    targets.POLL_ON_READ = True
-
-            runs = {"after": lambda: after_r.render(scene), "before": before_frame,
+            runs = {"after": lambda: after_r.render(scene), "before": lambda: before_r.render(scene),
                     "moderngl": gl.frame}
             t = {k: [] for k in runs}
             cpu = {k: [] for k in runs}

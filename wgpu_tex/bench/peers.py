@@ -465,7 +465,12 @@ def run(st: Settings, log=print) -> dict:
     # a moderngl context per case: one made before another library's EGL set-up (VTK's,
     # pyrender's) cannot create programs afterwards
     gl_ctx = None
-    result = {"meta": {**meta(gpu), "versions": versions(st.peers)}, "notes": NOTES,
+    gl = {}
+    if "moderngl" not in skipped:
+        from wgpu_tex.bench.gl_peer import create_context
+        info = create_context().info
+        gl = {"gl_renderer": info.get("GL_RENDERER"), "gl_version": info.get("GL_VERSION")}
+    result = {"meta": {**meta(gpu), **gl, "versions": versions(st.peers)}, "notes": NOTES,
               "settings": {k: v for k, v in vars(st).items()}, "cases": []}
     for tech in st.techniques:
         for msaa in st.msaa:

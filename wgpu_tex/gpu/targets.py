@@ -66,31 +66,12 @@ class Targets:
         self._readbacks.clear()
 
 
-# Wait for a readback by polling the device on the calling thread (wgpu-native blocks
-# there until the queue's work is done, and the map callback runs on this thread) rather
-# than only waiting for wgpu-py's poller thread to see it and wake this one: one thread
-# hand-off fewer per frame. On 2 busy cores (lavapipe) a 64 px frame of 65,536 triangles
-# took 15.5 ms instead of 20.3 (bench/README.md "Peers"); no effect on 1024 px frames
-# beyond noise. False: map_sync alone (bench/wgsl_ab.py's "before").
-POLL_ON_READ = True
-
-
-def _map_read(buf) -> None:
-    poll = getattr(getattr(buf, "_device", None), "_poll_wait", None)  # wgpu-native backend
-    if not POLL_ON_READ or poll is None:
-        buf.map_sync(1)  # MapMode.READ
-        return
-    promise = buf.map_async(1)
-    poll()
-    promise.sync_wait()
-
-
 def read_image(buf, row_bytes: int, image) -> tuple[np.ndarray, memoryview]:
     """Map ``buf`` and copy host image ``image`` out of it: ((H, W, 4) array, the mapped
     memory for any timestamps behind the image). The caller unmaps ``buf``."""
     w, h = image.size
     bpp, dtype = PIXEL[image.format]
-    _map_read(buf)
+    buf.map_sync(1)  # MapMode.READ
     mem = buf.read_mapped(copy=False)  # a view of the mapping: one copy below
     raw = np.frombuffer(mem, np.uint8, row_bytes * h).reshape(h, row_bytes)
     img = raw[:, :bpp * w].copy().view(dtype).reshape(h, w, 4)
