@@ -60,8 +60,12 @@ def main(argv=None) -> int:
                     "moderngl": gl.frame}
             t = {k: [] for k in runs}
             cpu = {k: [] for k in runs}
+            names = list(runs)
             for i in range(a.rounds + 2):
-                for k, f in runs.items():
+                # rotating order: with identical shaders the first of each round was 4-7 %
+                # slower in wall time (not in CPU time) when the order was fixed
+                for k in names[i % 3:] + names[:i % 3]:
+                    f = runs[k]
                     t0, c0 = time.perf_counter(), time.process_time()
                     f()
                     if i >= 2:

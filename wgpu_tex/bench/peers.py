@@ -5,8 +5,9 @@ when installed, Open3D: the torus's mesh, its texture's level 0 and a directiona
 from the same direction, seen by the same camera; the moderngl program is
 ``wgpu_tex.bench.gl_peer``, a port of the techniques' shaders, so it also draws the
 carve and mirror scenes), the per-frame timing interleaved frame by frame with the
-renderer in one process (each round one frame of every contender; a peer's figure is the
-median over rounds of its time divided by ours in the same round), the one-shot cold start
+renderer in one process (each round one frame of every contender, the order rotating from
+round to round; a peer's figure is the median over rounds of its time divided by ours in
+the same round), the one-shot cold start
 of each as a subprocess to PNG (cold: a fresh, empty ``XDG_CACHE_HOME``, so Mesa's shader
 cache and the procedural textures start empty; warm: the caches filled) with the
 subprocess's peak resident memory, the contact sheet of every contender's frame, and the
@@ -282,8 +283,12 @@ def run_case(renderer, technique: str, size: int, msaa: int, st: Settings, skipp
             skipped[name] = f"failed to start: {type(e).__name__}: {str(e).splitlines()[0][:160]}"
             log(f"peers: skipping {name}: {skipped[name]}")
     times = {k: [] for k in contenders}
+    names = list(contenders)
     for rnd in range(st.warmup + st.rounds):
-        for name, c in contenders.items():
+        # the order rotates every round: whoever runs first after another contender pays
+        # for its leftovers (measured: 4-7 % in wall time with identical contenders)
+        for name in names[rnd % len(names):] + names[:rnd % len(names)]:
+            c = contenders[name]
             t0 = time.perf_counter()
             c.image = c.frame()
             if rnd >= st.warmup:
