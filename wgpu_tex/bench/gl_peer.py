@@ -5,9 +5,10 @@ Owns: the scene's inputs as plain data (:func:`scene_inputs`: the uniform bytes 
 vertex arrays, the texture's mip chain and sampler, the override constants), the GLSL
 programs (line-by-line ports of each technique's default WGSL path: the same Phong, the
 same texture lookups, the same constants, so a per-frame ratio measures the shader
-toolchain and the API, not two algorithms), and :class:`ModernGLPeer`, which draws one
-frame into a framebuffer (4x multisampled and resolved when ``msaa`` is 4) and reads it back
-as uint8 (H, W, 4), row 0 at the top.
+toolchain and the API, not two algorithms; the torus port keeps the third varying that
+wgsl/torus.wgsl has since dropped, as the shaders were when the port was written), and
+:class:`ModernGLPeer`, which draws one frame into a framebuffer (4x multisampled and
+resolved when ``msaa`` is 4) and reads it back as uint8 (H, W, 4), row 0 at the top.
 
 The std140 layout of the GLSL uniform blocks equals the WGSL uniform layout of the same
 structs (mat4 and vec4 members only), so the renderer's bytes are uploaded as they are.
