@@ -165,7 +165,7 @@ def test_technique_constants():
     t = mirror.TECHNIQUE
     default = t.constants_for({})
     assert default["LOOKUP"] == 1 and default["PER_VERTEX"] == 0  # reflect, per fragment
-    assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS"}
+    assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS", "SPHERE"} and default["SPHERE"] == 0
     assert t.constants_for({"lookup": "normal"})["LOOKUP"] == 0
     assert t.constants_for({"evaluate": "vertex"})["PER_VERTEX"] == 1
     assert not t.lit and t.texture.dimension == "2d" and t.attributes == ("position", "normal")

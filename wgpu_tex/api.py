@@ -53,7 +53,7 @@ def builtin_mesh(name: str = "knot") -> Mesh:
         return read_t(shipped_file("tetrahedron.t"))
     else:
         raise BadInputError(f"unknown built-in model {name!r} ({', '.join(BUILTIN_MODELS)})")
-    return Mesh(pos, tri, name=name)
+    return Mesh(pos, tri, name=name, analytic="sphere" if name == "sphere" else None)
 
 
 MODEL_KINDS = ("a path (.t or any mesh format trimesh reads: .obj .ply .stl .off .glb "
@@ -141,6 +141,9 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     mesh = None
     if tech.compute is None:
         mesh = _mesh(model) or builtin_mesh(tech.default_model or "knot")
+    if mesh is not None and mesh.analytic and tech.accepts("surface"):
+        if options.get("surface") is None:   # shade the shape it approximates
+            options = {**options, "surface": mesh.analytic}
     tex = _texture(tech, texture, volume_size)
     if tex is not None or wrap or filter or border_color:
         if tex is None:

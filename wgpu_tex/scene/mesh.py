@@ -16,6 +16,9 @@ class Mesh:
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
     name: str = field(default="mesh")
+    # the analytic shape a generated mesh approximates ("sphere": the unit sphere about the
+    # origin), for techniques that shade it exactly (mirror ``surface``); None: a plain mesh
+    analytic: str | None = None
 
     def __post_init__(self):
         self.positions = np.ascontiguousarray(self.positions, dtype=np.float64).reshape(-1, 3)

@@ -18,9 +18,14 @@ Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defa
 ``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
 lavapipe, and no more accurate); ``lod_bias`` (default -0.25: a trilinear tap blurs about
 twice the pixel footprint; with the sphere framed by its bounding sphere at 128 px, -0.25
-matches a box-filtered pixel best).
+matches a box-filtered pixel best); ``surface`` "mesh" (default for a mesh: the interpolated
+vertex normals) or "sphere" (default for the built-in sphere, ``Mesh.analytic``: the shaded
+point moves onto the unit sphere about the model's origin along the eye ray and reflects
+about its exact normal; the outline stays the triangles').
 """
 from __future__ import annotations
+
+import numpy as np
 
 from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
 from wgpu_tex.truth.sampling import sample_bilinear, sphere_map_tc  # noqa: F401 (re-exported)
@@ -33,6 +38,16 @@ def hills():
     return Texture2D(hills_probe(256), wrap="clamp", label="hills probe (procedural)")
 
 
+def sphere_params(params: dict, box) -> tuple:
+    """Object.params[0]: the unit sphere about the model's origin in unit-box space (the
+    bounding box mapped to [0, 1] by its largest extent): centre xyz, radius w."""
+    if box is None:
+        return (0.0, 0.0, 0.0, 0.0)
+    lo, hi = (np.asarray(b, np.float64) for b in box)
+    ext = float(np.max(hi - lo))
+    return (*(-lo / ext), 1.0 / ext)
+
+
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
@@ -42,6 +57,9 @@ TECHNIQUE = Technique(
     default_model="sphere",
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
-               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25)),
+               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25),
+               ("surface", "SPHERE", {"mesh": 0, "sphere": 1}, "mesh")),
+    shader_params=sphere_params,
+    box_params=True,
     summary="sphere-map environment reflection, no cube map",
 )
