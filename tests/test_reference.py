@@ -506,12 +506,13 @@ def test_gpu_mirror_per_vertex_lookup_matches_reference(renderer):
 
 @pytest.mark.gpu
 def test_gpu_mirror_default_quality(renderer):
-    # built-in sphere (framed by its bounding sphere, ~115 px across), hills probe with
-    # mipmaps, reflect lookup, LOD bias -0.25, MSAA 4 vs 4x4 reference: RMS 1.98, max 71
-    # measured (2.24 at bias 0: the mip level blurs the sharp horizon and the sun)
+    # built-in sphere (framed by its bounding sphere, ~115 px across; shaded on the exact
+    # sphere, surface="sphere"), hills probe with mipmaps, reflect lookup, LOD bias -0.25,
+    # MSAA 4 vs 4x4 reference: RMS 1.16 measured (1.98 with the interpolated normals of
+    # icosphere(4); test_accuracy_mirror.py has the rest)
     obj = make_object("mirror", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))
-    assert c["rms"] < 2.2, c
+    assert c["rms"] < 1.4, c
     assert c["silhouette_mismatches"] <= 4, c
 
 

@@ -597,7 +597,9 @@ def subpixel_ndc(width: int, height: int, a: int, b: int, k: int):
 
 def render_reference(scene, shape=None, samples: int = 1, texture=None) -> ReferenceImage:
     """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (None: the
-    object's own radii for the torus technique, its mesh as a :class:`MeshShape` otherwise): samples x samples rays per
+    object's own radii for the torus technique, the unit sphere for a mesh marked
+    ``analytic="sphere"`` (the built-in one), its mesh as a :class:`MeshShape`
+    otherwise): samples x samples rays per
     pixel, box filtered; each sample clipped to [0, 1] as the unorm target does.
     ``texture`` overrides the object's (default: its texture or the technique's built-in
     one)."""
@@ -608,6 +610,8 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
     if shape is None:
         if obj.technique == "torus":
             shape = Torus(*torus_technique.radii(obj.params))
+        elif obj.mesh is not None and getattr(obj.mesh, "analytic", None) == "sphere":
+            shape = Sphere(1.0)   # the built-in sphere: the shape its icosphere approximates
         elif obj.mesh is not None:
             shape = MeshShape.from_mesh(obj.mesh)
         else:

@@ -1,0 +1,83 @@
+"""The mirror's built-in sphere shaded on the exact sphere (``surface="sphere"``, set by the
+built-in model's ``Mesh.analytic``): the interior matches the float64 sphere truth at
+default quality and no longer depends on the tessellation; other meshes keep their
+interpolated vertex normals (numbers in the comments are lavapipe's)."""
+import numpy as np
+import pytest
+
+from wgpu_tex import make_object, make_scene
+from wgpu_tex.budget import sphere_model
+from wgpu_tex.scene.mesh import Mesh
+from wgpu_tex.scene.procedural import icosphere
+from wgpu_tex.scene.textures import Texture2D
+from wgpu_tex.techniques import mirror
+from wgpu_tex.truth.metrics import compare
+from wgpu_tex.truth.reference import Sphere, render_reference
+
+ROT = (30.0, 40.0, 10.0)
+
+
+def test_builtin_sphere_is_shaded_as_a_sphere_and_other_meshes_are_not():
+    assert make_object("mirror", rotate=ROT).params["surface"] == "sphere"
+    assert make_object("mirror", "builtin:sphere").params["surface"] == "sphere"
+    assert "surface" not in make_object("mirror", Mesh(*icosphere(4))).params
+    assert make_object("mirror", "builtin:sphere", surface="mesh").params["surface"] == "mesh"
+    assert "surface" not in make_object("carve", "builtin:sphere").params   # mirror's option only
+    assert mirror.TECHNIQUE.constants_for({"surface": "sphere"})["SPHERE"] == 1
+
+
+def test_sphere_params_place_the_unit_sphere_in_unit_box_space():
+    # box (-1, -1, -1)..(1, 1, 1): unit box t = (p + 1) / 2, so the centre is 1/2, radius 1/2
+    assert mirror.sphere_params({}, ((-1, -1, -1), (1, 1, 1))) == pytest.approx((0.5, 0.5, 0.5, 0.5))
+    # a box narrower in z than in x: the largest extent scales all three axes
+    c = mirror.sphere_params({}, ((-1.0, -0.5, -0.25), (1.0, 0.5, 0.25)))
+    assert c == pytest.approx((0.5, 0.25, 0.125, 0.5))
+
+
+def test_reference_of_an_analytic_mesh_is_the_sphere():
+    obj = make_object("mirror", rotate=ROT)
+    scene = make_scene([obj], size=24)
+    a = render_reference(scene, None)
+    b = render_reference(scene, Sphere(1.0))
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.coverage, b.coverage)
+
+
+def _rms(renderer, obj, size=128, msaa=4):
+    scene = make_scene([obj], size=size, msaa=msaa)
+    ref = render_reference(scene, Sphere(1.0), samples=4)
+    return compare(renderer.render(scene), ref.rgb, ref.coverage)
+
+
+@pytest.mark.gpu
+def test_mirror_default_quality_within_2_levels(renderer):
+    # built-in sphere (icosphere(4)) on the sphere, hills probe, reflect, bias -0.25, MSAA 4,
+    # 128 px: RMS 1.16 measured (1.98 with the interpolated normals); 1.07 / 0.44 at 256 /
+    # 512 px (2.48 / 2.41 before: bench/TIME_VS_ERROR.md)
+    c = _rms(renderer, make_object("mirror", rotate=ROT))
+    assert c["rms"] < 1.4, c
+    assert c["silhouette_mismatches"] <= 4, c
+
+
+@pytest.mark.gpu
+def test_sphere_surface_frees_the_interior_from_the_tessellation(renderer):
+    # icosphere(3) at 128 px: on the sphere 1.16 (= icosphere(4)'s), interpolated 4.48
+    coarse = sphere_model(3)
+    on = make_object("mirror", coarse, rotate=ROT)
+    flat = make_object("mirror", coarse, rotate=ROT, surface="mesh")
+    e_on, e_flat = _rms(renderer, on)["rms"], _rms(renderer, flat)["rms"]
+    assert e_on < 1.4 and e_flat > 3.0, (e_on, e_flat)
+
+
+@pytest.mark.gpu
+def test_sphere_surface_formulas_on_a_smooth_probe(renderer):
+    # a smooth environment, MSAA 1, 1 sample: only the formulas differ from the truth
+    # (RMS ~0.3, the 8-bit floor) even on a coarse icosphere(2), where the interpolated
+    # normals are several levels off
+    yy, xx = np.mgrid[0:64, 0:64] / 63.0
+    probe = np.stack([xx, yy, 0.5 + 0.5 * xx * yy], -1)
+    tex = Texture2D((probe * 255).astype(np.uint8), wrap="clamp", mipmaps=False)
+    obj = make_object("mirror", sphere_model(2), tex, rotate=ROT)
+    scene = make_scene([obj], size=96, msaa=1)
+    ref = render_reference(scene, Sphere(1.0), samples=1)
+    c = compare(renderer.render(scene), ref.rgb, ref.coverage)
+    assert c["rms"] < 0.6, c
