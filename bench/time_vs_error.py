@@ -14,7 +14,8 @@ fovy 40, model rotated (30, 40, 10)):
   128/256/512 px (``summary["torus_vs_previous"]``: RMS and time ratio).
 - mirror: ``normal`` vs ``reflect`` lookup at fovy 20/40/70/100 (each against the exact,
   reflected-ray truth); lookup per vertex (interpolated) vs per fragment on icospheres of
-  2..5 subdivisions.
+  2..5 subdivisions; the sphere shaded on the exact sphere (the default, ``surface``) vs
+  the interpolated vertex normals on icospheres 2..5 and at 256 / 512 px.
 - carve: icosphere subdivisions 1..5. (Its texture coordinate is linear in the position,
   so per-vertex interpolation is already exact: there is no per-fragment variant to time.)
 - all: texture filtering (nearest / linear / mipmapped with LOD bias 0 .. -1.5 /
@@ -111,6 +112,13 @@ def cases(quick: bool) -> list[Case]:
     for k in levels[1:]:
         for ev in ("fragment", "vertex"):
             out.append(Case("mirror", "evaluate", f"{ev} icosphere({k})", {"mesh": k, "evaluate": ev}))
+    for k in levels[1:]:
+        out.append(Case("mirror", "surface", f"interpolated normals icosphere({k})",
+                        {"mesh": k, "surface": "mesh"}))
+    for size in ((256,) if quick else (256, 512)):
+        for k in (4, 5):
+            out.append(Case("mirror", "surface", f"interpolated normals icosphere({k}) {size}px",
+                            {"mesh": k, "surface": "mesh"}, size=size, front=False))
     for fovy in ((20.0, 70.0) if quick else (20.0, 70.0, 100.0)):
         for lookup in ("normal", "reflect"):
             out.append(Case("mirror", "lookup", f"{lookup} fovy{fovy:g}", {"lookup": lookup},
@@ -171,7 +179,9 @@ class Builder:
 
     def mesh(self, k: int) -> Mesh:
         if k not in self.meshes:
-            self.meshes[k] = Mesh(*icosphere(k), name=f"icosphere({k})")
+            # marked as the sphere it approximates, as the built-in sphere is (the mirror
+            # then shades the exact sphere: its default, surface="sphere")
+            self.meshes[k] = Mesh(*icosphere(k), name=f"icosphere({k})", analytic="sphere")
         return self.meshes[k]
 
     def texture(self, tech: str, flt: str | None, mip_filter: str = "box") -> Texture | None:
@@ -206,7 +216,7 @@ class Builder:
         if "lookup" in k:
             kw["lookup"] = k["lookup"]
         obj = make_object(tech, model, tex, rotate=ROTATE, **kw)
-        for p in ("lod_bias", "evaluate", "taps", "on_surface"):
+        for p in ("lod_bias", "evaluate", "taps", "on_surface", "surface"):
             if p in k:
                 obj.params[p] = k[p]
         if "target" in k:
@@ -293,6 +303,7 @@ def measure_case(renderer, builder: Builder, case: Case, warmup: int):
            "mesh": case.knobs.get("mesh", 4 if case.technique != "torus" else None),
            "lookup": obj.params.get("lookup", "reflect") if case.technique == "mirror" else None,
            "evaluate": obj.params.get("evaluate", "fragment") if case.technique == "mirror" else None,
+           "surface": obj.params.get("surface", "mesh") if case.technique == "mirror" else None,
            "triangles": triangles(renderer, obj), "gpu_ms": None, "wall_ms": None,
            "compute_ms": compute_ms, "rms": c["rms"], "max": c["max"], "psnr": c["psnr"],
            "object_rms": object_rms(img, ref), "silhouette_mismatches": c["silhouette_mismatches"]}
@@ -497,7 +508,7 @@ def plot(rows: list[dict], summary: dict, path: Path, meta: dict) -> None:
 
 
 CSV_FIELDS = ("technique", "sweep", "label", "size", "fovy", "msaa", "scale", "filter", "lod_bias",
-              "mesh", "lookup", "evaluate", "segments", "auto", "taps", "on_surface", "mip_filter", "triangles", "gpu_ms", "wall_ms",
+              "mesh", "lookup", "evaluate", "surface", "segments", "auto", "taps", "on_surface", "mip_filter", "triangles", "gpu_ms", "wall_ms",
               "compute_ms", "rms", "object_rms", "max", "psnr", "silhouette_mismatches",
               "edge_shift_px", "edge_coverage_rms", "front", "pareto")
 

@@ -52,6 +52,7 @@ def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
     for shader in (ROOT / "wgsl").glob("*.wgsl"):
         assert f"wgpu_tex/wgsl/{shader.name}" in names
     assert "wgpu_tex/py.typed" in names          # type hints are part of the API
+    assert "wgpu_tex/data/error_model.json" in names   # the budget mode's measured table
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, timeout=300)

@@ -230,6 +230,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
            camera: CameraSpec | Mapping[str, Any] | None = None,
            outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
            transparent: bool = False, renderer: Renderer | None = None,
+           max_error: float | None = None,
            **object_options: Any) -> np.ndarray | RenderResult:
     """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
 
@@ -251,6 +252,11 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     if floating and msaa != 1:
         raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
     obj = make_object(technique, model, texture, **object_options)
+    if max_error is not None:
+        return _render_budget(technique, model, texture, object_options, obj, max_error,
+                              renderer, size=size, projection=projection, fovy=fovy, zoom=zoom,
+                              light=light, background=background, msaa=msaa, camera=camera,
+                              plain=outputs is None and not floating and not transparent)
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
                        light=light, background=background, msaa=msaa, camera=camera)
     wanted = ("color",) if outputs is None else tuple(outputs)
@@ -265,6 +271,20 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     if outputs is None:
         return got["color"]
     return RenderResult({k: got[k] for k in outputs})
+
+
+def _render_budget(technique, model, texture, options, obj, max_error, renderer, *, plain,
+                   **scene_kw) -> np.ndarray:
+    """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
+    when they say so."""
+    from wgpu_tex import budget
+    from wgpu_tex.gpu.renderer import default_renderer
+    if not plain:
+        raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "
+                            "float32 or transparent)")
+    scene = make_scene([obj], **scene_kw)
+    choice = budget.plan(technique, model, texture, options, scene, max_error)
+    return budget.render(renderer or default_renderer(), scene, choice)
 
 
 def layout_row(objects, spacing: float = 2.1) -> list:

@@ -13,7 +13,8 @@ import numpy as np
 
 from wgpu_tex.apps import batch, export, export_cut, outputs, turntable, window
 from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
-                                   add_technique_options, check_output, object_from_args,
+                                   add_technique_options, check_output, in_range,
+                                   object_from_args,
                                    positive_int, save, say, scene_from_args, seed_arg,
                                    size_arg)
 from wgpu_tex import techniques
@@ -25,7 +26,29 @@ def cmd_render(args):
     check_output(args.output)
     outputs.check_paths(args)
     scene = scene_from_args(args, [object_from_args(args, args.technique)])
+    if args.max_error is not None:
+        _render_budget(args, scene, default_renderer())
+        return
     _render_and_save(args, scene, default_renderer())
+
+
+def _render_budget(args, scene, r):
+    """--max-error: the error model's cheapest settings within E (wgpu_tex.budget); with
+    --explain, the settings, predicted error and cost."""
+    from wgpu_tex import budget
+    if outputs.requested(args) != ("color",) or args.float_image:
+        raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
+                            "--coverage, --float or --transparent)")
+    tech = args.technique
+    texture = {"carve": args.volume, "mirror": args.envmap, "torus": args.texture}[tech]
+    if texture is None and (args.wrap or args.filter or args.border_color):
+        texture = "the built-in texture with --wrap/--filter"
+    opts = {"radii": args.radii, "segments": args.segments, "tiles": args.tiles,
+            "lookup": args.lookup, "cuts": getattr(args, "cut", None)}
+    choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error)
+    save(args.output, budget.render(r, scene, choice))
+    if args.explain:
+        print(choice.explain())
 
 
 def _render_and_save(args, scene, r):
@@ -147,6 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output image (.png, .ppm, .jpg, .bmp, .tif)")
     add_technique_options(r)
     add_common(r)
+    r.add_argument("--max-error", type=in_range(0.0, 255.0, open_hi=False), default=None, metavar="E",
+                   help="render at the cheapest settings the measured error model predicts "
+                        "within E levels RMS (0..255) of the ground truth (built-in scenes; "
+                        "--explain prints the settings, predicted error and cost)")
     add_camera_light_outputs(r)
     r.set_defaults(func=cmd_render)
 

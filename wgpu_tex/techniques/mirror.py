@@ -16,9 +16,10 @@ texel outside it (the shader also caps the mip level near the rim for the same r
 
 Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defaults):
 ``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
-lavapipe, and no more accurate); ``lod_bias`` (default -0.25: a trilinear tap blurs about
-twice the pixel footprint; with the sphere framed by its bounding sphere at 128 px, -0.25
-matches a box-filtered pixel best); ``surface`` "mesh" (default for a mesh: the interpolated
+lavapipe, and no more accurate); ``lod_bias`` (default -0.25 on the built-in sphere: a
+trilinear tap blurs about twice the pixel footprint; with the sphere framed by its bounding
+sphere at 128 px, -0.25 matches a box-filtered pixel best; -0.75 on other meshes,
+:func:`mesh_bias`); ``surface`` "mesh" (default for a mesh: the interpolated
 vertex normals) or "sphere" (default for the built-in sphere, ``Mesh.analytic``: the shaded
 point moves onto the unit sphere about the model's origin along the eye ray and reflects
 about its exact normal; the outline stays the triangles').
@@ -48,6 +49,19 @@ def sphere_params(params: dict, box) -> tuple:
     return (*(-lo / ext), 1.0 / ext)
 
 
+MESH_LOD_BIAS = -0.75   # the default bias on a mesh (surface "mesh"; bench/TIME_VS_ERROR.md)
+
+
+def mesh_bias(params: dict) -> dict:
+    """LOD_BIAS for a mesh shaded with its interpolated normals when no bias is given: the
+    2x2 quad's finite differences span the normal's kinks between triangles and overstate
+    the footprint, so a finer level matches the truth better (knot, bunny, teapot: 10-25 %
+    lower RMS at -0.75 than at -0.25; a smooth sphere.t equal)."""
+    if params.get("surface", "mesh") == "mesh" and "lod_bias" not in params:
+        return {"LOD_BIAS": MESH_LOD_BIAS}
+    return {}
+
+
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
@@ -60,6 +74,7 @@ TECHNIQUE = Technique(
                ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25),
                ("surface", "SPHERE", {"mesh": 0, "sphere": 1}, "mesh")),
     shader_params=sphere_params,
+    constants=mesh_bias,
     box_params=True,
     summary="sphere-map environment reflection, no cube map",
 )

@@ -1,0 +1,258 @@
+"""Measure the error model the budget mode uses (``wgpu_tex/data/error_model.json``) and
+validate it on scenes it was not fitted on.
+
+Fit: each technique's built-in scene (carve: the knot, mirror: the sphere, torus: the
+generated torus), perspective fovy 40, at every setting of its knobs (``GRID``) and at
+``SIZES``; per setting the interior RMS and the object RMS (0..255, against the float64
+truth of ``wgpu_tex.truth.reference``, 4x4 supersampled) and the GPU time of the render
+pass (medians over interleaved rounds, :func:`time_vs_error.time_rounds`). The error
+stored is the largest over the fitting rotations ``FIT_ROTATIONS``, so the prediction
+holds for views between them.
+
+Validate (``--validate``): held-back rotations (``HELD_BACK``) at 128 px and at an
+unfitted size (192 px); for each budget E in ``BUDGETS`` the setting ``budget.choose``
+picks and the next cheaper one in the table, both rendered and measured against their
+own truth. Writes ``bench/error_model_validation.json`` and prints a markdown table.
+
+    PYTHONPATH=. .venv/bin/python bench/error_model.py            # fit (~5-10 min)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~2 min)
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+for p in (str(REPO), str(REPO / "bench")):
+    if p not in sys.path:
+        sys.path.insert(0, p)
+
+from time_vs_error import object_rms, time_rounds        # noqa: E402
+from wgpu_tex import budget, make_object, make_scene      # noqa: E402
+from wgpu_tex.truth.metrics import compare                # noqa: E402
+from wgpu_tex.truth.reference import render_reference     # noqa: E402
+
+SIZES = (128, 256, 512)
+FIT_ROTATIONS = ((30.0, 40.0, 10.0), (-35.0, 70.0, 20.0))
+HELD_BACK = ((-20.0, 110.0, 35.0), (75.0, -30.0, 50.0))
+BUDGETS = (1.0, 1.5, 2.0, 3.0, 5.0)
+MODELS = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None}
+# The knobs each technique exposes, and the values measured (the defaults are in each)
+GRID = {
+    "carve": {"lod_bias": (0.0, -0.5, -0.75, -1.0), "ssaa": (1, 2)},
+    "mirror": {"mesh": (3, 4, 5), "lod_bias": (0.0, -0.25, -0.5), "ssaa": (1, 2)},
+    "torus": {"segment_error_px": (0.5, 0.25, 0.1), "taps": (0, 1, 2), "lod_bias": (-0.5, -1.0),
+              "ssaa": (1, 2)},
+}
+DEFAULTS = {"carve": {"lod_bias": -0.75, "ssaa": 1},
+            "mirror": {"mesh": 4, "lod_bias": -0.25, "ssaa": 1},
+            "torus": {"segment_error_px": 0.25, "taps": 2, "lod_bias": -1.0, "ssaa": 1}}
+
+
+def settings_grid(tech: str) -> list[dict]:
+    knobs = GRID[tech]
+    return [dict(zip(knobs, vals)) for vals in itertools.product(*knobs.values())]
+
+
+def scene_for(tech: str, settings: dict, size: int, rotate):
+    """The built-in scene of ``tech`` at ``settings`` (through budget.apply, as rendering
+    with a budget does): (scene at the supersampled size, factor)."""
+    obj = make_object(tech, _model(tech), rotate=rotate)
+    k = budget.apply(settings, obj)
+    return make_scene([obj], size=size * k), k
+
+
+_MESHES: dict = {}
+
+
+def _model(tech: str):
+    """The built-in model, made once (its upload is then reused across settings)."""
+    if MODELS[tech] is None:
+        return None
+    if tech not in _MESHES:
+        from wgpu_tex.api import builtin_mesh
+        _MESHES[tech] = builtin_mesh(MODELS[tech].split(":", 1)[1])
+    return _MESHES[tech]
+
+
+class References:
+    """Truth images by (technique, size, rotation): the settings do not change them."""
+
+    def __init__(self, samples: int):
+        self.samples, self.cache, self.seconds = samples, {}, 0.0
+
+    def get(self, tech: str, size: int, rotate):
+        key = (tech, size, tuple(rotate))
+        if key not in self.cache:
+            t0 = time.perf_counter()
+            scene = make_scene([make_object(tech, _model(tech), rotate=rotate)], size=size)
+            self.cache[key] = render_reference(scene, None, samples=self.samples)
+            self.seconds += time.perf_counter() - t0
+        return self.cache[key]
+
+
+def errors(renderer, refs: References, tech: str, settings: dict, size: int, rotate):
+    scene, k = scene_for(tech, settings, size, rotate)
+    renderer.render(scene)
+    img = budget.downsample(renderer.render(scene), k)
+    ref = refs.get(tech, size, rotate)
+    return compare(img, ref.rgb, ref.coverage)["rms"], object_rms(img, ref), scene
+
+
+def fit(renderer, refs: References, techs, rounds: int, frames: int) -> dict:
+    tables = {}
+    timed_rows, timed_scenes = [], []
+    for tech in techs:
+        rows = []
+        for settings in settings_grid(tech):
+            row = {"settings": settings, "default": settings == DEFAULTS[tech],
+                   "rms": [], "object_rms": [], "gpu_ms_measured": []}
+            for size in SIZES:
+                worst = (0.0, 0.0)
+                for j, rot in enumerate(FIT_ROTATIONS):
+                    rms, orms, scene = errors(renderer, refs, tech, settings, size, rot)
+                    worst = (max(worst[0], rms), max(worst[1], orms))
+                    if j == 0:
+                        timed_rows.append({"_row": row, "_i": len(row["gpu_ms_measured"])})
+                        timed_scenes.append(scene)
+                        row["gpu_ms_measured"].append(None)
+                row["rms"].append(round(worst[0], 3))
+                row["object_rms"].append(round(worst[1], 3))
+            rows.append(row)
+            print(f"{tech} {settings}: rms {row['rms']}", flush=True)
+        tables[tech] = {"model": MODELS[tech], "knobs": list(GRID[tech]), "rows": rows}
+    print(f"timing {len(timed_scenes)} scenes, {rounds} x {frames} frames", flush=True)
+    time_rounds(renderer, timed_rows, timed_scenes, rounds, frames)
+    for t in timed_rows:
+        t["_row"]["gpu_ms_measured"] = t["_row"].get("gpu_ms_measured", [None] * len(SIZES))
+        t["_row"]["gpu_ms_measured"][t["_i"]] = round(
+            t["gpu_ms"] if t["gpu_ms"] is not None else t["wall_ms"], 3)
+    for tab in tables.values():
+        time_model(tab)
+    return tables
+
+
+def time_model(table: dict) -> None:
+    """Each row's ``gpu_ms``: a log-additive model of the measured times, per size
+    log t = a + sum over knobs of b[knob = value] (least squares over every row), so one
+    noisy timing on a shared machine does not decide a choice; knobs that cost nothing
+    (the LOD bias) come out at a factor near 1. ``time_model_rms`` is the model's log
+    residual (0.1: about 10 %)."""
+    rows = table["rows"]
+    levels = [(k, v) for k in table["knobs"] for v in sorted({r["settings"][k] for r in rows})[1:]]
+    x = np.array([[1.0] + [float(r["settings"][k] == v) for k, v in levels] for r in rows])
+    resid = []
+    for i in range(len(SIZES)):
+        y = np.log([r["gpu_ms_measured"][i] for r in rows])
+        coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+        fit_y = x @ coef
+        resid.append(float(np.sqrt(np.mean((fit_y - y) ** 2))))
+        for r, f in zip(rows, fit_y):
+            r.setdefault("gpu_ms", [None] * len(SIZES))
+            r["gpu_ms"][i] = round(float(np.exp(f)), 3)
+    table["time_model_rms"] = [round(v, 3) for v in resid]
+
+
+def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
+    out = []
+    for tech in techs:
+        for rot, size in [(r, 128) for r in HELD_BACK] + [(HELD_BACK[0], 192)]:
+            for e in BUDGETS:
+                row = {"technique": tech, "rotate": rot, "size": size, "budget": e}
+                try:
+                    ch = budget.choose(tech, size, e, table)
+                except Exception as exc:      # noqa: BLE001 (recorded: the refusal)
+                    row["refused"] = str(exc)
+                    out.append(row)
+                    print(json.dumps(row), flush=True)
+                    continue
+                rms, _, _ = errors(renderer, refs, tech, ch.settings, size, rot)
+                row.update(settings=ch.settings, predicted=round(ch.error, 3),
+                           measured=round(rms, 3), within=rms <= e, predicted_ms=round(ch.gpu_ms, 2))
+                if ch.next_cheaper:
+                    nrms, _, _ = errors(renderer, refs, tech, ch.next_cheaper["settings"], size, rot)
+                    row.update(next_settings=ch.next_cheaper["settings"],
+                               next_predicted=round(ch.next_cheaper["error"], 3),
+                               next_measured=round(nrms, 3), next_over=nrms > e)
+                out.append(row)
+                print(json.dumps(row), flush=True)
+    return out
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| technique | rotation | px | E | chosen | predicted | measured | within | "
+             "next cheaper | its measured | over E |", "|---|---|---:|---:|---|---:|---:|---|---|---:|---|"]
+    for r in rows:
+        if "refused" in r:
+            lines.append(f"| {r['technique']} | {r['rotate']} | {r['size']} | {r['budget']:g} | "
+                         f"refused | | | | | | |")
+            continue
+        s = budget._knobs(r["settings"])
+        n = budget._knobs(r["next_settings"]) if "next_settings" in r else "-"
+        lines.append(f"| {r['technique']} | {r['rotate']} | {r['size']} | {r['budget']:g} | {s} | "
+                     f"{r['predicted']:.2f} | {r['measured']:.2f} | {'yes' if r['within'] else '**no**'} | "
+                     f"{n} | {r.get('next_measured', float('nan')):.2f} | "
+                     f"{('yes' if r['next_over'] else 'no') if 'next_over' in r else '-'} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--validate", action="store_true", help="validate the shipped table instead")
+    ap.add_argument("--only", default="carve,mirror,torus")
+    ap.add_argument("--samples", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--frames", type=int, default=3)
+    ap.add_argument("--out", default=str(budget.TABLE))
+    ap.add_argument("--refit", action="store_true",
+                    help="recompute the time model of the table at --out from its measured "
+                         "times (no rendering)")
+    args = ap.parse_args(argv)
+    from wgpu_tex.bench.benchmark import meta as bench_meta
+    from wgpu_tex.gpu.device import get_gpu
+    from wgpu_tex.gpu.renderer import Renderer
+    from wgpu_tex.io.atomic import write_text
+    if args.refit:
+        data = json.loads(Path(args.out).read_text())
+        for tab in data["tables"].values():
+            for r in tab["rows"]:
+                r.setdefault("gpu_ms_measured", r["gpu_ms"])
+            time_model(tab)
+        write_text(args.out, json.dumps(data, indent=1, default=float))
+        print(f"refitted the time model of {args.out}")
+        return 0
+    gpu = get_gpu()
+    renderer = Renderer(gpu, timestamps=True)
+    refs = References(args.samples)
+    techs = args.only.split(",")
+    t0 = time.perf_counter()
+    if args.validate:
+        rows = validate(renderer, refs, budget.load_table(), techs)
+        meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
+                "held_back": HELD_BACK, "budgets": BUDGETS}
+        write_text(REPO / "bench" / "error_model_validation.json",
+                   json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
+        print(markdown(rows))
+        return 0
+    tables = fit(renderer, refs, techs, args.rounds, args.frames)
+    meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
+            "reference_seconds": round(refs.seconds, 1), "samples": args.samples,
+            "fit_rotations": FIT_ROTATIONS, "msaa": 4, "error": "max over the fit rotations",
+            "scene": {"projection": "perspective", "fovy": 40.0, "zoom": 1.0, "camera": None,
+                      "light": "default"}}
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_text(out, json.dumps({"meta": meta, "sizes": list(SIZES), "tables": tables}, indent=1,
+                               default=float))
+    print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,248 @@
+"""The error budget: the cheapest settings a measured time-vs-error table predicts will keep
+a render within E levels RMS (``max_error=`` in :func:`wgpu_tex.render`, ``--max-error`` on
+the command line).
+
+Owns the table's format and reading, the prediction, the choice and the explanation. The
+table is data: ``wgpu_tex/data/error_model.json``, written by ``bench/error_model.py``
+(every setting of each technique's knobs rendered on that technique's built-in scene at
+several sizes, interior RMS against the float64 ground truth in ``wgpu_tex.truth``, GPU
+time of the render pass). Nothing here is fitted by hand.
+
+Knobs (those the techniques expose; MSAA stays the caller's: it changes the outline, not
+the interior the RMS is taken over): ``lod_bias`` (all), ``ssaa`` (k x k supersampling:
+render at k times the size, box-downsample), ``mesh`` (mirror: the built-in sphere's
+icosphere subdivisions), ``segment_error_px`` and ``taps`` (torus).
+
+Prediction at a size between two measured ones: the error linear in log(size), the time
+linear in log-log; outside the measured range the error of the nearest size and the time
+scaled by the pixel count. A setting qualifies when its predicted error is within E; the
+cheapest qualifying one (by predicted time) wins; none qualifying is a
+:class:`BadInputError` naming the best achievable error.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from wgpu_tex.errors import BadInputError
+
+TABLE = Path(__file__).resolve().parent / "data" / "error_model.json"
+# Object parameters a row's settings may hold (the others are render options: ssaa, mesh)
+PARAM_KNOBS = ("lod_bias", "taps", "segment_error_px")
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The settings chosen for one render, with what the table predicts for them."""
+
+    technique: str
+    size: tuple
+    max_error: float
+    settings: dict          # knob -> value
+    error: float            # predicted interior RMS, 0..255 levels
+    object_error: float     # predicted RMS over every pixel the object touches
+    gpu_ms: float           # predicted GPU time of the render pass(es), table's adapter
+    default: dict           # the same prediction for the technique's defaults
+    next_cheaper: dict | None   # the cheapest setting that is faster and misses E
+    adapter: str
+    notes: tuple = ()
+
+    def explain(self) -> str:
+        knobs = ", ".join(f"{k}={v}" for k, v in self.settings.items())
+        lines = [f"error budget: {self.technique} at {self.size[0]}x{self.size[1]} px, "
+                 f"max error {self.max_error:g} levels RMS (interior, against the float64 truth)",
+                 f"  chosen: {knobs}",
+                 f"  predicted error: {self.error:.2f} RMS (object incl. outline {self.object_error:.2f})",
+                 f"  predicted cost: {self.gpu_ms:.1f} ms GPU (render pass on {self.adapter})",
+                 f"  defaults would be: {self.default['error']:.2f} RMS, {self.default['gpu_ms']:.1f} ms"]
+        if self.next_cheaper:
+            nc = self.next_cheaper
+            lines.append(f"  next cheaper: {_knobs(nc['settings'])}: {nc['error']:.2f} RMS "
+                         f"(over budget), {nc['gpu_ms']:.1f} ms")
+        lines += [f"  note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _knobs(settings: dict) -> str:
+    return ", ".join(f"{k}={v}" for k, v in settings.items())
+
+
+@lru_cache(maxsize=4)
+def load_table(path: str | None = None) -> dict:
+    """The shipped table (or the one at ``path``); BadInputError naming the file when it is
+    missing or malformed."""
+    p = Path(path) if path else TABLE
+    try:
+        data = json.loads(p.read_text())
+        data["tables"], data["sizes"]   # noqa: B018 (the keys must be there)
+    except FileNotFoundError:
+        raise BadInputError("no error model: run bench/error_model.py to measure one", p) from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise BadInputError(f"error model is malformed ({exc})", p) from None
+    return data
+
+
+def _interp_error(sizes, errs, s: float) -> float:
+    x = np.log(np.asarray(sizes, float))
+    return float(np.interp(math.log(s), x, np.asarray(errs, float)))
+
+
+def _interp_time(sizes, times, s: float) -> float:
+    x = np.log(np.asarray(sizes, float))
+    y = np.log(np.asarray(times, float))
+    ls = math.log(s)
+    if ls < x[0]:
+        return float(math.exp(y[0] + 2 * (ls - x[0])))
+    if ls > x[-1]:
+        return float(math.exp(y[-1] + 2 * (ls - x[-1])))
+    return float(math.exp(np.interp(ls, x, y)))
+
+
+def predictions(technique: str, size, table: dict | None = None) -> list[dict]:
+    """Every setting of ``technique``'s table with its predicted error, object error and
+    GPU time at ``size`` (an int or (W, H); the effective size is sqrt(W H)), cheapest first."""
+    data = table or load_table()
+    if technique not in data["tables"]:
+        raise BadInputError(f"the error model has no table for {technique!r} "
+                            f"(it has {', '.join(data['tables'])})")
+    w, h = (size, size) if isinstance(size, (int, np.integer)) else size
+    s = math.sqrt(float(w) * float(h))
+    sizes = data["sizes"]
+    out = []
+    for row in data["tables"][technique]["rows"]:
+        out.append({"settings": row["settings"], "default": row.get("default", False),
+                    "error": _interp_error(sizes, row["rms"], s),
+                    "object_error": _interp_error(sizes, row["object_rms"], s),
+                    "gpu_ms": _interp_time(sizes, row["gpu_ms"], s)})
+    return sorted(out, key=lambda r: r["gpu_ms"])
+
+
+def choose(technique: str, size, max_error: float, table: dict | None = None,
+           notes: tuple = ()) -> Choice:
+    """The cheapest setting predicted within ``max_error`` levels RMS; BadInputError with
+    the best achievable error when none is."""
+    try:
+        e = float(max_error)
+    except (TypeError, ValueError):
+        raise BadInputError(f"max error must be a number of levels (0..255), got {max_error!r}") from None
+    if not (math.isfinite(e) and e > 0):
+        raise BadInputError(f"max error must be finite and > 0 levels, got {max_error!r}")
+    data = table or load_table()
+    preds = predictions(technique, size, data)
+    w, h = (size, size) if isinstance(size, (int, np.integer)) else size
+    ok = [p for p in preds if p["error"] <= e]
+    if not ok:
+        best = min(preds, key=lambda p: p["error"])
+        raise BadInputError(
+            f"max error {e:g} cannot be met for {technique} at {w}x{h} px: the best the error "
+            f"model predicts is {best['error']:.2f} levels RMS ({_knobs(best['settings'])}, "
+            f"{best['gpu_ms']:.0f} ms GPU)")
+    pick = ok[0]
+    cheaper = [p for p in preds if p["gpu_ms"] < pick["gpu_ms"]]
+    nxt = cheaper[-1] if cheaper else None
+    default = next((p for p in preds if p["default"]), pick)
+    return Choice(technique, (int(w), int(h)), e, dict(pick["settings"]), pick["error"],
+                  pick["object_error"], pick["gpu_ms"], default, nxt,
+                  data.get("meta", {}).get("adapter", "?"), tuple(notes))
+
+
+def split_settings(settings: dict) -> tuple[dict, int, int | None]:
+    """A row's settings as (object parameters, supersampling factor, mesh subdivisions or
+    None)."""
+    params = {k: v for k, v in settings.items() if k in PARAM_KNOBS}
+    return params, int(settings.get("ssaa", 1)), settings.get("mesh")
+
+
+def fitted_scene(technique: str, model, texture, options: dict, scene_kw: dict,
+                 table: dict | None = None) -> list[str]:
+    """Refuse (BadInputError) what the table was not measured on (another model, texture or
+    shape parameters); return notes for scene settings that differ from the fitted ones
+    (the prediction then extrapolates)."""
+    data = table or load_table()
+    if technique not in data["tables"]:
+        raise BadInputError(f"the error model has no table for {technique!r}")
+    fitted = data["tables"][technique]
+    builtin = fitted.get("model")
+    if model is not None and not (isinstance(model, str) and model == builtin):
+        raise BadInputError(f"max error: the error model was measured on {technique}'s built-in "
+                            f"scene ({builtin or 'the generated torus'}), not on model {model!r}; "
+                            "render without the budget, or measure it (bench/error_model.py)")
+    if texture is not None:
+        raise BadInputError(f"max error: the error model was measured with {technique}'s built-in "
+                            "texture; no prediction for another one")
+    for k in ("radii", "tiles", "segments", "cuts", "lookup", "evaluate", "surface"):
+        if options.get(k) is not None:
+            raise BadInputError(f"max error: the error model was measured at {technique}'s default "
+                                f"{k}; no prediction with {k}={options[k]!r}")
+    notes = []
+    scene = data.get("meta", {}).get("scene", {})
+    for k, v in scene.items():
+        if k in scene_kw and scene_kw[k] != v:
+            given = "a custom camera" if k == "camera" else f"{k}={scene_kw[k]}"
+            notes.append(f"fitted at {k}={v}, rendering with {given}: the prediction is "
+                         "extrapolated")
+    return notes
+
+
+def downsample(img: np.ndarray, k: int) -> np.ndarray:
+    """A k x k box downsample of a uint8 (H, W, C) image (float mean, rounded once)."""
+    if k == 1:
+        return img
+    h, w = img.shape[0] // k, img.shape[1] // k
+    c = img.shape[2]
+    small = img[: h * k, : w * k].astype(np.float64).reshape(h, k, w, k, c).mean(axis=(1, 3))
+    return np.round(small).astype(np.uint8)
+
+
+@lru_cache(maxsize=8)
+def sphere_model(subdivisions: int):
+    """The mirror's built-in sphere at ``subdivisions`` (an icosphere marked as the
+    analytic unit sphere it approximates; one shared Mesh per level, so its upload is
+    reused)."""
+    from wgpu_tex.scene.mesh import Mesh
+    from wgpu_tex.scene.procedural import icosphere
+    return Mesh(*icosphere(int(subdivisions)), name="sphere", analytic="sphere")
+
+
+def apply(choice_settings: dict, obj) -> int:
+    """Put a row's settings on the scene object ``obj`` (its parameters, and the built-in
+    sphere's tessellation); returns the supersampling factor the render must use."""
+    from wgpu_tex import techniques
+    params, k, mesh = split_settings(choice_settings)
+    obj.params.update(params)
+    techniques.get(obj.technique).constants_for(obj.params)   # validated
+    if mesh is not None:
+        obj.mesh = sphere_model(mesh)
+    return k
+
+
+def plan(technique: str, model, texture, options: dict, scene, max_error: float):
+    """The :class:`Choice` for rendering ``scene`` (its one object made from ``model``,
+    ``texture`` and ``options``) within ``max_error``: :func:`fitted_scene` says what is
+    refused and what is only noted."""
+    from wgpu_tex.scene import Light
+    kw = {"projection": scene.projection, "fovy": scene.fovy, "zoom": scene.zoom,
+          "camera": scene.camera, "light": "default" if scene.light == Light() else "custom"}
+    notes = fitted_scene(technique, model, texture, options, kw)
+    if scene.msaa != 4:
+        notes.append(f"fitted at MSAA 4, rendering at MSAA {scene.msaa}: the interior errors "
+                     "are the same, the times are MSAA 4's")
+    return choose(technique, scene.size, max_error, notes=tuple(notes))
+
+
+def render(renderer, scene, choice: Choice) -> np.ndarray:
+    """Render ``scene`` (one object: the budget's) at ``choice``'s settings: the object's
+    parameters and model set, supersampled and box-downsampled when the choice says so;
+    returns the uint8 colour image at the scene's size."""
+    k = apply(choice.settings, scene.objects[0])
+    w, h = scene.size
+    scene.size = (w * k, h * k)
+    try:
+        return downsample(renderer.render(scene), k)
+    finally:
+        scene.size = (w, h)
