@@ -48,7 +48,7 @@ class Choice:
     object_error: float     # predicted RMS over every pixel the object touches
     gpu_ms: float           # predicted GPU time of the render pass(es), table's adapter
     default: dict           # the same prediction for the technique's defaults
-    next_cheaper: dict | None   # the cheapest setting that is faster and misses E
+    next_cheaper: dict | None   # the most accurate faster setting (it misses E)
     adapter: str
     notes: tuple = ()
 
@@ -143,8 +143,9 @@ def choose(technique: str, size, max_error: float, table: dict | None = None,
             f"model predicts is {best['error']:.2f} levels RMS ({_knobs(best['settings'])}, "
             f"{best['gpu_ms']:.0f} ms GPU)")
     pick = ok[0]
+    # the next cheaper point of the front: the most accurate of the faster settings
     cheaper = [p for p in preds if p["gpu_ms"] < pick["gpu_ms"]]
-    nxt = cheaper[-1] if cheaper else None
+    nxt = min(cheaper, key=lambda p: p["error"]) if cheaper else None
     default = next((p for p in preds if p["default"]), pick)
     return Choice(technique, (int(w), int(h)), e, dict(pick["settings"]), pick["error"],
                   pick["object_error"], pick["gpu_ms"], default, nxt,
