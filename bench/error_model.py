@@ -46,12 +46,13 @@ MODELS = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None}
 # The knobs each technique exposes, and the values measured (the defaults are in each)
 GRID = {
     "carve": {"lod_bias": (0.0, -0.5, -0.75, -1.0), "ssaa": (1, 2)},
-    "mirror": {"mesh": (3, 4, 5), "lod_bias": (0.0, -0.25, -0.5), "ssaa": (1, 2)},
+    "mirror": {"mesh": (3, 4, 5), "surface": ("sphere", "sphere_hit"), "lod_bias": (0.0, -0.25, -0.5),
+               "ssaa": (1, 2)},
     "torus": {"segment_error_px": (0.5, 0.25, 0.1), "taps": (0, 1, 2), "lod_bias": (-0.5, -1.0),
               "ssaa": (1, 2)},
 }
 DEFAULTS = {"carve": {"lod_bias": -0.75, "ssaa": 1},
-            "mirror": {"mesh": 4, "lod_bias": -0.25, "ssaa": 1},
+            "mirror": {"mesh": 4, "surface": "sphere", "lod_bias": -0.25, "ssaa": 1},
             "torus": {"segment_error_px": 0.25, "taps": 2, "lod_bias": -1.0, "ssaa": 1}}
 
 
@@ -248,6 +249,13 @@ def main(argv=None) -> int:
                       "light": "default"}}
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if set(techs) != set(GRID) and out.exists():
+        # --only: replace those techniques' tables, keep the others (and say so)
+        old = json.loads(out.read_text())
+        tables = {**old["tables"], **tables}
+        meta["refitted"] = {t: meta["date"] for t in techs}
+        meta = {**old["meta"], **{k: v for k, v in meta.items() if k != "refitted"},
+                "refitted": {**old["meta"].get("refitted", {}), **meta["refitted"]}}
     write_text(out, json.dumps({"meta": meta, "sizes": list(SIZES), "tables": tables}, indent=1,
                                default=float))
     print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")

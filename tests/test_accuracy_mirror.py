@@ -24,6 +24,7 @@ def test_builtin_sphere_is_shaded_as_a_sphere_and_other_meshes_are_not():
     assert make_object("mirror", "builtin:sphere", surface="mesh").params["surface"] == "mesh"
     assert "surface" not in make_object("carve", "builtin:sphere").params   # mirror's option only
     assert mirror.TECHNIQUE.constants_for({"surface": "sphere"})["SPHERE"] == 1
+    assert mirror.TECHNIQUE.constants_for({"surface": "sphere_hit"})["SPHERE"] == 2
 
 
 def test_sphere_params_place_the_unit_sphere_in_unit_box_space():
@@ -50,34 +51,39 @@ def _rms(renderer, obj, size=128, msaa=4):
 
 @pytest.mark.gpu
 def test_mirror_default_quality_within_2_levels(renderer):
-    # built-in sphere (icosphere(4)) on the sphere, hills probe, reflect, bias -0.25, MSAA 4,
-    # 128 px: RMS 1.16 measured (1.98 with the interpolated normals); 1.07 / 0.44 at 256 /
-    # 512 px (2.48 / 2.41 before: bench/TIME_VS_ERROR.md)
+    # built-in sphere (icosphere(4)) with the sphere's normal through each fragment's
+    # point, hills probe, reflect, bias -0.25, MSAA 4, 128 px: RMS 1.17 measured (1.98 with
+    # the interpolated normals); 1.16 / 0.67 at 256 / 512 px (2.48 / 2.41 before); at the
+    # eye ray's hit ("sphere_hit") 1.16 / 1.07 / 0.44 (bench/TIME_VS_ERROR.md)
     c = _rms(renderer, make_object("mirror", rotate=ROT))
     assert c["rms"] < 1.4, c
     assert c["silhouette_mismatches"] <= 4, c
+    hit = _rms(renderer, make_object("mirror", rotate=ROT, surface="sphere_hit"))
+    assert hit["rms"] < 1.4, hit
 
 
 @pytest.mark.gpu
 def test_sphere_surface_frees_the_interior_from_the_tessellation(renderer):
-    # icosphere(3) at 128 px: on the sphere 1.16 (= icosphere(4)'s), interpolated 4.48
+    # icosphere(3) at 128 px: at the eye ray's hit 1.16 (= icosphere(4)'s), through the
+    # fragment's point 1.58 (the flat point's direction is off by the sagitta's slope),
+    # interpolated normals 5.22
     coarse = sphere_model(3)
-    on = make_object("mirror", coarse, rotate=ROT)
-    flat = make_object("mirror", coarse, rotate=ROT, surface="mesh")
-    e_on, e_flat = _rms(renderer, on)["rms"], _rms(renderer, flat)["rms"]
-    assert e_on < 1.4 and e_flat > 3.0, (e_on, e_flat)
+    err = {s: _rms(renderer, make_object("mirror", coarse, rotate=ROT, surface=s))["rms"]
+           for s in ("sphere_hit", "sphere", "mesh")}
+    assert err["sphere_hit"] < 1.4 and err["sphere"] < 2.0 and err["mesh"] > 3.0, err
 
 
 @pytest.mark.gpu
 def test_sphere_surface_formulas_on_a_smooth_probe(renderer):
-    # a smooth environment, MSAA 1, 1 sample: only the formulas differ from the truth
-    # (RMS ~0.3, the 8-bit floor) even on a coarse icosphere(2), where the interpolated
-    # normals are several levels off
+    # a smooth environment, MSAA 1, 1 sample, coarse icosphere(2): at the ray's hit only the
+    # 8-bit rounding differs from the truth (RMS ~0.3); through the fragment's point 0.88
     yy, xx = np.mgrid[0:64, 0:64] / 63.0
     probe = np.stack([xx, yy, 0.5 + 0.5 * xx * yy], -1)
     tex = Texture2D((probe * 255).astype(np.uint8), wrap="clamp", mipmaps=False)
-    obj = make_object("mirror", sphere_model(2), tex, rotate=ROT)
-    scene = make_scene([obj], size=96, msaa=1)
-    ref = render_reference(scene, Sphere(1.0), samples=1)
-    c = compare(renderer.render(scene), ref.rgb, ref.coverage)
-    assert c["rms"] < 0.6, c
+    err = {}
+    for surface in ("sphere_hit", "sphere"):
+        obj = make_object("mirror", sphere_model(2), tex, rotate=ROT, surface=surface)
+        scene = make_scene([obj], size=96, msaa=1)
+        ref = render_reference(scene, Sphere(1.0), samples=1)
+        err[surface] = compare(renderer.render(scene), ref.rgb, ref.coverage)["rms"]
+    assert err["sphere_hit"] < 0.6 and err["sphere"] < 1.2, err

@@ -506,9 +506,9 @@ def test_gpu_mirror_per_vertex_lookup_matches_reference(renderer):
 
 @pytest.mark.gpu
 def test_gpu_mirror_default_quality(renderer):
-    # built-in sphere (framed by its bounding sphere, ~115 px across; shaded on the exact
-    # sphere, surface="sphere"), hills probe with mipmaps, reflect lookup, LOD bias -0.25,
-    # MSAA 4 vs 4x4 reference: RMS 1.16 measured (1.98 with the interpolated normals of
+    # built-in sphere (framed by its bounding sphere, ~115 px across; shaded with the
+    # sphere's normal, surface="sphere"), hills probe with mipmaps, reflect lookup, LOD bias
+    # -0.25, MSAA 4 vs 4x4 reference: RMS 1.17 measured (1.98 with the interpolated normals of
     # icosphere(4); test_accuracy_mirror.py has the rest)
     obj = make_object("mirror", "builtin:sphere", rotate=(30, 40, 10))
     c = gpu_vs_reference(renderer, obj, Sphere(1.0))

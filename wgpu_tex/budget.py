@@ -10,8 +10,9 @@ time of the render pass). Nothing here is fitted by hand.
 
 Knobs (those the techniques expose; MSAA stays the caller's: it changes the outline, not
 the interior the RMS is taken over): ``lod_bias`` (all), ``ssaa`` (k x k supersampling:
-render at k times the size, box-downsample), ``mesh`` (mirror: the built-in sphere's
-icosphere subdivisions), ``segment_error_px`` and ``taps`` (torus).
+render at k times the size, box-downsample), ``mesh`` and ``surface`` (mirror: the built-in
+sphere's icosphere subdivisions; its normal through the fragment's point or at the eye
+ray's hit), ``segment_error_px`` and ``taps`` (torus).
 
 Prediction at a size between two measured ones: the error linear in log(size), the time
 linear in log-log; outside the measured range the error of the nearest size and the time
@@ -33,7 +34,7 @@ from wgpu_tex.errors import BadInputError
 
 TABLE = Path(__file__).resolve().parent / "data" / "error_model.json"
 # Object parameters a row's settings may hold (the others are render options: ssaa, mesh)
-PARAM_KNOBS = ("lod_bias", "taps", "segment_error_px")
+PARAM_KNOBS = ("lod_bias", "taps", "segment_error_px", "surface")
 
 
 @dataclass(frozen=True)

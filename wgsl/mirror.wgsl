@@ -16,12 +16,14 @@
 // lies outside the disk. No NaN: every normalisation and division is guarded.
 //   PER_VERTEX 1: tc is computed per vertex and interpolated (cheaper, less exact: the
 //                 lookup is not linear across a triangle); 0 (default): per fragment.
-//   SPHERE 1: the model is a sphere (the built-in one: a polyhedron inscribed in it); the
-//             fragment moves its point from the flat triangle onto the sphere along the
-//             eye ray (the near root of |p + t u - c|^2 = rho^2, c and rho from
-//             object.params[0] in unit-box space) and reflects about the sphere's exact
-//             normal there, so the interior no longer depends on the tessellation.
-//             0 (default for other meshes): the interpolated vertex normal.
+//   SPHERE: the model is a sphere (the built-in one: a polyhedron inscribed in it), centre
+//           and radius in unit-box space in object.params[0]; the fragment reflects about
+//           the sphere's exact normal instead of the interpolated one, so the interior no
+//           longer depends on the tessellation. 1 (default for the built-in sphere): the
+//           normal through the fragment's point, (p - c) / |p - c| (as cheap as the
+//           interpolated normal); 2: at the point where the eye ray meets the sphere (the
+//           near root of |p + t u - c|^2 = rho^2; exact, about 1.2-1.5x the frame time on
+//           llvmpipe). 0 (default for other meshes): the interpolated vertex normal.
 //   LOD_BIAS: added to the mip level the footprint asks for (a trilinear tap blurs about
 //             twice the footprint; the bias that best matches a box-filtered pixel was
 //             measured in bench/time_vs_error.py).
@@ -84,21 +86,24 @@ fn sphere_map_tc(n: vec3f, u: vec3f) -> vec2f {
     return select(r.xy / max(m, 1e-6) + 0.5, rim, m < 1e-4);
 }
 
-// The unit normal of the sphere (centre and radius in unit-box space, object.params[0])
-// where the eye ray u through the world point p meets it first; the interpolated normal n
-// where the ray misses it (only at the rim, by rounding).
+// The normal of the sphere (centre and radius in unit-box space, object.params[0]) for
+// the world point p on an inscribed triangle seen along the unit eye ray u: SPHERE 1 the
+// direction from the centre through p; SPHERE 2 at the ray's first hit of the sphere (the
+// interpolated normal n where the ray misses it: only at the rim, by rounding).
 fn sphere_normal(p: vec3f, u: vec3f, n: vec3f) -> vec3f {
     let s = object.unit_box.w;
     let c = (object.model * vec4f((object.params[0].xyz - object.unit_box.xyz) / s, 1.0)).xyz;
-    let rho = object.params[0].w / s * length(object.model[0].xyz);
     let q = p - c;
+    if (SPHERE == 1u) {
+        return q;
+    }
+    let rho = object.params[0].w / s * length(object.model[0].xyz);
     let b = dot(q, u);
     let k = dot(q, q) - rho * rho;      // <= 0 on an inscribed polyhedron
     let disc = b * b - k;
     // near root t = -b - sqrt(disc), written without cancellation for b < 0
     let t = k / max(sqrt(max(disc, 0.0)) - b, 1e-30);
-    let hit = q + t * u;
-    return select(n, hit / rho, disc >= 0.0 && b < 0.0);
+    return select(n, q + t * u, disc >= 0.0 && b < 0.0);
 }
 
 @fragment
@@ -107,8 +112,8 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     if (PER_VERTEX == 0u) {
         let u = eye_ray(in.world_pos);
         var n = safe_normalize(in.normal, -u);
-        if (SPHERE == 1u) {
-            n = normalize(sphere_normal(in.world_pos, u, n));
+        if (SPHERE != 0u) {
+            n = safe_normalize(sphere_normal(in.world_pos, u, n), n);
         }
         tc = sphere_map_tc(n, u);
     }

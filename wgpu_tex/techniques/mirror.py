@@ -20,9 +20,10 @@ lavapipe, and no more accurate); ``lod_bias`` (default -0.25 on the built-in sph
 trilinear tap blurs about twice the pixel footprint; with the sphere framed by its bounding
 sphere at 128 px, -0.25 matches a box-filtered pixel best; -0.75 on other meshes,
 :func:`mesh_bias`); ``surface`` "mesh" (default for a mesh: the interpolated
-vertex normals) or "sphere" (default for the built-in sphere, ``Mesh.analytic``: the shaded
-point moves onto the unit sphere about the model's origin along the eye ray and reflects
-about its exact normal; the outline stays the triangles').
+vertex normals), "sphere" (default for the built-in sphere, ``Mesh.analytic``: the normal
+of the unit sphere about the model's origin through the fragment's point, as cheap as the
+interpolated one) or "sphere_hit" (the sphere's normal where the eye ray meets it: exact,
+1.2-1.5x the frame time); the outline stays the triangles'.
 """
 from __future__ import annotations
 
@@ -72,7 +73,7 @@ TECHNIQUE = Technique(
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
                ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25),
-               ("surface", "SPHERE", {"mesh": 0, "sphere": 1}, "mesh")),
+               ("surface", "SPHERE", {"mesh": 0, "sphere": 1, "sphere_hit": 2}, "mesh")),
     shader_params=sphere_params,
     constants=mesh_bias,
     box_params=True,
