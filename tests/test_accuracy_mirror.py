@@ -29,9 +29,11 @@ def test_builtin_sphere_is_shaded_as_a_sphere_and_other_meshes_are_not():
 
 def test_sphere_params_place_the_unit_sphere_in_unit_box_space():
     # box (-1, -1, -1)..(1, 1, 1): unit box t = (p + 1) / 2, so the centre is 1/2, radius 1/2
-    assert mirror.sphere_params({}, ((-1, -1, -1), (1, 1, 1))) == pytest.approx((0.5, 0.5, 0.5, 0.5))
+    on = {"surface": "sphere"}
+    assert mirror.sphere_params(on, ((-1, -1, -1), (1, 1, 1))) == pytest.approx((0.5, 0.5, 0.5, 0.5))
+    assert mirror.sphere_params({}, ((-1, -1, -1), (1, 1, 1))) == (0.0, 0.0, 0.0, 0.0)   # mesh: unused
     # a box narrower in z than in x: the largest extent scales all three axes
-    c = mirror.sphere_params({}, ((-1.0, -0.5, -0.25), (1.0, 0.5, 0.25)))
+    c = mirror.sphere_params(on, ((-1.0, -0.5, -0.25), (1.0, 0.5, 0.25)))
     assert c == pytest.approx((0.5, 0.25, 0.125, 0.5))
 
 

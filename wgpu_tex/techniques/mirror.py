@@ -43,8 +43,8 @@ def hills():
 def sphere_params(params: dict, box) -> tuple:
     """Object.params[0]: the unit sphere about the model's origin in unit-box space (the
     bounding box mapped to [0, 1] by its largest extent): centre xyz, radius w."""
-    if box is None:
-        return (0.0, 0.0, 0.0, 0.0)
+    if box is None or params.get("surface", "mesh") == "mesh":
+        return (0.0, 0.0, 0.0, 0.0)   # unused (and any extent's box stays finite)
     lo, hi = (np.asarray(b, np.float64) for b in box)
     ext = float(np.max(hi - lo))
     return (*(-lo / ext), 1.0 / ext)
