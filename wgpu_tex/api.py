@@ -53,7 +53,7 @@ def builtin_mesh(name: str = "knot") -> Mesh:
         return read_t(shipped_file("tetrahedron.t"))
     else:
         raise BadInputError(f"unknown built-in model {name!r} ({', '.join(BUILTIN_MODELS)})")
-    return Mesh(pos, tri, name=name)
+    return Mesh(pos, tri, name=name, analytic="sphere" if name == "sphere" else None)
 
 
 MODEL_KINDS = ("a path (.t or any mesh format trimesh reads: .obj .ply .stl .off .glb "
@@ -143,6 +143,9 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     mesh = None
     if tech.compute is None:
         mesh = _mesh(model) or builtin_mesh(tech.default_model or "knot")
+    if mesh is not None and mesh.analytic and tech.accepts("surface"):
+        if options.get("surface") is None:   # shade the shape it approximates
+            options = {**options, "surface": mesh.analytic}
     slot = tech.texture
     named = options.pop(slot.option, None) if slot.option else None
     if named is not None:
@@ -238,6 +241,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
            camera: CameraSpec | Mapping[str, Any] | None = None,
            outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
            transparent: bool = False, renderer: Renderer | None = None,
+           max_error: float | None = None,
            **object_options: Any) -> np.ndarray | RenderResult:
     """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
 
@@ -259,6 +263,11 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     if floating and msaa != 1:
         raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
     obj = make_object(technique, model, texture, **object_options)
+    if max_error is not None:
+        return _render_budget(technique, model, texture, object_options, obj, max_error,
+                              renderer, size=size, projection=projection, fovy=fovy, zoom=zoom,
+                              light=light, background=background, msaa=msaa, camera=camera,
+                              plain=outputs is None and not floating and not transparent)
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
                        light=light, background=background, msaa=msaa, camera=camera)
     wanted = ("color",) if outputs is None else tuple(outputs)
@@ -273,6 +282,20 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     if outputs is None:
         return got["color"]
     return RenderResult({k: got[k] for k in outputs})
+
+
+def _render_budget(technique, model, texture, options, obj, max_error, renderer, *, plain,
+                   **scene_kw) -> np.ndarray:
+    """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
+    when they say so."""
+    from wgpu_tex import budget
+    from wgpu_tex.gpu.renderer import default_renderer
+    if not plain:
+        raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "
+                            "float32 or transparent)")
+    scene = make_scene([obj], **scene_kw)
+    choice = budget.plan(technique, model, texture, options, scene, max_error)
+    return budget.render(renderer or default_renderer(), scene, choice)
 
 
 def layout_row(objects, spacing: float = 2.1) -> list:

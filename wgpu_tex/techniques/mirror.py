@@ -16,11 +16,18 @@ texel outside it (the shader also caps the mip level near the rim for the same r
 
 Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defaults):
 ``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
-lavapipe, and no more accurate); ``lod_bias`` (default -0.25: a trilinear tap blurs about
-twice the pixel footprint; with the sphere framed by its bounding sphere at 128 px, -0.25
-matches a box-filtered pixel best).
+lavapipe, and no more accurate); ``lod_bias`` (default -0.25 on the built-in sphere: a
+trilinear tap blurs about twice the pixel footprint; with the sphere framed by its bounding
+sphere at 128 px, -0.25 matches a box-filtered pixel best; -0.75 on other meshes,
+:func:`mesh_bias`); ``surface`` "mesh" (default for a mesh: the interpolated
+vertex normals), "sphere" (default for the built-in sphere, ``Mesh.analytic``: the normal
+of the unit sphere about the model's origin through the fragment's point, as cheap as the
+interpolated one) or "sphere_hit" (the sphere's normal where the eye ray meets it: exact,
+1.2-1.5x the frame time); the outline stays the triangles'.
 """
 from __future__ import annotations
+
+import numpy as np
 
 from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
 from wgpu_tex.truth.sampling import sample_bilinear, sphere_map_tc  # noqa: F401 (re-exported)
@@ -33,6 +40,29 @@ def hills():
     return Texture2D(hills_probe(256), wrap="clamp", label="hills probe (procedural)")
 
 
+def sphere_params(params: dict, box) -> tuple:
+    """Object.params[0]: the unit sphere about the model's origin in unit-box space (the
+    bounding box mapped to [0, 1] by its largest extent): centre xyz, radius w."""
+    if box is None or params.get("surface", "mesh") == "mesh":
+        return (0.0, 0.0, 0.0, 0.0)   # unused (and any extent's box stays finite)
+    lo, hi = (np.asarray(b, np.float64) for b in box)
+    ext = float(np.max(hi - lo))
+    return (*(-lo / ext), 1.0 / ext)
+
+
+MESH_LOD_BIAS = -0.75   # the default bias on a mesh (surface "mesh"; bench/TIME_VS_ERROR.md)
+
+
+def mesh_bias(params: dict) -> dict:
+    """LOD_BIAS for a mesh shaded with its interpolated normals when no bias is given: the
+    2x2 quad's finite differences span the normal's kinks between triangles and overstate
+    the footprint, so a finer level matches the truth better (knot, bunny, teapot: 10-25 %
+    lower RMS at -0.75 than at -0.25; a smooth sphere.t equal)."""
+    if params.get("surface", "mesh") == "mesh" and "lod_bias" not in params:
+        return {"LOD_BIAS": MESH_LOD_BIAS}
+    return {}
+
+
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
@@ -42,6 +72,10 @@ TECHNIQUE = Technique(
     default_model="sphere",
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
-               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25)),
+               ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25),
+               ("surface", "SPHERE", {"mesh": 0, "sphere": 1, "sphere_hit": 2}, "mesh")),
+    shader_params=sphere_params,
+    constants=mesh_bias,
+    box_params=True,
     summary="sphere-map environment reflection, no cube map",
 )
