@@ -129,9 +129,31 @@ vec2 sphere_map_tc(vec3 n, vec3 u) {
     return m < 1e-4 ? rim : r.xy / max(m, 1e-6) + 0.5;
 #endif
 }
+#ifndef SPHERE
+#define SPHERE 0
+#endif
+vec3 sphere_normal(vec3 p, vec3 u, vec3 n) {
+    float s = object.unit_box.w;
+    vec3 c = (object.model * vec4((object.params[0].xyz - object.unit_box.xyz) / s, 1.0)).xyz;
+    vec3 q = p - c;
+#if SPHERE == 1
+    return q;
+#else
+    float rho = object.params[0].w / s * length(object.model[0].xyz);
+    float b = dot(q, u);
+    float k = dot(q, q) - rho * rho;
+    float disc = b * b - k;
+    float t = k / max(sqrt(max(disc, 0.0)) - b, 1e-30);
+    return (disc >= 0.0 && b < 0.0) ? q + t * u : n;
+#endif
+}
 void main() {
     vec3 u = -toward_eye(frame.eye, v_world, -frame.view_dir.xyz);
-    vec2 tc = sphere_map_tc(safe_normalize(v_normal, -u), u);
+    vec3 n = safe_normalize(v_normal, -u);
+#if SPHERE != 0
+    n = safe_normalize(sphere_normal(v_world, u, n), n);
+#endif
+    vec2 tc = sphere_map_tc(n, u);
     vec2 dims = vec2(textureSize(envmap, 0));
     vec2 size = max(dims * texp.scale.xy, vec2(1.0));
     float texels = min(size.x, size.y);
