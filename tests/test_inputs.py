@@ -262,8 +262,10 @@ def test_undrawable_mesh_files_are_refused_with_the_file_named(tmp_path, capsys,
 
 # ------------------------------------------------------------------ loader failures
 @pytest.mark.parametrize("name,data,fragment", [
-    ("garbage.obj", bytes(range(256)) * 8, "cannot read as OBJ"),
-    ("garbage.stl", bytes(range(255, -1, -1)) * 8, "cannot read as STL"),
+    # garbage: refused as unreadable, or (where charset_normalizer is installed, as the
+    # `peers` extra brings it, and trimesh decodes the bytes as text) as empty
+    ("garbage.obj", bytes(range(256)) * 8, "(cannot read as OBJ|read as OBJ: no triangles)"),
+    ("garbage.stl", bytes(range(255, -1, -1)) * 8, "(cannot read as STL|read as STL: no triangles)"),
     ("empty.glb", b"", "cannot read as GLB: the file is empty"),
     ("empty.stl", b"", "cannot read as STL: the file is empty"),
     ("short.glb", b"glTF\x02\x00\x00\x00", "cannot read as GLB"),
@@ -275,7 +277,7 @@ def test_loader_failures_share_one_message_style(tmp_path, capsys, name, data, f
     p.write_bytes(data)
     line = _expect_one_line(capsys, ["render", "mirror", "--model", str(p), "--size", "8",
                                      "-o", str(tmp_path / "x.png")], p)
-    assert fragment in line and "charset_normalizer" not in line, line
+    assert re.search(fragment, line) and "charset_normalizer" not in line, line
     assert "IndexError" not in line or "truncated or malformed" in line, line
 
 
