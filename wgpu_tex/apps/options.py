@@ -72,11 +72,15 @@ def in_range(lo: float, hi: float, open_lo: bool = True, open_hi: bool = True):
     return parse
 
 
-def positive_int(text: str) -> int:
+def _whole(text: str) -> int:
     try:
-        v = int(text)
+        return int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    v = _whole(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
     return v
@@ -84,10 +88,7 @@ def positive_int(text: str) -> int:
 
 def seed_arg(text: str) -> int:
     """A random seed: a whole number in [0, 2**63)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    v = _whole(text)
     if not 0 <= v < 2 ** 63:
         raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text!r}")
     return v
