@@ -11,6 +11,7 @@ import re
 from wgpu_tex import make_object
 from wgpu_tex import make_scene
 from wgpu_tex import techniques
+from wgpu_tex.techniques import torus
 from wgpu_tex.gpu import uniforms
 from wgpu_tex.scene.camera import Camera, rotation_matrix
 from wgpu_tex.scene.mesh import Mesh
@@ -147,8 +148,12 @@ def test_torus_entry_points_follow_the_shape():
     assert t.entry_points_for({"radii": (1.0, 0.4)}) == ("vs_main", "fs_main")
     assert t.entry_points_for({"radii": (0.5, 0.7)}) == ("vs_spindle", "fs_spindle")
     assert t.entry_points_for({"radii": (1.0, 1.0)}) == ("vs_spindle", "fs_spindle")
-    # (R, r, U, V): the tile counts let the fragment stage continue uv from exact angles
-    assert t.shader_params_for({"radii": (1.5, 0.2)}) == (1.5, 0.2, 2.0, 30.0)
+    # (R, r, U, V): the tile counts let the fragment stage continue uv from exact angles;
+    # then how far it may move uv: one cell of the grid drawn, half the tiles when unknown
+    params = {"radii": (1.5, 0.2), "segments": (16, 60)}
+    assert t.shader_params_for(params) == (1.5, 0.2, 2.0, 30.0, 1.0, 15.0)
+    plan = torus.compute_plan(params)
+    assert t.shader_params_for(params, plan=plan) == (1.5, 0.2, 2.0, 30.0, 2.0 / 16, 30.0 / 60)
 
 
 @pytest.mark.gpu

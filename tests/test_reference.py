@@ -616,18 +616,19 @@ def test_gpu_odd_sized_mipmapped_texture_uploads_and_samples(renderer):
 
 @pytest.mark.gpu
 def test_gpu_filter_options_change_the_error_as_measured(renderer):
-    # measured at 128 px (MSAA 4): torus brick bias 0 8.65, anisotropic x4 6.08;
+    # measured at 128 px (MSAA 4): torus brick bias 0 8.51, anisotropic x4 6.56;
     # carve marble without mipmaps 3.68, with 3D mipmaps and the default bias 2.46
     from wgpu_tex.techniques import default_texture
     brick = default_texture("brick")
     iso = make_object("torus", texture=Texture2D(brick.data, wrap="repeat"), rotate=(30, 40, 10))
     aniso = make_object("torus", texture=Texture2D(brick.data, wrap="repeat", anisotropy=4),
                         rotate=(30, 40, 10))
-    # one hardware tap each, box mip levels, shaded on the flat triangles: with on_surface
-    # (the default) llvmpipe's anisotropic path takes minutes for this 128 px frame (0.1 s
-    # isotropic; 0.05 s at a 40x80 grid or at MSAA 1), a driver pathology not yet pinned
+    # one hardware tap each, box mip levels, on the true surface (the default): llvmpipe's
+    # anisotropic filter takes its footprint from the coordinates across a pixel quad, so
+    # a helper pixel off the silhouette whose on-surface coordinate lands tiles away once
+    # made this 128 px frame take minutes; the coordinate is now held within a grid cell
     for o in (iso, aniso):
-        o.params.update(lod_bias=0.0, taps=0, on_surface=False)
+        o.params.update(lod_bias=0.0, taps=0)
     e_iso = gpu_vs_reference(renderer, iso, None)["rms"]
     e_aniso = gpu_vs_reference(renderer, aniso, None)["rms"]
     assert e_aniso < 0.8 * e_iso, (e_iso, e_aniso)

@@ -11,8 +11,9 @@
 override LOD_BIAS: f32 = 0.0;
 
 // The technique's defaults (techniques/torus.py) are TAPS 2, ON_SURFACE 1, LOD_BIAS -1.
-// TAPS: 0 = one hardware tap (textureSampleBias). n >= 1: a software anisotropic filter,
-// n trilinear taps spread along the major axis of the pixel's footprint in texel space
+// TAPS: 0 = one hardware tap (textureSampleBias; with ON_SURFACE, textureSampleGrad at
+// the interpolated tc's footprint, the bias as a scale of it). n >= 1: a software
+// anisotropic filter, n trilinear taps spread along the major axis of the pixel's footprint in texel space
 // (from the screen derivatives of tc), each from the level of the footprint's width
 // max(minor, major / n), plus LOD_BIAS.
 override TAPS: u32 = 0u;
@@ -28,7 +29,10 @@ override ON_SURFACE: u32 = 0u;
 @group(1) @binding(2) var tile_sampler: sampler;
 
 // Lighting is evaluated in object space (the renderer supplies the eye and the light
-// there); object.params[0] is (R, r, U, V): the radii and the tile counts.
+// there); object.params[0] is (R, r, U, V): the radii and the tile counts;
+// object.params[1].xy the most ON_SURFACE may move uv from the interpolated value, one
+// grid cell (U / N, V / M): further only for fragments off their triangle (extrapolated
+// varyings), which are held there.
 //
 // vs_main / fs_main (r < R, a ring torus): the normal is not interpolated but taken from
 // the shaded point itself, the unit vector from the nearest point of the ring circle
@@ -54,7 +58,14 @@ fn textured_at(tc: vec2f, ftc: vec2f) -> vec3f {
     let gx = dpdx(ftc);
     let gy = dpdy(ftc);
     if (TAPS == 0u) {
-        return textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
+        if (ON_SURFACE == 0u) {
+            return textureSampleBias(tile, tile_sampler, tc, LOD_BIAS).rgb;
+        }
+        // the footprint of the smooth coordinate, not of the exact one: where a pixel
+        // quad straddles a silhouette the exact tc jumps between pixels, and a hardware
+        // (anisotropic) filter given that jump as the footprint walks the whole texture
+        let s = exp2(LOD_BIAS);
+        return textureSampleGrad(tile, tile_sampler, tc, gx * s, gy * s).rgb;
     }
     let dims = vec2f(textureDimensions(tile, 0));
     let tx = gx * dims;
@@ -110,13 +121,15 @@ fn onto_surface(pos: vec3f) -> vec3f {
     return pos + t * d;
 }
 
-// tc at the exact angles of `p`, continued from the interpolated `tc` (no seam jump).
+// tc at the exact angles of `p`, continued from the interpolated `tc` (no seam jump),
+// at most a grid cell from it.
 fn exact_tc(p: vec3f, tc: vec2f, uv: vec2f) -> vec2f {
     let ang = vec2f(atan2(p.z, length(p.xy) - object.params[0].x), atan2(p.y, p.x));
     let tiles = object.params[0].zw;
     var delta = tiles * ang / TAU - uv;
     delta = delta - tiles * round(delta / tiles);
-    return tc + delta * texp.scale.xy;
+    let cell = object.params[1].xy;
+    return tc + clamp(delta, -cell, cell) * texp.scale.xy;
 }
 
 @fragment

@@ -177,8 +177,11 @@ const float TAU = 6.283185307179586;
 vec3 textured_at(vec2 tc, vec2 ftc) {
     vec2 gx = dFdx(ftc);
     vec2 gy = dFdy(ftc);
-#if TAPS == 0
+#if TAPS == 0 && ON_SURFACE == 0
     return texture(tile, tc, LOD_BIAS).rgb;
+#elif TAPS == 0
+    float s = exp2(LOD_BIAS);
+    return textureGrad(tile, tc, gx * s, gy * s).rgb;
 #else
     vec2 dims = vec2(textureSize(tile, 0));
     vec2 tx = gx * dims;
@@ -216,7 +219,8 @@ vec2 exact_tc(vec3 p, vec2 tc, vec2 uv) {
     vec2 tiles = object.params[0].zw;
     vec2 delta = tiles * ang / TAU - uv;
     delta = delta - tiles * roundEven(delta / tiles);
-    return tc + delta * texp.scale.xy;
+    vec2 cell = object.params[1].xy;
+    return tc + clamp(delta, -cell, cell) * texp.scale.xy;
 }
 void main() {
     vec3 pos = v_pos;
@@ -282,7 +286,7 @@ def scene_inputs(scene) -> SceneInputs:
         prep = geometry.prepared(obj.mesh)
         arrays = {"position": prep.positions_rel, "normal": prep.normals, "index": prep.triangles}
         unit_box = np.array([*prep.box_offset, prep.box_scale], np.float32)
-        box = (prep.lo, prep.hi)
+        box, plan = (prep.lo, prep.hi), None
     arrays = {k: np.ascontiguousarray(v, np.uint32 if k == "index" else np.float32)
               for k, v in arrays.items()}
     tex = obj.texture or default_texture(tech.texture.default)
@@ -298,7 +302,7 @@ def scene_inputs(scene) -> SceneInputs:
         obj.technique, tuple(scene.size) if not np.isscalar(scene.size) else (scene.size,) * 2,
         scene.msaa, uniforms.frame_bytes(cam, scene.light),
         uniforms.object_bytes(obj, tech, unit_box, cam, scene.light,
-                              (ov.rotation, ov.offset, ov.scale), box),
+                              (ov.rotation, ov.offset, ov.scale), box, plan),
         texp.tobytes(), arrays, [np.ascontiguousarray(x) for x in tex.mip_levels(tex.texels())],
         tex.sampler_descriptor(), constants, cam, scene.light)
 

@@ -229,7 +229,7 @@ def _draw_object(run, p, index, pipeline, group1, attributes, lacks: str):
     ov = run.view.objects[p.subject]
     r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, run.view.gpu_camera,
                                                       scene.light, (ov.rotation, ov.offset, ov.scale),
-                                                      st.box),
+                                                      st.box, st.plan),
                     "object")
     rp.set_pipeline(pipeline)
     rp.set_bind_group(0, r.frame_uniforms.bind_group)

@@ -69,6 +69,7 @@ class ObjectState:
     index_count: int = 0
     unit_box: np.ndarray = field(default_factory=lambda: np.array([0, 0, 0, 1], np.float32))
     box: tuple | None = None    # the uploaded mesh's (lo, hi), model units; None: generated
+    plan: object = None         # the compute stage's plan of generated geometry; None: uploaded
     uniform: UniformSlot = field(default_factory=UniformSlot)   # common.wgsl's Object
 
 
@@ -361,6 +362,7 @@ class Renderer:
             self.counters["mesh_uploads"] += 1
         st.buffers = dict(up.buffers)
         st.index_count, st.unit_box, st.box = up.index_count, up.unit_box, up.box
+        st.plan = None
         st.geometry_key = key
         return uploaded
 
@@ -389,7 +391,7 @@ class Renderer:
         self.counters["passes_encoded"] += 1
         st.index_count = dispatch.index_count
         st.unit_box = np.array([0, 0, 0, 1], np.float32)
-        st.box = None
+        st.box, st.plan = None, dispatch
         st.geometry_key = ("compute", dispatch.key)
 
     @_gpu_faults

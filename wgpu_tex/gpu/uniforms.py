@@ -60,13 +60,15 @@ def lighting_space(tech, unit_box, obj, R, cam: Camera, light, offset=None,
 PARAM_FLOATS = 16   # Object.params: array<vec4f, 4>
 
 
-def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None, box=None) -> bytes:
+def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None, box=None,
+                 plan=None) -> bytes:
     """Object: model (rotation about the centre, uniform scale, then the offset),
     normal_mat (the rotation), unit_box (offset xyz, scale w), params (the technique's, up
     to 16 floats, zero-padded), lit_eye, lit_light. ``place``: the object's (rotation,
     offset, scale) in the GPU's camera-aligned world (the view step's); None: its own
     rotation, offset and scale. ``box``: the uploaded geometry's model-unit bounding box
-    (lo, hi), for techniques whose params depend on it (None: unknown)."""
+    (lo, hi), for techniques whose params depend on it (None: unknown); ``plan``: the
+    compute stage's plan of generated geometry, likewise."""
     if place is None:
         R, offset, scale = rotation_matrix(*obj.rotation), np.asarray(obj.offset, float), obj.scale
     else:
@@ -77,7 +79,7 @@ def object_bytes(obj, tech, unit_box, cam: Camera, light, place=None, box=None) 
     nmat = np.eye(4)
     nmat[:3, :3] = R
     params = np.zeros(PARAM_FLOATS)
-    given = np.asarray(tech.shader_params_for(obj.params, box), float).ravel()
+    given = np.asarray(tech.shader_params_for(obj.params, box, plan), float).ravel()
     if given.size > PARAM_FLOATS:
         raise ValueError(f"{tech.name}: {given.size} shader params, at most {PARAM_FLOATS}")
     params[:given.size] = given

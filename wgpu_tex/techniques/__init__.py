@@ -89,9 +89,12 @@ class Technique:
     aux_entry_points: Callable[[dict], tuple[str, str] | None] | None = None
     # Object.params (up to 16 floats, zero-padded) for an object's params; None: zeros.
     # With box_params it is called as shader_params(params, box): box is the object's
-    # model-unit bounding box (lo, hi) as uploaded, or None for generated geometry.
+    # model-unit bounding box (lo, hi) as uploaded, or None for generated geometry. With
+    # plan_params it is called as shader_params(params, plan): plan is what the compute
+    # stage's ``plan`` returned for the geometry drawn, or None where that is unknown.
     shader_params: Callable[[dict], tuple] | None = None
     box_params: bool = False
+    plan_params: bool = False
     # Override constants computed from the params (beside ``overrides``' choices); None: none
     constants: Callable[[dict], dict] | None = None
     # Called by make_object with (params, mesh) to check or warn about the pair; None: none
@@ -119,10 +122,14 @@ class Technique:
     def entry_points_for(self, params: dict) -> tuple[str, str]:
         return self.entry_points(params) if self.entry_points else ("vs_main", "fs_main")
 
-    def shader_params_for(self, params: dict, box=None) -> tuple:
+    def shader_params_for(self, params: dict, box=None, plan=None) -> tuple:
         if not self.shader_params:
             return (0.0, 0.0, 0.0, 0.0)
-        return tuple(self.shader_params(params, box) if self.box_params else self.shader_params(params))
+        if self.box_params:
+            return tuple(self.shader_params(params, box))
+        if self.plan_params:
+            return tuple(self.shader_params(params, plan))
+        return tuple(self.shader_params(params))
 
     def accepts(self, option: str) -> bool:
         return option in self.options or any(o[0] == option for o in self.overrides)

@@ -334,10 +334,18 @@ def entry_points(params: dict) -> tuple[str, str]:
     return ("vs_main", "fs_main") if r < R else ("vs_spindle", "fs_spindle")
 
 
-def shader_params(params: dict) -> tuple:
-    """Object.params of torus.wgsl: (R, r, U, V) (the tile counts)."""
+def shader_params(params: dict, plan: ComputePlan | None = None) -> tuple:
+    """Object.params of torus.wgsl: (R, r, U, V) (the tile counts), then the most the
+    on-surface texture coordinate may move from the interpolated one, in uv units: one
+    grid cell (U / N, V / M) of the ``plan`` drawn. A true surface point behind a
+    fragment lies within a cell of it; only fragments off the triangle (a pixel centre
+    outside it under MSAA, or a quad's helper pixel, whose varyings are extrapolated)
+    land further, and are held there. Without a plan: half the tile counts, no limit."""
     R, r = radii(params)
-    return (R, r, *tiles(params))
+    U, V = tiles(params)
+    if plan is None or not plan.n_psi or not plan.n_phi:
+        return (R, r, U, V, U / 2, V / 2)
+    return (R, r, U, V, U / plan.n_psi, V / plan.n_phi)
 
 
 def pair(value, name: str, cast=float):
@@ -398,6 +406,7 @@ TECHNIQUE = Technique(
                ("on_surface", "ON_SURFACE", {False: 0, True: 1}, True)),
     entry_points=entry_points,
     shader_params=shader_params,
+    plan_params=True,
     options=("radii", "segments", "tiles", "segment_error_px"),
     make_params=make_params,
     summary="compute-generated torus with a seamless tileable texture",
