@@ -370,9 +370,20 @@ def cold_start(peers, technique: str, size: int, msaa: int, runs: int, log=print
         tmp = Path(tmp)
         base = dict(os.environ)
         base["PYTHONPATH"] = repo + (os.pathsep + base["PYTHONPATH"] if base.get("PYTHONPATH") else "")
+        # bytecode as an installed package has it (pip compiles on install), for every
+        # contender alike: written once into a private prefix, even where the shell
+        # forbids writing it (PYTHONDONTWRITEBYTECODE)
+        base.pop("PYTHONDONTWRITEBYTECODE", None)
+        base["PYTHONPYCACHEPREFIX"] = str(tmp / "pycache")
         warm_env = {**base, "XDG_CACHE_HOME": str(tmp / "warm-cache")}
         names = ["wgpu_tex", *peers]
         rec = {n: {"cold_s": [], "warm_s": [], "peak_rss_mb": []} for n in names}
+        for n in list(names):    # untimed: compiles each contender's bytecode into the prefix
+            try:
+                timed_subprocess(_oneshot_cmd(n, technique, size, msaa, tmp / f"{n}.png"),
+                                 {**base, "XDG_CACHE_HOME": str(tmp / "prime")})
+            except RuntimeError:
+                pass             # reported by the timed runs below
         for i in range(runs):
             for n in list(names):
                 png = tmp / f"{n}.png"

@@ -75,6 +75,8 @@ def _limit_backends() -> str:
     instance is made once, so this must run before anything else asks for adapters."""
     global _instance_backends
     if _instance_backends is None:
+        from wgpu_tex.gpu import warmup
+        warmup.cache_parses()   # before wgpu-py's backend parses its C header
         want = "all" if os.environ.get(BACKENDS_ENV, "").strip().lower() == "all" else "primary"
         if want == "primary":
             try:

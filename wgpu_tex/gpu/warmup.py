@@ -11,10 +11,23 @@ type both ways). It touches cffi internals (``_parser``, ``_parsed_types``,
 the same types, only slower. ``WGPU_TEX_NO_WARMUP=1`` turns it off (for timing). The list
 below was recorded from one frame of every technique and output, in first-use order
 (``scripts/record_ffi_types.py`` records it again).
+
+What is left of the parsing (wgpu-py's ``ffi.cdef`` of the whole header, ~110 ms on a quiet
+machine, and the few types parsed before :func:`preparse` can run) :func:`cache_parses`
+keeps on disk: pycparser's syntax trees, pickled under the cache folder keyed by the exact
+text parsed and the cffi, pycparser and Python versions, loaded in a few ms instead of
+parsed again. The folder is the user's own (``$XDG_CACHE_HOME/wgpu_tex/cparse``), so what
+is unpickled there is what this package wrote; an unreadable file is parsed again and
+rewritten.
 """
 from __future__ import annotations
 
+import hashlib
 import os
+import pickle
+import sys
+import threading
+from pathlib import Path
 
 NO_WARMUP_ENV = "WGPU_TEX_NO_WARMUP"
 
@@ -126,3 +139,78 @@ def preparse(types=FFI_TYPES) -> int:
         return len(parsed)
     except Exception:    # a type this wgpu-py lacks, or other cffi internals: parse lazily
         return 0
+
+
+CACHE_FOLDER = "cparse"
+
+
+class CachedParser:
+    """pycparser's ``CParser`` with its syntax trees kept on disk by the text parsed."""
+
+    def __init__(self, parser, folder: Path, versions: str):
+        self.parser, self.folder, self.versions = parser, folder, versions
+        self.hits = self.misses = 0
+        self._writers: list = []
+
+    def path_for(self, text: str) -> Path:
+        key = hashlib.sha256((self.versions + "\n" + text).encode()).hexdigest()[:32]
+        return self.folder / f"{key}.pickle"
+
+    def parse(self, text: str, filename: str = "", debug: bool = False):
+        path = self.path_for(text)
+        try:
+            ast = pickle.loads(path.read_bytes())
+            self.hits += 1
+            return ast
+        except Exception:   # absent, unreadable or from elsewhere: parse it again
+            pass
+        ast = self.parser.parse(text, filename, debug)
+        self.misses += 1
+        # pickled and written beside the device's start-up (the header's tree takes ~0.1 s);
+        # not a daemon, so the interpreter finishes the (atomic) write before it exits
+        writer = threading.Thread(target=_store, args=(path, ast), name="wgpu_tex-cparse")
+        writer.start()
+        self._writers.append(writer)
+        return ast
+
+    def flush(self) -> None:
+        """Wait for the trees still being written."""
+        while self._writers:
+            self._writers.pop().join()
+
+
+def _store(path: Path, ast) -> None:
+    try:
+        from wgpu_tex.io.atomic import write_bytes
+        write_bytes(path, pickle.dumps(ast, protocol=pickle.HIGHEST_PROTOCOL))
+    except Exception:   # a read-only or full disk: the cache is an optimisation only
+        pass
+
+
+def cache_parses(folder: Path | None = None) -> CachedParser | None:
+    """Route cffi's pycparser runs through a :class:`CachedParser` in ``folder`` (default
+    the cache folder's ``cparse``); must run before wgpu-py's backend is imported to cover
+    its ``cdef``. Returns the parser (None when disabled, without a cache folder, or with a
+    cffi whose parser hook differs)."""
+    if os.environ.get(NO_WARMUP_ENV):
+        return None
+    try:
+        import cffi
+        import cffi.cparser as cparser
+        import pycparser
+        if isinstance(cparser._parser_cache, CachedParser):
+            return cparser._parser_cache
+        if not callable(getattr(cparser, "_get_parser", None)):
+            return None
+        if folder is None:
+            from wgpu_tex.scene.procedural import cache_dir
+            base = cache_dir()
+            if base is None:
+                return None
+            folder = base / CACHE_FOLDER
+        versions = f"cffi {cffi.__version__} pycparser {pycparser.__version__} {sys.version}"
+        cached = CachedParser(cparser._get_parser(), Path(folder), versions)
+        cparser._parser_cache = cached
+        return cached
+    except Exception:
+        return None
