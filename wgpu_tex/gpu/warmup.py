@@ -105,6 +105,11 @@ FFI_TYPES = (
     "uint8_t *",
     "intptr_t",
     "void(WGPUMapAsyncStatus, WGPUStringView, void *, void *)",
+    # the device request's callbacks, and a cast it spells with a trailing space
+    "void(WGPURequestDeviceStatus, WGPUDevice, WGPUStringView, void *, void *)",
+    "void(WGPUDevice const *, WGPUDeviceLostReason, WGPUStringView, void *, void *)",
+    "void(WGPUDevice const *, WGPUErrorType, WGPUStringView, void *, void *)",
+    "WGPUChainedStruct * ",
 )
 
 _done = False
