@@ -29,6 +29,10 @@ import sys
 import threading
 from pathlib import Path
 
+# imported here, not in the writer thread: an import there could meet the main thread's
+# import of the same module (Python's module lock then reports a deadlock)
+from wgpu_tex.io.atomic import write_bytes
+
 NO_WARMUP_ENV = "WGPU_TEX_NO_WARMUP"
 
 FFI_TYPES = (
@@ -186,7 +190,6 @@ class CachedParser:
 
 def _store(path: Path, ast) -> None:
     try:
-        from wgpu_tex.io.atomic import write_bytes
         write_bytes(path, pickle.dumps(ast, protocol=pickle.HIGHEST_PROTOCOL))
     except Exception:   # a read-only or full disk: the cache is an optimisation only
         pass
