@@ -118,3 +118,20 @@ def test_course_models_render(renderer, shared_data, name, tmp_path):
     assert 0.1 < cover < 0.9, cover
     colours = np.unique(img[~bg][:, :3], axis=0)
     assert len(colours) > 50
+
+
+@pytest.mark.gpu
+def test_footprint_taps_cut_the_texture_error_on_oblique_surfaces(renderer):
+    """taps=2 (two trilinear taps along the footprint's major axis) against one hardware
+    tap, the texture alone (unlit) on the knot at 128 px, against the mesh ground truth;
+    measured: 3.57 for one tap, 2.12 with two; the default stays one tap."""
+    from wgpu_tex.truth.metrics import compare
+    from wgpu_tex.truth.reference import render_reference
+    from wgpu_tex import techniques
+    one = make_object("carve", rotate=(30, 40, 10))
+    two = make_object("carve", rotate=(30, 40, 10), taps=2)
+    assert techniques.get("carve").constants_for(one.params)["TAPS"] == 0
+    ref = render_reference(make_scene([one], size=128, light=False), None, samples=4)
+    errs = [compare(renderer.render(make_scene([o], size=128, light=False)), ref.rgb,
+                    ref.coverage)["rms"] for o in (one, two)]
+    assert errs[1] < 0.75 * errs[0], errs

@@ -10,9 +10,43 @@
 // pixel best). No effect without mipmaps.
 override LOD_BIAS: f32 = 0.0;
 
+// TAPS: 0 (the default) = one hardware tap (textureSampleBias: an isotropic footprint,
+// blurred along the short axis where the surface is oblique). n >= 1: a software
+// anisotropic filter in 3D, n trilinear taps spread along the major axis of the pixel's
+// footprint in texel space (the longer of the screen derivatives of tc), each from the
+// level of the footprint's width max(minor, major / n) plus LOD_BIAS, the minor axis
+// being the parallelogram's area over the major axis.
+override TAPS: u32 = 0u;
+
 @group(1) @binding(0) var<uniform> texp: TexParams;
 @group(1) @binding(1) var volume: texture_3d<f32>;
 @group(1) @binding(2) var volume_sampler: sampler;
+
+fn solid_at(tc: vec3f) -> vec3f {
+    if (TAPS == 0u) {
+        return textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
+    }
+    let gx = dpdx(tc);
+    let gy = dpdy(tc);
+    let dims = vec3f(textureDimensions(volume, 0));
+    let tx = gx * dims;
+    let ty = gy * dims;
+    let lx = dot(tx, tx);
+    let ly = dot(ty, ty);
+    let major = select(gy, gx, lx >= ly);
+    let lmaj2 = max(max(lx, ly), 1e-20);
+    let c = cross(tx, ty);
+    let minor2 = dot(c, c) / lmaj2;
+    let n = f32(TAPS);
+    let width2 = max(minor2, lmaj2 / (n * n));
+    let lod = 0.5 * log2(max(width2, 1e-20)) + LOD_BIAS;
+    var acc = vec3f(0.0);
+    for (var i = 0u; i < TAPS; i++) {
+        let off = (f32(i) + 0.5) / n - 0.5;
+        acc += textureSampleLevel(volume, volume_sampler, tc + major * off, lod).rgb;
+    }
+    return acc / n;
+}
 
 struct VertexOut {
     @builtin(position) clip: vec4f,
@@ -32,8 +66,7 @@ fn vs_main(@location(0) position: vec3f, @location(1) normal: vec3f) -> VertexOu
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4f {
     let tc = in.tc * texp.scale.xyz + texp.offset.xyz;
-    let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
-    return vec4f(phong(base, in.normal, in.tc), 1.0);
+    return vec4f(phong(solid_at(tc), in.normal, in.tc), 1.0);
 }
 
 // -- cut planes (fs_cut; see wgpu_tex/techniques/carve.py for the method and why) --------
@@ -98,8 +131,7 @@ fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec
     }
     let surf = cut_surface(in, front);
     let tc = surf.pos * texp.scale.xyz + texp.offset.xyz;
-    let base = textureSampleBias(volume, volume_sampler, tc, LOD_BIAS).rgb;
-    return vec4f(phong(base, surf.normal, surf.pos), 1.0);
+    return vec4f(phong(solid_at(tc), surf.normal, surf.pos), 1.0);
 }
 
 // The aux outputs of the cut model (the engine's aux.wgsl layout: the camera-aligned unit

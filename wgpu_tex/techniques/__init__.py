@@ -23,6 +23,7 @@ from wgpu_tex.errors import BadInputError
 
 # The LOD_BIAS override's choices (mip levels added to the footprint's; see the shaders)
 LOD_BIASES = {b: b for b in (0.0, -0.25, -0.5, -0.75, -1.0, -1.25, -1.5)}
+TAP_CHOICES = {n: n for n in range(0, 5)}   # 0: one hardware tap; n: n along the footprint
 
 # Vertex attributes a technique may take: WGSL vertex format and bytes per vertex.
 ATTRIBUTE_FORMATS = {"position": ("float32x3", 12), "normal": ("float32x3", 12),

@@ -4,7 +4,9 @@ Texture coordinates are positions mapped uniformly into the bounding box (comput
 vertex stage from the object's unit-box transform); the volume is sampled trilinearly
 and clamped by default, since repeat wraps tc = 1.0 back to 0 and shows a seam along the
 box's faces. ``lod_bias`` (default -0.75) sharpens the mip level of the mipmapped volume
-(bench/TIME_VS_ERROR.md has the measurements). Phong is evaluated in texture-coordinate
+(bench/TIME_VS_ERROR.md has the measurements); ``taps`` (default 0, one hardware tap)
+n >= 1 filters along the footprint's major axis instead (carve.wgsl), for oblique,
+minified surfaces. Phong is evaluated in texture-coordinate
 space (the unit box), where tc is also the shaded point. The default volume is the
 procedural marble, 128^3, made on the CPU (and cached on disk); ``volume="marble"`` or
 ``"wood"`` (``--volume NAME``) asks for a procedural volume generated on the GPU instead,
@@ -39,7 +41,7 @@ import warnings
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
+from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, Technique, TextureSlot
 
 MAX_CUTS = 4   # Object.params holds four vec4f
 
@@ -156,7 +158,7 @@ TECHNIQUE = Technique(
                         option="volume"),
     lit=True,
     default_model="knot",
-    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -0.75),),
+    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -0.75), ("taps", "TAPS", TAP_CHOICES, 0)),
     lighting_space="unit_box",
     entry_points=entry_points,
     aux_entry_points=aux_entry_points,

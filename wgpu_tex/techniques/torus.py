@@ -48,7 +48,7 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.camera import pixels_per_unit  # noqa: F401 (the view step's, re-exported)
-from wgpu_tex.techniques import LOD_BIASES, ComputeStage, Technique, TextureSlot
+from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, ComputeStage, Technique, TextureSlot
 
 WORKGROUP_SIZE = 64                # = @workgroup_size in wgsl/torus_gen.wgsl
 DEFAULT_RADII = (1.0, 0.4)
@@ -61,7 +61,6 @@ MAX_SEGMENTS = 1 << 24             # the shader's integer angle reduction stays 
 AUTO_TARGET_PX = 0.25              # auto: the largest chord error on screen, in pixels
                                    # (bench/TIME_VS_ERROR.md: its error at each size)
 AUTO_SEGMENT_RANGE = (8, 1024)     # auto: per direction, before the device limits
-TAP_CHOICES = {n: n for n in range(0, 5)}   # 0: one hardware tap; n: n along the footprint
 DEFAULT_TAPS = 2                   # bench/TIME_VS_ERROR.md: the software anisotropic filter
 BRICK_MIP_FILTER = "lanczos2"      # the brick's mip levels (scene.textures.MIP_FILTERS)
 _LIMIT_DEFAULTS = {"max-storage-buffer-binding-size": 134217728,
