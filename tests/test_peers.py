@@ -64,10 +64,12 @@ def test_bench_peers_writes_results_and_contact_sheet(tmp_path):
         assert r["moderngl"]["vs_ours"] > 0
         assert r["moderngl"]["difference"]["over8"] <= 0.005
     assert res["peers_run"] == ["moderngl"]
-    cold = res["cold_start"]["results"]
-    for who in ("wgpu_tex", "moderngl"):
-        assert cold[who]["cold_s"] > 0 and cold[who]["warm_s"] > 0
-        assert cold[who]["peak_rss_mb"] > 20                 # a Python process with numpy
+    assert [cs["technique"] for cs in res["cold_start"]] == ["torus", "carve"]
+    for cs in res["cold_start"]:
+        cold = cs["results"]
+        for who in ("wgpu_tex", "moderngl"):
+            assert cold[who]["cold_s"] > 0 and cold[who]["warm_s"] > 0
+            assert cold[who]["peak_rss_mb"] > 20             # a Python process with numpy
     img = np.asarray(Image.open(sheet).convert("RGB"))
     px = 256
     assert img.shape == (2 * (px + 14), 2 * px, 3)            # rows: cases; columns: contenders

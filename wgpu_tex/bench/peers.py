@@ -7,7 +7,7 @@ from the same direction, seen by the same camera; the moderngl program is
 carve and mirror scenes), the per-frame timing interleaved frame by frame with the
 renderer in one process (each round one frame of every contender, the order rotating from
 round to round; a peer's figure is the median over rounds of its time divided by ours in
-the same round), the one-shot cold start
+the same round), the one-shot cold start per technique (against the peers that drew it)
 of each as a subprocess to PNG (cold: a fresh, empty ``XDG_CACHE_HOME``, so Mesa's shader
 cache and the procedural textures start empty; warm: the caches filled) with the
 subprocess's peak resident memory, the contact sheet of every contender's frame, and the
@@ -450,17 +450,19 @@ def markdown(result: dict) -> str:
                  for p in result["peers_run"]]
         rows.append(f"| {c['technique']} | {c['msaa']} | {c['results']['wgpu_tex']['median_ms']:.1f} | "
                     + " | ".join(cells) + " |")
-    cs = result.get("cold_start")
-    if cs:
-        rows += ["", f"cold start ({cs['technique']} at {cs['size']} px, msaa {cs['msaa']}), seconds "
-                 "to PNG, medians; peak RSS of the warm run:", "",
-                 "| contender | cold s | warm s | peak RSS MB |", "|---|---|---|---|"]
+    starts = result.get("cold_start") or []
+    if starts:
+        cs = starts[0]
+        rows += ["", f"cold start at {cs['size']} px, msaa {cs['msaa']}, seconds to PNG, medians; "
+                 "peak RSS of the warm run:", "",
+                 "| technique | contender | cold s | warm s | peak RSS MB |", "|---|---|---|---|---|"]
+    for cs in starts:
         for n, r in cs["results"].items():
             if "error" in r:
-                rows.append(f"| {n} | failed | | |")
+                rows.append(f"| {cs['technique']} | {n} | failed | | |")
             else:
                 peak = "-" if r["peak_rss_mb"] is None else f"{r['peak_rss_mb']:.0f}"
-                rows.append(f"| {n} | {r['cold_s']:.2f} | {r['warm_s']:.2f} | {peak} |")
+                rows.append(f"| {cs['technique']} | {n} | {r['cold_s']:.2f} | {r['warm_s']:.2f} | {peak} |")
     return "\n".join(rows)
 
 
@@ -497,12 +499,14 @@ def run(st: Settings, log=print) -> dict:
                           for n, r in case["results"].items() if n != "wgpu_tex"))
     result["skipped"] = skipped
     result["peers_run"] = [p for p in PEERS if any(p in c["results"] for c in result["cases"])]
-    if st.cold_start:
-        cold_peers = [p for p in result["peers_run"]]
-        result["cold_start"] = {"technique": "torus", "size": st.size, "msaa": st.msaa[0],
-                                "runs": st.cold_runs,
-                                "results": cold_start(cold_peers, "torus", st.size, st.msaa[0],
-                                                      st.cold_runs, log)}
+    if st.cold_start:     # per technique, against the peers that drew it
+        result["cold_start"] = []
+        for tech in st.techniques:
+            drew = {n for c in result["cases"] if c["technique"] == tech for n in c["results"]}
+            cold_peers = [p for p in result["peers_run"] if p in drew]
+            result["cold_start"].append({
+                "technique": tech, "size": st.size, "msaa": st.msaa[0], "runs": st.cold_runs,
+                "results": cold_start(cold_peers, tech, st.size, st.msaa[0], st.cold_runs, log)})
     return result
 
 
