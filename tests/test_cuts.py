@@ -48,10 +48,10 @@ def test_planes_are_made_unit_and_moved_into_the_unit_box():
     got = carve.shader_params(p, (np.array([-1.0, 0, 0]), np.array([3.0, 1, 2])))
     assert got == (0.0, 0.0, 1.0, 0.125)
     tech = techniques.get("carve")
-    assert tech.constants_for(p) == {"LOD_BIAS": -0.75, "CUTS": 1}
+    assert tech.constants_for(p) == {"LOD_BIAS": -0.75, "TAPS": 0, "CUTS": 1}
     assert tech.entry_points_for(p) == ("vs_main", "fs_cut")
     uncut = tech.params_for({"cuts": []})
-    assert "cuts" not in uncut and tech.constants_for(uncut) == {"LOD_BIAS": -0.75}
+    assert "cuts" not in uncut and tech.constants_for(uncut) == {"LOD_BIAS": -0.75, "TAPS": 0}
     assert tech.entry_points_for(uncut) == ("vs_main", "fs_main")
 
 
