@@ -165,7 +165,8 @@ def test_technique_constants():
     t = mirror.TECHNIQUE
     default = t.constants_for({})
     assert default["LOOKUP"] == 1 and default["PER_VERTEX"] == 0  # reflect, per fragment
-    assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS", "SPHERE"} and default["SPHERE"] == 0
+    assert set(default) == {"LOOKUP", "PER_VERTEX", "LOD_BIAS", "SPHERE", "SUBPIXELS"}
+    assert default["SPHERE"] == 0 and default["SUBPIXELS"] == 1
     assert t.constants_for({"lookup": "normal"})["LOOKUP"] == 0
     assert t.constants_for({"evaluate": "vertex"})["PER_VERTEX"] == 1
     assert not t.lit and t.texture.dimension == "2d" and t.attributes == ("position", "normal")
@@ -434,3 +435,22 @@ def test_make_probe_cli_bad_input(tmp_path, capsys):
     from wgpu_tex.apps.cli import main
     assert main(["make-probe", "-o", str(tmp_path / "x.ppm"), "--size", "0"]) == 2
     assert "size" in capsys.readouterr().err
+
+
+@pytest.mark.gpu
+def test_subpixel_lookups_cut_the_shading_rate_error_on_a_curved_mesh(renderer):
+    """subpixels=2 (the reflection at 2x2 points of each pixel) against one lookup, the
+    knot at 128 px against the mesh ground truth; measured 6.48 -> 3.16. The default
+    stays one lookup and its images are unchanged."""
+    from wgpu_tex.truth.metrics import compare
+    from wgpu_tex.truth.reference import render_reference
+    from wgpu_tex import techniques
+    one = make_object("mirror", "builtin:knot", rotate=(30, 40, 10))
+    four = make_object("mirror", "builtin:knot", rotate=(30, 40, 10), subpixels=2)
+    tech = techniques.get("mirror")
+    assert tech.constants_for(one.params)["SUBPIXELS"] == 1
+    assert tech.constants_for(four.params)["LOD_BIAS"] == -1.25
+    ref = render_reference(make_scene([one], size=128), None, samples=4)
+    errs = [compare(renderer.render(make_scene([o], size=128)), ref.rgb, ref.coverage)["rms"]
+            for o in (one, four)]
+    assert errs[1] < 0.6 * errs[0], errs

@@ -106,14 +106,16 @@ fn sphere_normal(p: vec3f, u: vec3f, n: vec3f) -> vec3f {
     return select(n, q + t * u, disc >= 0.0 && b < 0.0);
 }
 
-@fragment
-fn fs_main(in: VertexOut) -> @location(0) vec4f {
-    var tc = in.normal.xy;
+// The environment reflected at a fragment whose interpolated world normal and point are
+// `normal` and `world_pos` (PER_VERTEX 1: `normal.xy` is the tc), filtered over a
+// footprint of `share` times the pixel's squared footprint (1: the whole pixel).
+fn reflection(normal: vec3f, world_pos: vec3f, share: f32) -> vec3f {
+    var tc = normal.xy;
     if (PER_VERTEX == 0u) {
-        let u = eye_ray(in.world_pos);
-        var n = safe_normalize(in.normal, -u);
+        let u = eye_ray(world_pos);
+        var n = safe_normalize(normal, -u);
         if (SPHERE != 0u) {
-            n = safe_normalize(sphere_normal(in.world_pos, u, n), n);
+            n = safe_normalize(sphere_normal(world_pos, u, n), n);
         }
         tc = sphere_map_tc(n, u);
     }
@@ -136,9 +138,36 @@ fn fs_main(in: VertexOut) -> @location(0) vec4f {
     // clamp(log2(rho) + LOD_BIAS, 0, max(log2(to_rim / 4.5), 0)), with rho^2 the larger
     // squared footprint axis, taken as one log2 of the clamped square (log2 is monotonic;
     // in software a log2 and a square root fewer per pixel)
-    let rho2 = max(dot(gx, gx), dot(gy, gy));
+    let rho2 = max(dot(gx, gx), dot(gy, gy)) * share;
     let to_rim = (0.5 - min(rad, rmax)) * texels;
     let lod = 0.5 * log2(clamp(rho2 * exp2(2.0 * LOD_BIAS), 1.0, max(to_rim * to_rim / 20.25, 1.0)));
-    let c = textureSampleLevel(envmap, envmap_sampler, coord, lod).rgb;
-    return vec4f(c, 1.0);
+    return textureSampleLevel(envmap, envmap_sampler, coord, lod).rgb;
+}
+
+// SUBPIXELS k > 1 (per-fragment lookups only): the reflection at k x k points of the
+// pixel, each from the normal and point extrapolated there along their screen
+// derivatives, each filtered over its 1/k^2 of the footprint, averaged: shading at k^2
+// samples where a curved mirror turns the reflection within a pixel (what MSAA does not
+// do), without rasterising k^2 times the pixels as supersampling does.
+override SUBPIXELS: u32 = 1u;
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4f {
+    if (SUBPIXELS <= 1u || PER_VERTEX == 1u) {
+        return vec4f(reflection(in.normal, in.world_pos, 1.0), 1.0);
+    }
+    let dnx = dpdx(in.normal);
+    let dny = dpdy(in.normal);
+    let dpx = dpdx(in.world_pos);
+    let dpy = dpdy(in.world_pos);
+    let k = f32(SUBPIXELS);
+    var acc = vec3f(0.0);
+    for (var j = 0u; j < SUBPIXELS; j++) {
+        for (var i = 0u; i < SUBPIXELS; i++) {
+            let o = (vec2f(f32(i), f32(j)) + 0.5) / k - 0.5;
+            acc += reflection(in.normal + o.x * dnx + o.y * dny,
+                              in.world_pos + o.x * dpx + o.y * dpy, 1.0 / (k * k));
+        }
+    }
+    return vec4f(acc / (k * k), 1.0);
 }

@@ -23,7 +23,11 @@ sphere at 128 px, -0.25 matches a box-filtered pixel best; -0.75 on other meshes
 vertex normals), "sphere" (default for the built-in sphere, ``Mesh.analytic``: the normal
 of the unit sphere about the model's origin through the fragment's point, as cheap as the
 interpolated one) or "sphere_hit" (the sphere's normal where the eye ray meets it: exact,
-1.2-1.5x the frame time); the outline stays the triangles'.
+1.2-1.5x the frame time); the outline stays the triangles'. ``subpixels`` k (1 default;
+2, 3): the reflection looked up at k x k points of each pixel (the normal and point
+extrapolated along their screen derivatives), each over its share of the footprint, and
+averaged: for curved meshes, whose reflection turns within a pixel, at a fraction of
+supersampling's cost (bench/TIME_VS_ERROR.md).
 """
 from __future__ import annotations
 
@@ -51,15 +55,19 @@ def sphere_params(params: dict, box) -> tuple:
 
 
 MESH_LOD_BIAS = -0.75   # the default bias on a mesh (surface "mesh"; bench/TIME_VS_ERROR.md)
+SUBPIXEL_MESH_LOD_BIAS = -1.25   # the same with subpixels >= 2 (knot, teapot at 128 px)
 
 
 def mesh_bias(params: dict) -> dict:
     """LOD_BIAS for a mesh shaded with its interpolated normals when no bias is given: the
     2x2 quad's finite differences span the normal's kinks between triangles and overstate
     the footprint, so a finer level matches the truth better (knot, bunny, teapot: 10-25 %
-    lower RMS at -0.75 than at -0.25; a smooth sphere.t equal)."""
+    lower RMS at -0.75 than at -0.25; a smooth sphere.t equal). With ``subpixels`` k >= 2
+    each lookup's footprint is already 1/k of the pixel's, and -1.25 measured best
+    (knot 3.67 at -0.75, 3.16 at -1.25; teapot 3.86, 3.54; 128 px, k = 2)."""
     if params.get("surface", "mesh") == "mesh" and "lod_bias" not in params:
-        return {"LOD_BIAS": MESH_LOD_BIAS}
+        sub = params.get("subpixels", 1) not in (None, 1)
+        return {"LOD_BIAS": SUBPIXEL_MESH_LOD_BIAS if sub else MESH_LOD_BIAS}
     return {}
 
 
@@ -73,7 +81,8 @@ TECHNIQUE = Technique(
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
                ("evaluate", "PER_VERTEX", {"fragment": 0, "vertex": 1}, "fragment"),
                ("lod_bias", "LOD_BIAS", LOD_BIASES, -0.25),
-               ("surface", "SPHERE", {"mesh": 0, "sphere": 1, "sphere_hit": 2}, "mesh")),
+               ("surface", "SPHERE", {"mesh": 0, "sphere": 1, "sphere_hit": 2}, "mesh"),
+               ("subpixels", "SUBPIXELS", {1: 1, 2: 2, 3: 3}, 1)),
     shader_params=sphere_params,
     constants=mesh_bias,
     box_params=True,
