@@ -108,3 +108,26 @@ def test_version_and_a_closed_pipe_end_without_traceback(tmp_path):
     assert proc.wait(timeout=120) == 141, err
     assert "Traceback" not in err
     assert (tmp_path / "y.png").stat().st_size > 0   # the image was written first
+
+
+@pytest.mark.parametrize("tech, flag, value, key", [("carve", "--taps", "2", "taps"),
+                                                    ("torus", "--taps", "0", "taps"),
+                                                    ("mirror", "--subpixels", "2", "subpixels")])
+def test_filter_knobs_render_what_the_api_renders(tmp_path, capsys, renderer, tech, flag, value, key):
+    out = tmp_path / "k.png"
+    assert cli.main(["render", tech, "--size", "48", flag, value, "-o", str(out)]) == 0
+    img = iio.imread(out)
+    ref = render(tech, size=48, **{key: int(value)})
+    assert np.array_equal(img, ref)
+    assert not np.array_equal(ref, render(tech, size=48))        # the knob changes the image
+
+
+def test_filter_knobs_warn_where_they_do_nothing(tmp_path, capsys, renderer):
+    assert cli.main(["render", "carve", "--size", "32", "--subpixels", "2",
+                     "-o", str(tmp_path / "a.png")]) == 0
+    assert "--subpixels has no effect with carve (only mirror)" in capsys.readouterr().err
+    assert cli.main(["render", "mirror", "--size", "32", "--taps", "2",
+                     "-o", str(tmp_path / "b.png")]) == 0
+    assert "--taps has no effect with mirror (only carve, torus)" in capsys.readouterr().err
+    assert cli.main(["render", "mirror", "--subpixels", "5", "-o", str(tmp_path / "c.png")]) == 2
+    assert "--subpixels: invalid choice: 5 (choose from 1, 2, 3)" in capsys.readouterr().err

@@ -234,6 +234,13 @@ def add_technique_options(p: argparse.ArgumentParser):
     g.add_argument("--lookup", choices=("normal", "reflect"), default=None,
                    help="mirror: texture lookup, 'normal' (the course's, exact for a parallel view) "
                         "or 'reflect' (reflected eye ray, exact under perspective; default)")
+    g.add_argument("--subpixels", type=int, choices=(1, 2, 3), default=None, metavar="K",
+                   help="mirror: reflection lookups at K x K points of each pixel, for curved "
+                        "meshes whose reflection turns within a pixel (1, 2 or 3; default 1; "
+                        "2 halves the knot's error at about twice the GPU time)")
+    g.add_argument("--taps", type=int, choices=range(0, 5), default=None, metavar="N",
+                   help="carve, torus: N trilinear taps along the pixel footprint's major axis "
+                        "(0: one hardware tap; default 0 for carve, 2 for the torus)")
     g.add_argument("--texture", help="torus: tileable 2D texture (default: procedural brick)")
     g.add_argument("--radii", default=None, metavar="R,r", help="torus: major and minor radius (default 1,0.4)")
     g.add_argument("--segments", default=None, metavar="N,M",
@@ -249,7 +256,8 @@ def add_technique_options(p: argparse.ArgumentParser):
 
 # The technique options each technique reads (options for another are warned about).
 USED_BY = {"volume_size": ("carve",), "seed": ("carve",), "radii": ("torus",), "segments": ("torus",),
-           "tiles": ("torus",), "lookup": ("mirror",), "cut": ("carve",)}
+           "tiles": ("torus",), "lookup": ("mirror",), "cut": ("carve",),
+           "subpixels": ("mirror",), "taps": ("carve", "torus")}
 
 
 def warn_unused(args, technique) -> list[str]:
@@ -294,7 +302,9 @@ def object_from_args(args, technique):
                           rotate=args.rotate, wrap=args.wrap, filter=args.filter,
                           border_color=args.border_color, lookup=args.lookup, radii=args.radii,
                           segments=args.segments, tiles=args.tiles,
-                          cuts=getattr(args, "cut", None), seed=getattr(args, "seed", None))
+                          cuts=getattr(args, "cut", None), seed=getattr(args, "seed", None),
+                          **{k: getattr(args, k) for k in ("taps", "subpixels")
+                             if getattr(args, k, None) is not None})
     for w in caught:
         print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
     return obj
