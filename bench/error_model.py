@@ -7,9 +7,14 @@ generated torus), perspective fovy 40, at every setting of its knobs (``GRID``) 
 truth of ``wgpu_tex.truth.reference``, 4x4 supersampled) and the GPU time of the render
 pass (medians over interleaved rounds, :func:`time_vs_error.time_rounds`). The error
 stored is the largest over the fitting rotations ``FIT_ROTATIONS``, so the prediction
-holds for views between them.
+holds for views between them. A technique with a view feature (``VIEW_FEATURE``: the
+torus, whose error depends strongly on the view) is measured at more views
+(``FIT_VIEWS``) and each setting's error at each size is fitted as a line in the feature
+(:func:`feature_fit`: least squares, plus the largest leave-one-out residual as a
+margin), so the budget predicts per view; the worst error stays in the table too.
 
-Validate (``--validate``): held-back rotations (``HELD_BACK``) at 128 px and at an
+Validate (``--validate``): held-back rotations (``HELD_BACK``, and ``HELD_BACK_EXTRA``
+for a per-view technique) at 128 px and at an
 unfitted size (192 px); for each budget E in ``BUDGETS`` the setting ``budget.choose``
 picks and the next cheaper one in the table, both rendered and measured against their
 own truth. Writes ``bench/error_model_validation.json`` and prints a markdown table.
@@ -39,8 +44,22 @@ from wgpu_tex.truth.metrics import compare                # noqa: E402
 from wgpu_tex.truth.reference import render_reference     # noqa: E402
 
 SIZES = (128, 256, 512)
+# the torus also at half octaves: its brick's mip level is fractional there (trilinear
+# blends two levels), and its error is not linear in log(size) between octaves
+TECH_SIZES = {"torus": (128, 181, 256, 362, 512)}
 FIT_ROTATIONS = ((30.0, 40.0, 10.0), (-35.0, 70.0, 20.0))
 HELD_BACK = ((-20.0, 110.0, 35.0), (75.0, -30.0, 50.0))
+# Per-view prediction (wgpu_tex.truth.footprint): the feature and the views it is fitted on
+VIEW_FEATURE = {"torus": {"name": "torus_detail", "size": 128, "grid": 48}}
+FIT_VIEWS = {"torus": FIT_ROTATIONS + (
+    (0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (60.0, 20.0, 0.0), (45.0, 45.0, 45.0),
+    (-60.0, 10.0, 80.0), (10.0, 80.0, 0.0), (20.0, -50.0, 30.0), (80.0, 60.0, -20.0),
+    (-45.0, -30.0, 10.0), (15.0, 15.0, 100.0), (-35.0, 70.0, 50.0), (-35.0, 70.0, 110.0),
+    (-70.0, -50.0, 20.0), (40.0, -80.0, 60.0))}
+# (the last two were added after the margin rule of feature_fit was settled: they were
+# seen by nothing before the validation that bench/TIME_VS_ERROR.md reports)
+HELD_BACK_EXTRA = {"torus": ((55.0, -65.0, 140.0), (-80.0, 25.0, -60.0),
+                             (25.0, 160.0, -15.0), (-50.0, -100.0, 70.0))}
 BUDGETS = (1.0, 1.5, 2.0, 3.0, 5.0)
 MODELS = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None}
 # The knobs each technique exposes, and the values measured (the defaults are in each)
@@ -106,32 +125,68 @@ def errors(renderer, refs: References, tech: str, settings: dict, size: int, rot
     return compare(img, ref.rgb, ref.coverage)["rms"], object_rms(img, ref), scene
 
 
+def view_features(tech: str) -> list[float] | None:
+    """The view feature of each of ``tech``'s fitting views (None: no per-view model)."""
+    spec = VIEW_FEATURE.get(tech)
+    if spec is None:
+        return None
+    return [budget.view_feature(make_scene([make_object(tech, _model(tech), rotate=rot)],
+                                           size=SIZES[0]), spec) for rot in FIT_VIEWS[tech]]
+
+
+def feature_fit(features, errs_by_size) -> list[list[float]]:
+    """Per size [a, b, margin]: the least-squares line err = a + b f over the fitting
+    views, and one margin for every size: the largest amount by which a view's error
+    exceeds the line fitted without it (leave-one-out, >= 0), over all sizes (a view's
+    residual is not stable from one size to the next, so one size's margin does not bound
+    another's). The prediction a + b f + margin covers every fitting view as an unseen one."""
+    f = np.asarray(features, float)
+    x = np.stack([np.ones_like(f), f], 1)
+    lines, over = [], [0.0]
+    for errs in errs_by_size:
+        e = np.asarray(errs, float)
+        lines.append(np.linalg.lstsq(x, e, rcond=None)[0])
+        over += [e[i] - x[i] @ np.linalg.lstsq(np.delete(x, i, 0), np.delete(e, i),
+                                                rcond=None)[0] for i in range(len(f))]
+    margin = round(float(max(over)), 4)
+    return [[round(float(a), 4), round(float(b), 4), margin] for a, b in lines]
+
+
 def fit(renderer, refs: References, techs, rounds: int, frames: int) -> dict:
     tables = {}
     timed_rows, timed_scenes = [], []
     for tech in techs:
         rows = []
+        views = FIT_VIEWS.get(tech, FIT_ROTATIONS)
+        feats = view_features(tech)
         for settings in settings_grid(tech):
             row = {"settings": settings, "default": settings == DEFAULTS[tech],
                    "rms": [], "object_rms": [], "gpu_ms_measured": []}
-            for size in SIZES:
-                worst = (0.0, 0.0)
-                for j, rot in enumerate(FIT_ROTATIONS):
+            for size in TECH_SIZES.get(tech, SIZES):
+                got = []
+                for j, rot in enumerate(views):
                     rms, orms, scene = errors(renderer, refs, tech, settings, size, rot)
-                    worst = (max(worst[0], rms), max(worst[1], orms))
+                    got.append((round(rms, 3), round(orms, 3)))
                     if j == 0:
                         timed_rows.append({"_row": row, "_i": len(row["gpu_ms_measured"])})
                         timed_scenes.append(scene)
                         row["gpu_ms_measured"].append(None)
-                row["rms"].append(round(worst[0], 3))
-                row["object_rms"].append(round(worst[1], 3))
+                row["rms"].append(max(g[0] for g in got))
+                row["object_rms"].append(max(g[1] for g in got))
+                if feats is not None:
+                    row.setdefault("rms_views", []).append([g[0] for g in got])
+            if feats is not None:
+                row["rms_fit"] = feature_fit(feats, row["rms_views"])
             rows.append(row)
-            print(f"{tech} {settings}: rms {row['rms']}", flush=True)
-        tables[tech] = {"model": MODELS[tech], "knobs": list(GRID[tech]), "rows": rows}
+            print(f"{tech} {settings}: rms {row['rms']} fit {row.get('rms_fit')}", flush=True)
+        tables[tech] = {"model": MODELS[tech], "knobs": list(GRID[tech]), "rows": rows,
+                        "sizes": list(TECH_SIZES.get(tech, SIZES))}
+        if feats is not None:
+            tables[tech]["feature"] = {**VIEW_FEATURE[tech], "views": views,
+                                       "values": [round(v, 5) for v in feats]}
     print(f"timing {len(timed_scenes)} scenes, {rounds} x {frames} frames", flush=True)
     time_rounds(renderer, timed_rows, timed_scenes, rounds, frames)
     for t in timed_rows:
-        t["_row"]["gpu_ms_measured"] = t["_row"].get("gpu_ms_measured", [None] * len(SIZES))
         t["_row"]["gpu_ms_measured"][t["_i"]] = round(
             t["gpu_ms"] if t["gpu_ms"] is not None else t["wall_ms"], 3)
     for tab in tables.values():
@@ -149,13 +204,14 @@ def time_model(table: dict) -> None:
     levels = [(k, v) for k in table["knobs"] for v in sorted({r["settings"][k] for r in rows})[1:]]
     x = np.array([[1.0] + [float(r["settings"][k] == v) for k, v in levels] for r in rows])
     resid = []
-    for i in range(len(SIZES)):
+    sizes = table.get("sizes", SIZES)
+    for i in range(len(sizes)):
         y = np.log([r["gpu_ms_measured"][i] for r in rows])
         coef, *_ = np.linalg.lstsq(x, y, rcond=None)
         fit_y = x @ coef
         resid.append(float(np.sqrt(np.mean((fit_y - y) ** 2))))
         for r, f in zip(rows, fit_y):
-            r.setdefault("gpu_ms", [None] * len(SIZES))
+            r.setdefault("gpu_ms", [None] * len(sizes))
             r["gpu_ms"][i] = round(float(np.exp(f)), 3)
     table["time_model_rms"] = [round(v, 3) for v in resid]
 
@@ -163,11 +219,17 @@ def time_model(table: dict) -> None:
 def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
     out = []
     for tech in techs:
-        for rot, size in [(r, 128) for r in HELD_BACK] + [(HELD_BACK[0], 192)]:
+        held = HELD_BACK + HELD_BACK_EXTRA.get(tech, ())
+        spec = table["tables"][tech].get("feature")
+        for rot, size in [(r, 128) for r in held] + [(HELD_BACK[0], 192)]:
+            scene = make_scene([make_object(tech, _model(tech), rotate=rot)], size=size)
+            feature = budget.view_feature(scene, spec) if spec else None
             for e in BUDGETS:
                 row = {"technique": tech, "rotate": rot, "size": size, "budget": e}
+                if feature is not None:
+                    row["feature"] = round(feature, 5)
                 try:
-                    ch = budget.choose(tech, size, e, table)
+                    ch = budget.choose(tech, size, e, table, feature=feature)
                 except Exception as exc:      # noqa: BLE001 (recorded: the refusal)
                     row["refused"] = str(exc)
                     out.append(row)
@@ -196,7 +258,8 @@ def markdown(rows: list[dict]) -> str:
             continue
         s = budget._knobs(r["settings"])
         n = budget._knobs(r["next_settings"]) if "next_settings" in r else "-"
-        lines.append(f"| {r['technique']} | {r['rotate']} | {r['size']} | {r['budget']:g} | {s} | "
+        view = f"{r['rotate']}" + (f" f={r['feature']:.4f}" if "feature" in r else "")
+        lines.append(f"| {r['technique']} | {view} | {r['size']} | {r['budget']:g} | {s} | "
                      f"{r['predicted']:.2f} | {r['measured']:.2f} | {'yes' if r['within'] else '**no**'} | "
                      f"{n} | {r.get('next_measured', float('nan')):.2f} | "
                      f"{('yes' if r['next_over'] else 'no') if 'next_over' in r else '-'} |")
@@ -212,8 +275,8 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--out", default=str(budget.TABLE))
     ap.add_argument("--refit", action="store_true",
-                    help="recompute the time model of the table at --out from its measured "
-                         "times (no rendering)")
+                    help="recompute the time model and the per-view fits of the table at "
+                         "--out from its measured times and errors (no rendering)")
     args = ap.parse_args(argv)
     from wgpu_tex.bench.benchmark import meta as bench_meta
     from wgpu_tex.gpu.device import get_gpu
@@ -224,9 +287,11 @@ def main(argv=None) -> int:
         for tab in data["tables"].values():
             for r in tab["rows"]:
                 r.setdefault("gpu_ms_measured", r["gpu_ms"])
+                if "rms_views" in r:
+                    r["rms_fit"] = feature_fit(tab["feature"]["values"], r["rms_views"])
             time_model(tab)
         write_text(args.out, json.dumps(data, indent=1, default=float))
-        print(f"refitted the time model of {args.out}")
+        print(f"refitted the time model and per-view fits of {args.out}")
         return 0
     gpu = get_gpu()
     renderer = Renderer(gpu, timestamps=True)
@@ -236,7 +301,7 @@ def main(argv=None) -> int:
     if args.validate:
         rows = validate(renderer, refs, budget.load_table(), techs)
         meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
-                "held_back": HELD_BACK, "budgets": BUDGETS}
+                "held_back": HELD_BACK, "held_back_extra": HELD_BACK_EXTRA, "budgets": BUDGETS}
         write_text(REPO / "bench" / "error_model_validation.json",
                    json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
         print(markdown(rows))
@@ -244,7 +309,8 @@ def main(argv=None) -> int:
     tables = fit(renderer, refs, techs, args.rounds, args.frames)
     meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
             "reference_seconds": round(refs.seconds, 1), "samples": args.samples,
-            "fit_rotations": FIT_ROTATIONS, "msaa": 4, "error": "max over the fit rotations",
+            "fit_rotations": FIT_ROTATIONS, "msaa": 4,
+            "error": "max over the fit rotations (FIT_VIEWS where given); per view: rms_fit",
             "scene": {"projection": "perspective", "fovy": 40.0, "zoom": 1.0, "camera": None,
                       "light": "default"}}
     out = Path(args.out)

@@ -13,8 +13,10 @@ from wgpu_tex.errors import BadInputError
 from wgpu_tex.truth.metrics import compare
 from wgpu_tex.truth.reference import render_reference
 
-# rotations the shipped table was not fitted on (bench/error_model.py: HELD_BACK)
+# rotations the shipped table was not fitted on (bench/error_model.py: HELD_BACK, and
+# HELD_BACK_EXTRA for the torus)
 HELD_BACK = ((-20.0, 110.0, 35.0), (75.0, -30.0, 50.0))
+TORUS_HELD_BACK = ((55.0, -65.0, 140.0), (-80.0, 25.0, -60.0))
 
 
 def synthetic_table():
@@ -55,6 +57,66 @@ def test_prediction_between_and_beyond_the_measured_sizes():
     assert budget.choose("carve", 400, 2.0, t).settings == {"lod_bias": -0.5, "ssaa": 1}
 
 
+def test_per_view_rows_predict_from_the_feature():
+    t = synthetic_table()
+    rows = t["tables"]["carve"]["rows"]
+    rows[0]["rms_fit"] = [[1.0, 10.0, 0.5], [0.5, 10.0, 0.25], [0.0, 10.0, 0.0]]
+    t["tables"]["carve"]["feature"] = {"name": "torus_detail", "values": [0.1, 0.3]}
+    p = {tuple(r["settings"].items()): r for r in budget.predictions("carve", 128, t, 0.2)}
+    assert p[(("lod_bias", 0.0), ("ssaa", 1))]["error"] == pytest.approx(1.0 + 2.0 + 0.5)
+    assert p[(("lod_bias", -0.5), ("ssaa", 1))]["error"] == pytest.approx(2.5)  # no fit: worst
+    p = {tuple(r["settings"].items()): r for r in budget.predictions("carve", 128, t)}
+    assert p[(("lod_bias", 0.0), ("ssaa", 1))]["error"] == pytest.approx(4.0)   # no feature
+    c = budget.choose("carve", 128, 3.6, t, feature=0.2)
+    assert c.settings == {"lod_bias": 0.0, "ssaa": 1} and c.feature["value"] == 0.2
+    assert "view feature: torus_detail = 0.2000" in c.explain()
+    c = budget.choose("carve", 128, 5.0, t, feature=0.5)
+    assert any("outside the fitted 0.1000 .. 0.3000" in n for n in c.notes)
+
+
+def _torus_scene(rotate, size=128):
+    return make_scene([make_object("torus", rotate=rotate)], size=size)
+
+
+def test_torus_prediction_is_per_view():
+    """Two fitting views whose measured errors differ (the table's own measurements) get
+    different predictions, ordered as the measurements; every fitting view's measured
+    error at every setting and size is covered by its prediction (the margin is the
+    largest leave-one-out residual), and the feature the budget computes now is the one
+    the table was fitted with."""
+    tab = budget.load_table()["tables"]["torus"]
+    spec = tab["feature"]
+    views = [tuple(v) for v in spec["views"]]
+    assert len(views) >= 12 and not set(views) & set(HELD_BACK + TORUS_HELD_BACK)
+    default = next(r for r in tab["rows"] if r["default"])
+    measured = default["rms_views"][0]                       # 128 px, per fitting view
+    easy, hard = int(np.argmin(measured)), int(np.argmax(measured))
+    assert measured[hard] - measured[easy] > 0.5
+    feats = {}
+    for i in (easy, hard):
+        feats[i] = budget.view_feature(_torus_scene(views[i]), spec)
+        assert feats[i] == pytest.approx(spec["values"][i], abs=1e-4)
+    pred = {i: next(p["error"] for p in budget.predictions("torus", 128, feature=feats[i])
+                    if p["default"]) for i in feats}
+    assert pred[hard] - pred[easy] > 0.25 * (measured[hard] - measured[easy])
+    assert pred[easy] < max(measured) - 0.25                  # tighter than the worst view
+    for row in tab["rows"]:
+        for fit, errs in zip(row["rms_fit"], row["rms_views"]):
+            a, b, margin = fit
+            for f, e in zip(spec["values"], errs):
+                assert a + b * f + margin >= e - 2e-3, (row["settings"], f, e)
+
+
+def test_explain_prints_the_view_feature():
+    scene = _torus_scene(TORUS_HELD_BACK[0])
+    spec = budget.load_table()["tables"]["torus"]["feature"]
+    choice = budget.plan("torus", None, None, {}, scene, 3.0)
+    value = budget.view_feature(scene, spec)
+    assert choice.feature["value"] == pytest.approx(value)
+    assert f"view feature: torus_detail = {value:.4f}" in choice.explain()
+    assert choice == budget.choose("torus", 128, 3.0, feature=value)
+
+
 def test_refusal_names_the_best_achievable_error():
     with pytest.raises(BadInputError, match=r"cannot be met .* best the error model predicts is 1\.20"):
         budget.choose("carve", 128, 1.0, synthetic_table())
@@ -69,9 +131,13 @@ def test_shipped_table_is_the_benchmarks_data():
     assert "llvmpipe" in t["meta"]["adapter"] or t["meta"]["adapter"]
     for tech, tab in t["tables"].items():
         assert sum(r.get("default", False) for r in tab["rows"]) == 1, tech
+        sizes = tab.get("sizes", t["sizes"])
         for r in tab["rows"]:
-            assert len(r["rms"]) == len(r["gpu_ms"]) == len(t["sizes"])
+            assert len(r["rms"]) == len(r["gpu_ms"]) == len(sizes)
             assert all(g > 0 for g in r["gpu_ms"])
+            if "feature" in tab:
+                assert len(r["rms_fit"]) == len(r["rms_views"]) == len(sizes)
+                assert all(len(v) == len(tab["feature"]["values"]) for v in r["rms_views"])
 
 
 def test_models_the_table_was_not_measured_on_are_refused():
@@ -95,9 +161,12 @@ def _measured(tech, rotate, img):
 @pytest.mark.parametrize("tech,rotate,e", [("carve", HELD_BACK[0], 2.0),
                                            ("mirror", HELD_BACK[1], 1.0),
                                            ("torus", HELD_BACK[0], 1.5),
-                                           ("torus", HELD_BACK[1], 3.0)])
+                                           ("torus", HELD_BACK[1], 3.0),
+                                           ("torus", TORUS_HELD_BACK[0], 2.0),
+                                           ("torus", TORUS_HELD_BACK[1], 2.0)])
 def test_max_error_holds_on_held_back_views(renderer, tech, rotate, e):
-    choice = budget.choose(tech, 128, e)
+    scene = make_scene([make_object(tech, rotate=rotate)], size=128)
+    choice = budget.plan(tech, None, None, {}, scene, e)
     img = render(tech, size=128, rotate=rotate, max_error=e, renderer=renderer)
     rms = _measured(tech, rotate, img)
     assert rms <= e, (choice.settings, choice.error, rms)
@@ -109,12 +178,15 @@ def cli(*argv):
 
 
 @pytest.mark.gpu
-def test_cli_max_error_explain(tmp_path):
+@pytest.mark.parametrize("tech", ["mirror", "torus"])
+def test_cli_max_error_explain(tmp_path, tech):
     out = tmp_path / "m.png"
-    p = cli("render", "mirror", "-o", str(out), "--size", "96", "--max-error", "2", "--explain")
+    p = cli("render", tech, "-o", str(out), "--size", "96", "--max-error", "2", "--explain")
     assert p.returncode == 0, p.stderr
-    c = budget.choose("mirror", 96, 2.0)
+    c = budget.plan(tech, None, None, {}, make_scene([make_object(tech)], size=96), 2.0)
     text = p.stdout
+    if tech == "torus":
+        assert f"view feature: torus_detail = {c.feature['value']:.4f}" in text
     assert "chosen: " + ", ".join(f"{k}={v}" for k, v in c.settings.items()) in text
     assert f"predicted error: {c.error:.2f} RMS" in text
     assert f"predicted cost: {c.gpu_ms:.1f} ms GPU" in text
@@ -124,7 +196,9 @@ def test_cli_max_error_explain(tmp_path):
 
 def test_cli_refuses_an_impossible_budget(tmp_path):
     p = cli("render", "torus", "-o", str(tmp_path / "t.png"), "--size", "64", "--max-error", "0.01")
-    best = min(r["error"] for r in budget.predictions("torus", 64))
+    scene = _torus_scene((0.0, 0.0, 0.0), size=64)        # the CLI's default view
+    feature = budget.view_feature(scene, budget.load_table()["tables"]["torus"]["feature"])
+    best = min(r["error"] for r in budget.predictions("torus", 64, feature=feature))
     assert p.returncode == 2
     assert "max error 0.01 cannot be met for torus at 64x64 px" in p.stderr
     assert f"best the error model predicts is {best:.2f} levels RMS" in p.stderr

@@ -14,6 +14,13 @@ render at k times the size, box-downsample), ``mesh`` and ``surface`` (mirror: t
 sphere's icosphere subdivisions; its normal through the fragment's point or at the eye
 ray's hit), ``segment_error_px`` and ``taps`` (torus).
 
+Per view (a table with a ``feature``: the torus, whose error depends strongly on the
+view): :func:`view_feature` computes the scene's feature on the CPU before rendering
+(:func:`wgpu_tex.truth.footprint.torus_detail`, the lit texture detail under the pixels),
+and each setting's error at each measured size is the benchmark's fitted line in it plus
+its leave-one-out margin (``rms_fit``: a + b f + margin). Without a feature value (or a
+table without one) the error is the worst over the fitting views (``rms``).
+
 Prediction at a size between two measured ones: the error linear in log(size), the time
 linear in log-log; outside the measured range the error of the nearest size and the time
 scaled by the pixel count. A setting qualifies when its predicted error is within E; the
@@ -52,6 +59,7 @@ class Choice:
     next_cheaper: dict | None   # the most accurate faster setting (it misses E)
     adapter: str
     notes: tuple = ()
+    feature: dict | None = None     # the view feature used: name, value, fitted range
 
     def explain(self) -> str:
         knobs = ", ".join(f"{k}={v}" for k, v in self.settings.items())
@@ -61,6 +69,11 @@ class Choice:
                  f"  predicted error: {self.error:.2f} RMS (object incl. outline {self.object_error:.2f})",
                  f"  predicted cost: {self.gpu_ms:.1f} ms GPU (render pass on {self.adapter})",
                  f"  defaults would be: {self.default['error']:.2f} RMS, {self.default['gpu_ms']:.1f} ms"]
+        if self.feature:
+            f = self.feature
+            lines.insert(2, f"  view feature: {f['name']} = {f['value']:.4f} (fitted on "
+                            f"{f['views']} views, {f['lo']:.4f} .. {f['hi']:.4f}): errors "
+                            "predicted for this view")
         if self.next_cheaper:
             nc = self.next_cheaper
             lines.append(f"  next cheaper: {_knobs(nc['settings'])}: {nc['error']:.2f} RMS "
@@ -104,29 +117,49 @@ def _interp_time(sizes, times, s: float) -> float:
     return float(math.exp(np.interp(ls, x, y)))
 
 
-def predictions(technique: str, size, table: dict | None = None) -> list[dict]:
+def view_feature(scene, spec: dict) -> float:
+    """The view feature the table entry ``spec`` names (its ``name``, ``size``, ``grid``),
+    computed from ``scene`` (its first object) on the CPU."""
+    from wgpu_tex.truth import footprint
+    features = {"torus_detail": footprint.torus_detail}
+    if spec.get("name") not in features:
+        raise BadInputError(f"the error model names an unknown view feature {spec.get('name')!r}")
+    return features[spec["name"]](scene, size=int(spec["size"]), grid=int(spec["grid"]))
+
+
+def _row_errors(row: dict, feature: float | None) -> list[float]:
+    """A row's error at each measured size: per view where it has a fit, else the worst."""
+    if feature is None or "rms_fit" not in row:
+        return row["rms"]
+    return [max(0.0, a + b * feature + margin) for a, b, margin in row["rms_fit"]]
+
+
+def predictions(technique: str, size, table: dict | None = None,
+                feature: float | None = None) -> list[dict]:
     """Every setting of ``technique``'s table with its predicted error, object error and
-    GPU time at ``size`` (an int or (W, H); the effective size is sqrt(W H)), cheapest first."""
+    GPU time at ``size`` (an int or (W, H); the effective size is sqrt(W H)), cheapest
+    first; with ``feature`` (the view's :func:`view_feature`) the errors of that view."""
     data = table or load_table()
     if technique not in data["tables"]:
         raise BadInputError(f"the error model has no table for {technique!r} "
                             f"(it has {', '.join(data['tables'])})")
     w, h = (size, size) if isinstance(size, (int, np.integer)) else size
     s = math.sqrt(float(w) * float(h))
-    sizes = data["sizes"]
+    sizes = data["tables"][technique].get("sizes", data["sizes"])
     out = []
     for row in data["tables"][technique]["rows"]:
         out.append({"settings": row["settings"], "default": row.get("default", False),
-                    "error": _interp_error(sizes, row["rms"], s),
+                    "error": _interp_error(sizes, _row_errors(row, feature), s),
                     "object_error": _interp_error(sizes, row["object_rms"], s),
                     "gpu_ms": _interp_time(sizes, row["gpu_ms"], s)})
     return sorted(out, key=lambda r: r["gpu_ms"])
 
 
 def choose(technique: str, size, max_error: float, table: dict | None = None,
-           notes: tuple = ()) -> Choice:
-    """The cheapest setting predicted within ``max_error`` levels RMS; BadInputError with
-    the best achievable error when none is."""
+           notes: tuple = (), feature: float | None = None) -> Choice:
+    """The cheapest setting predicted within ``max_error`` levels RMS (for the view whose
+    feature is ``feature``, where the table predicts per view); BadInputError with the
+    best achievable error when none is."""
     try:
         e = float(max_error)
     except (TypeError, ValueError):
@@ -134,7 +167,7 @@ def choose(technique: str, size, max_error: float, table: dict | None = None,
     if not (math.isfinite(e) and e > 0):
         raise BadInputError(f"max error must be finite and > 0 levels, got {max_error!r}")
     data = table or load_table()
-    preds = predictions(technique, size, data)
+    preds = predictions(technique, size, data, feature)
     w, h = (size, size) if isinstance(size, (int, np.integer)) else size
     ok = [p for p in preds if p["error"] <= e]
     if not ok:
@@ -148,9 +181,17 @@ def choose(technique: str, size, max_error: float, table: dict | None = None,
     cheaper = [p for p in preds if p["gpu_ms"] < pick["gpu_ms"]]
     nxt = min(cheaper, key=lambda p: p["error"]) if cheaper else None
     default = next((p for p in preds if p["default"]), pick)
+    spec = data["tables"][technique].get("feature")
+    used = None
+    if feature is not None and spec:
+        used = {"name": spec["name"], "value": float(feature), "views": len(spec["values"]),
+                "lo": min(spec["values"]), "hi": max(spec["values"])}
+        if not used["lo"] <= feature <= used["hi"]:
+            notes = (*notes, f"view feature {feature:.4f} outside the fitted "
+                     f"{used['lo']:.4f} .. {used['hi']:.4f}: the prediction is extrapolated")
     return Choice(technique, (int(w), int(h)), e, dict(pick["settings"]), pick["error"],
                   pick["object_error"], pick["gpu_ms"], default, nxt,
-                  data.get("meta", {}).get("adapter", "?"), tuple(notes))
+                  data.get("meta", {}).get("adapter", "?"), tuple(notes), used)
 
 
 def split_settings(settings: dict) -> tuple[dict, int, int | None]:
@@ -234,7 +275,9 @@ def plan(technique: str, model, texture, options: dict, scene, max_error: float)
     if scene.msaa != 4:
         notes.append(f"fitted at MSAA 4, rendering at MSAA {scene.msaa}: the interior errors "
                      "are the same, the times are MSAA 4's")
-    return choose(technique, scene.size, max_error, notes=tuple(notes))
+    spec = load_table()["tables"][technique].get("feature")
+    feature = view_feature(scene, spec) if spec else None
+    return choose(technique, scene.size, max_error, notes=tuple(notes), feature=feature)
 
 
 def render(renderer, scene, choice: Choice) -> np.ndarray:
