@@ -19,8 +19,8 @@ unfitted size (192 px); for each budget E in ``BUDGETS`` the setting ``budget.ch
 picks and the next cheaper one in the table, both rendered and measured against their
 own truth. Writes ``bench/error_model_validation.json`` and prints a markdown table.
 
-    PYTHONPATH=. .venv/bin/python bench/error_model.py            # fit (~5-10 min)
-    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~2 min)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py            # fit (the torus alone: ~12 min at load 4)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~1 min)
 """
 from __future__ import annotations
 

@@ -66,7 +66,8 @@ class Choice:
         lines = [f"error budget: {self.technique} at {self.size[0]}x{self.size[1]} px, "
                  f"max error {self.max_error:g} levels RMS (interior, against the float64 truth)",
                  f"  chosen: {knobs}",
-                 f"  predicted error: {self.error:.2f} RMS (object incl. outline {self.object_error:.2f})",
+                 f"  predicted error: {self.error:.2f} RMS (object incl. outline "
+                 f"{'at the worst fitting view ' if self.feature else ''}{self.object_error:.2f})",
                  f"  predicted cost: {self.gpu_ms:.1f} ms GPU (render pass on {self.adapter})",
                  f"  defaults would be: {self.default['error']:.2f} RMS, {self.default['gpu_ms']:.1f} ms"]
         if self.feature:
