@@ -189,3 +189,23 @@ def test_make_volume_writes_the_gpu_volume_within_a_level_of_the_cpu_file(tmp_pa
     got = np.frombuffer(out.read_bytes(), np.uint8).reshape(6, 8, 12, 3).astype(int)
     want = procedural.SOLIDS[name]((12, 8, 6), 3).astype(int)
     assert np.abs(got - want).max() <= 1
+
+
+@pytest.mark.gpu
+def test_objects_asking_for_the_same_generated_volume_share_it(renderer):
+    """Two carve objects on different meshes with the same procedural volume (name, size,
+    seed): the volume is generated once, and each image is what a renderer that made the
+    volume for that object alone draws; another seed is generated anew."""
+    from wgpu_tex.gpu.renderer import Renderer
+    kw = dict(volume="wood", volume_size=(24, 20, 16), seed=4, rotate=(20, 30, 0))
+    a = make_object("carve", "builtin:knot", **kw)
+    b = make_object("carve", "builtin:sphere", **kw)
+    c = make_object("carve", "builtin:sphere", **{**kw, "seed": 5})
+    n0, s0 = renderer.counters["texture_uploads"], renderer.counters["textures_shared"]
+    imgs = [renderer.render(make_scene([o], size=40, msaa=1)) for o in (a, b, c)]
+    assert renderer.counters["texture_uploads"] - n0 == 2          # a's and c's
+    assert renderer.counters["textures_shared"] - s0 == 1           # b used a's
+    for o, img in zip((a, b, c), imgs):
+        alone = Renderer().render(make_scene([o], size=40, msaa=1))
+        assert np.array_equal(img, alone)
+    assert not np.array_equal(imgs[1], imgs[2])

@@ -130,6 +130,9 @@ class Renderer:
         # keyed weakly by the Texture / SceneObject: a state (and its GPU objects) goes
         # when its object does, so building new objects every frame does not leak
         self._textures: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        # a generated texture's texels by their generator's key: another texture object
+        # asking for the same texels (a batch's jobs on different models) shares them
+        self._generated: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
         self._objects: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
         self._meshes: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Mesh -> MeshBuffers
         self.targets = Targets(self.device, self.counters)
@@ -290,11 +293,19 @@ class Renderer:
             return st
         own = encoder is None
         enc = self.device.create_command_encoder() if own else encoder
+        shared_key = None
         if st is None or st.version != tex.version:
             gen = tex.generator()
             size = tuple(tex.size)
+            made = None
             if gen is not None:
                 levels = texgen.level_count(size, "3d") if tex.uses_mipmaps() else 1
+                shared_key = (gen.key, levels)
+                made = self._generated.get(shared_key)
+            if made is not None:
+                gtex, size, levels = made.texture, made.size, made.levels
+                self.counters["textures_shared"] += 1
+            elif gen is not None:
                 texgen.check_size(self.device, size, "3d", f"volume {tex.label!r}")
                 gtex = texgen.create_texture(self.device, tex.label, size, "3d", levels)
                 texgen.encode_solid(self, enc, gen, gtex)
@@ -303,8 +314,10 @@ class Renderer:
                                               gpu_mips=tex.gpu_mips())
                 self.counters["bytes_uploaded"] += nbytes
                 size = tuple(gtex.size)
-            self.counters["texture_uploads"] += 1
-            pending = levels > 1 and (gen is not None or tex.gpu_mips())
+            if made is None:
+                self.counters["texture_uploads"] += 1
+            pending = (made.mips_pending if made is not None else
+                       levels > 1 and (gen is not None or tex.gpu_mips()))
         else:
             gtex, size, levels, pending = st.texture, st.size, st.levels, st.mips_pending
         scale, offset = tex.coord_transform()
@@ -319,6 +332,8 @@ class Renderer:
         self.counters["bind_groups_created"] += 1
         st = TextureState(tex.version, gtex, bg, tex.sampler_key(), size, levels, pending)
         self._textures[tex] = st
+        if shared_key is not None:
+            self._generated[shared_key] = st
         if mips:
             self.make_mips(st, enc)
         if own:
@@ -459,6 +474,7 @@ class Renderer:
         textures and meshes, reruns compute stages, rewrites uniforms and rebuilds bind
         groups. Pipelines, shader modules and samplers stay (they are build-time state)."""
         self._textures.clear()
+        self._generated.clear()
         self._meshes.clear()
         for st in self._objects.values():
             st.geometry_key = None
