@@ -275,12 +275,16 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="write the results here")
     a = p.parse_args(argv)
     model = os.path.abspath(a.model) if a.model else None
-    result = run(a.views, a.size, model, a.rounds)
+    return report(run(a.views, a.size, model, a.rounds), a.json)
+
+
+def report(result: dict, path: str | None) -> int:
+    """Print ``result`` and write it (atomically) to ``path`` when given."""
     print(json.dumps(result, indent=1))
-    if a.json:
+    if path:
         from wgpu_tex.io.atomic import write_text
-        write_text(a.json, json.dumps(result, indent=1) + "\n")
-        print(f"wrote {a.json}")
+        write_text(path, json.dumps(result, indent=1) + "\n")
+        print(f"wrote {path}")
     return 0
 
 

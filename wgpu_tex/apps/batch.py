@@ -19,8 +19,9 @@ unless forced; a failing job is reported with its row and the others go on.
 In one process the jobs share more than the renderer: each model and texture file is
 loaded once, each distinct scene object is made once and turned to each job's rotation
 (its GPU state stays), a mesh is uploaded once for all the objects drawing it (the
-renderer's cache), and a writer thread encodes and writes each PNG while the next job
-renders."""
+renderer's cache), the next job's frame is encoded and submitted before this one's
+pixels are read back (``IN_FLIGHT``), and a writer thread encodes and writes each PNG
+while the next job renders."""
 from __future__ import annotations
 
 import argparse
@@ -373,14 +374,15 @@ def job_object(args):
     return obj
 
 
-def render_job(job: Job, write: bool = True):
-    """Render ``job`` with this process's renderer: (result, args, rendered), rendered
-    None when the job failed (the result says why). Writes nothing."""
+def submit_job(job: Job, write: bool = True):
+    """Parse and check ``job`` and submit its frame to this process's renderer:
+    (result, args, finish), ``finish`` None when the job failed (the result says why),
+    else what :func:`finish_job` waits on for the pixels. Writes nothing."""
     from wgpu_tex.apps.options import check_output, scene_from_args
     from wgpu_tex.gpu.renderer import default_renderer
     t0 = time.perf_counter()
     res = Result(job.row, job.where, "failed", worker=f"{platform.node()}:{os.getpid()}")
-    args = rendered = None
+    args = finish = None
     with _job_errors(res):
         args = parse_job(job.argv)
         res.output = args.output
@@ -393,9 +395,29 @@ def render_job(job: Job, write: bool = True):
                                 "written where the job runs: use --workers-write")
         with _render_lock:
             scene = scene_from_args(args, [job_object(args)])
-            rendered = outputs.render(args, scene, default_renderer())
+            finish = outputs.render_submit(args, scene, default_renderer())
     res.seconds = time.perf_counter() - t0
+    return res, args, finish
+
+
+def finish_job(res: Result, args, finish):
+    """:func:`submit_job`'s job with its pixels read back: (result, args, rendered),
+    rendered None when the job failed."""
+    if finish is None:
+        return res, args, None
+    t0 = time.perf_counter()
+    rendered = None
+    with _job_errors(res):
+        with _render_lock:
+            rendered = finish()
+    res.seconds += time.perf_counter() - t0
     return res, args, rendered
+
+
+def render_job(job: Job, write: bool = True):
+    """Render ``job`` with this process's renderer: (result, args, rendered), rendered
+    None when the job failed (the result says why). Writes nothing."""
+    return finish_job(*submit_job(job, write))
 
 
 @contextlib.contextmanager
@@ -433,11 +455,25 @@ def run_job(job: Job, write: bool = True) -> Result:
     return res
 
 
-def render_each(jobs):
-    """(result, its write or None) of each job rendered here, for :func:`write_behind`."""
+IN_FLIGHT = 2    # jobs submitted to the GPU before the oldest one's pixels are read
+
+
+def render_each(jobs, depth: int | None = None):
+    """(result, its write or None) of each job rendered here, for :func:`write_behind`,
+    in order. Up to ``depth`` (default :data:`IN_FLIGHT`) frames are in flight: job k+1
+    is encoded and submitted before job k's pixels are read back."""
+    depth = max(1, IN_FLIGHT if depth is None else depth)
+    inflight = collections.deque()
     for job in jobs:
-        res, args, rendered = render_job(job)
-        yield res, (None if rendered is None else functools.partial(save_job, res, args, rendered))
+        inflight.append(submit_job(job))
+        while len(inflight) >= depth:
+            yield _with_write(*finish_job(*inflight.popleft()))
+    while inflight:
+        yield _with_write(*finish_job(*inflight.popleft()))
+
+
+def _with_write(res: Result, args, rendered):
+    return res, (None if rendered is None else functools.partial(save_job, res, args, rendered))
 
 
 def write_behind(items, threads: int = 1):

@@ -89,23 +89,35 @@ class Rendered:
 def render(args, scene, r) -> Rendered:
     """Render ``scene`` with ``r`` producing what the flags ask for (the CLI's render and
     scene commands, and each batch job)."""
-    from wgpu_tex.api import straight_alpha
+    return render_submit(args, scene, r)()
+
+
+def render_submit(args, scene, r):
+    """:func:`render` up to the GPU submit: returns a function that waits for the frame
+    (and the ``--float`` one) and gives the :class:`Rendered` (a batch encodes the next
+    job in between)."""
     from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT
     # transparent: resolved in half floats, so straight alpha loses nothing on faint edges
-    got = r.render_outputs(scene, requested(args),
-                           HALF_FORMAT if getattr(args, "transparent", False) else COLOR_FORMAT)
-    plan = r.last_plan
-    img = got["color"]
-    if getattr(args, "transparent", False):
-        img = straight_alpha(img, scene.background, np.uint8)
-    elif "coverage" in got:
-        img = img.copy()
-        img[..., 3] = 255
-    float_image = None
+    transparent = getattr(args, "transparent", False)
+    pending = r.render_outputs_submit(scene, requested(args),
+                                      HALF_FORMAT if transparent else COLOR_FORMAT)
+    float_pending = None
     if getattr(args, "float_image", None):
         scene.msaa = 1
-        float_image = r.render_outputs(scene, ("color",), FLOAT_FORMAT)["color"]
-    return Rendered(img, got, float_image, plan)
+        float_pending = r.render_submit(scene, FLOAT_FORMAT)
+
+    def finish() -> Rendered:
+        from wgpu_tex.api import straight_alpha
+        got = pending.result()
+        img = got["color"]
+        if transparent:
+            img = straight_alpha(img, scene.background, np.uint8)
+        elif "coverage" in got:
+            img = img.copy()
+            img[..., 3] = 255
+        float_image = float_pending.result() if float_pending is not None else None
+        return Rendered(img, got, float_image, pending.plan)
+    return finish
 
 
 def paths(args) -> list:

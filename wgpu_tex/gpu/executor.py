@@ -3,8 +3,10 @@
 Each pass kind of ``wgpu_tex.graph`` has a step here. Queue work (texture and mesh
 uploads, uniform writes) happens as its pass runs; encoder work (compute passes, the
 render pass, resolve, the readback copy) is recorded in order and submitted once at the
-end, after which the readbacks map their buffers and the host passes (coverage, depth,
-normals: arithmetic on what came back) run, in plan order. Consecutive draws into the same
+end (:func:`submit`), each readback's map asked for right then; :func:`collect` (later,
+after other frames were submitted if the caller likes) waits for the maps, copies the
+images out, gives the readback buffers back and runs the host passes (coverage, depth,
+normals: arithmetic on what came back), in plan order. Consecutive draws into the same
 attachments share one wgpu render pass: the first clears, and a resolve pass that reads
 its colour attachment becomes that render pass's resolve target (WebGPU resolves at the
 end of a render pass); the depth is kept only if a later pass reads it. Nothing here
@@ -17,7 +19,7 @@ import numpy as np
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError, GPUError
 from wgpu_tex.gpu import uniforms
-from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image
+from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image, start_map
 from wgpu_tex.scene import geometry
 
 DRAW_SLOT, COMPUTE_SLOT = 0, 1    # PassTimer slots
@@ -43,7 +45,9 @@ class FrameRun:
         self.cleared: set = set()
         self.timed: list[int] = []
         self.timestamps = renderer.timer is not None and bool(plan.find("readback"))
-        self.readbacks: list[tuple] = []     # (buffer, bytes per row, host image)
+        self.readbacks: list[tuple] = []     # (buffer, bytes per row, host image, timestamps)
+        self.mappings: list = []             # each readback's map promise, after the submit
+        self.host: list[tuple] = []          # (index, pass) of the host passes, run by collect
         self.outputs: dict[str, object] = {}
 
     def view_of(self, attachment):
@@ -70,38 +74,61 @@ def step(kind: str):
 def execute(renderer, plan, scene, view, external: dict | None = None) -> dict:
     """Run ``plan`` for ``scene`` seen as ``view``; returns the host outputs by name.
     ``external`` maps attachment names to views supplied by the caller (a window)."""
+    return collect(submit(renderer, plan, scene, view, external))
+
+
+def submit(renderer, plan, scene, view, external: dict | None = None) -> FrameRun:
+    """Record ``plan``'s GPU work, submit it and ask for its readbacks' maps; the frame's
+    outputs come from :func:`collect` of the returned run. The host passes read only
+    what came back and ``view``, so the scene may change in between."""
     run = FrameRun(renderer, plan, scene, view, dict(external or {}))
-    host = []
     for index, p in enumerate(plan.order):
         fn = STEPS.get(p.kind)
         if fn is None:
             raise GPUError(f"pass {p.name!r} has kind {p.kind!r}, which no executor step runs")
         if p.kind in HOST_KINDS:
-            host.append((index, p))
+            run.host.append((index, p))
             continue
         if p.kind not in RENDER_KINDS and p.kind not in QUEUE_KINDS:
             run.end_render_pass()
         fn(run, p, index)
     run.end_render_pass()
     if run.readbacks and run.timed:     # the timestamps travel behind the first image
-        buf, row, image = run.readbacks[0]
+        buf, row, image, _ = run.readbacks[0]
         for slot in run.timed:
             renderer.timer.resolve(run.encoder, slot)
             renderer.timer.copy(run.encoder, slot, buf, row * image.size[1])
     renderer.device.queue.submit([run.encoder.finish()])
-    for k, readback in enumerate(run.readbacks):
-        _map_readback(run, *readback, timed=run.timed if k == 0 else ())
-    for index, p in host:
+    run.encoder = None
+    run.mappings = [start_map(rb[0]) for rb in run.readbacks]
+    return run
+
+
+def collect(run: FrameRun) -> dict:
+    """The outputs of a :func:`submit`-ted frame: its images read back (waiting for the
+    GPU if need be; its readback buffers given back) and its host passes run."""
+    try:
+        for k, (readback, mapping) in enumerate(zip(run.readbacks, run.mappings)):
+            _map_readback(run, *readback, mapping, timed=run.timed if k == 0 else ())
+    finally:
+        for buf, row, image, timestamps in run.readbacks:
+            if buf.map_state == "mapped":
+                buf.unmap()
+            if buf.map_state == "unmapped":
+                run.r.targets.release(image, timestamps, buf, row)
+        run.readbacks, run.mappings = [], []
+    for index, p in run.host:
         STEPS[p.kind](run, p, index)
     return run.outputs
 
 
-def _map_readback(run, buf, row, image, timed=()):
-    img, mem = read_image(buf, row, image)
+def _map_readback(run, buf, row, image, timestamps, mapping, timed=()):
+    img, mem = read_image(buf, row, image, mapping)
     if timed:
         passes = run.r.timer.read(mem, row * image.size[1], timed)
         run.r.last_gpu_passes = passes
         run.r.last_gpu_ms = sum(passes.values())
+    del mem
     buf.unmap()
     run.outputs[image.name] = img
 
@@ -283,12 +310,13 @@ def _readback(run, p, index):
     if color.name in run.external:
         raise GPUError(f"pass {p.name!r} cannot read back the caller's {color.name}")
     tex = run.r.targets.texture(color)[0]
-    buf, row = run.r.targets.readback(image, run.r.timer is not None and not run.readbacks)
+    timestamps = run.r.timer is not None and not run.readbacks
+    buf, row = run.r.targets.readback(image, timestamps)
     w, h = image.size
     run.encoder.copy_texture_to_buffer(
         {"texture": tex, "mip_level": 0, "origin": (0, 0, 0)},
         {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": h}, (w, h, 1))
-    run.readbacks.append((buf, row, image))
+    run.readbacks.append((buf, row, image, timestamps))
 
 
 @step("draw-aux")

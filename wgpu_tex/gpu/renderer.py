@@ -1,7 +1,10 @@
 """The renderer: the GPU state that outlives a frame, and the entry points of a frame.
 
 ``render(scene)`` (offscreen, image returned) and ``render_to(scene, view, format)`` (a
-window's texture) take the same path: the view step (``wgpu_tex.scene.view``), the
+window's texture) take the same path; ``render_submit(scene)`` (and
+``render_outputs_submit``) stops after the submit and returns a :class:`PendingFrame`
+whose ``result()`` reads the pixels back later, so the next frame can be encoded and
+submitted while this one draws (each frame in flight has its own readback buffer): the view step (``wgpu_tex.scene.view``), the
 frame's passes (``wgpu_tex.graph.frame``), the compiled plan (cached by the passes), and
 ``wgpu_tex.gpu.executor`` running it. This class owns what the passes reuse across
 frames, keyed by what defines each thing: shader modules, pipelines, samplers, bind
@@ -111,6 +114,28 @@ def _gpu_faults(method):
                                f"({msg})") from None
             raise
     return wrapper
+
+
+class PendingFrame:
+    """A frame submitted to the GPU whose pixels are still to come: ``result()`` waits
+    for them (once; later calls return the same value). Frames may be collected in any
+    order; ``plan`` and ``view`` are the frame's own."""
+
+    def __init__(self, renderer, run, pick):
+        self._renderer, self._run, self._pick = renderer, run, pick
+        self.plan, self.view = run.plan, run.view
+        self._value = None
+
+    @_gpu_faults
+    def result(self):
+        if self._run is not None:
+            self._value = self._pick(executor.collect(self._run))
+            self._run = None
+        return self._value
+
+    @property
+    def done(self) -> bool:
+        return self._run is None
 
 
 class Renderer:
@@ -467,21 +492,26 @@ class Renderer:
 
     # -- a frame ------------------------------------------------------------------------
     def _frame(self, scene, output: Output, external: dict):
+        return executor.collect(self._submit(scene, output, external))
+
+    def _submit(self, scene, output: Output, external: dict):
         if not self.skip_unchanged:
             self._forget_frame_state()
         view = frame_view(scene)
         plan = self.plan(scene, output)
         self.last_plan, self.last_view = plan, view
-        return executor.execute(self, plan, scene, view, external)
+        return executor.submit(self, plan, scene, view, external)
 
     @_gpu_faults
     def render(self, scene: Scene, color_format: str = COLOR_FORMAT) -> np.ndarray:
         """Render ``scene`` offscreen; returns uint8 (H, W, 4), row 0 = top. With
         ``color_format=FLOAT_FORMAT`` (msaa 1 only): float32, the shaders' unclamped output."""
-        if color_format not in PIXEL or (color_format not in MSAA_FORMATS and scene.msaa != 1):
-            raise BadInputError(f"render target {color_format!r} with msaa {scene.msaa}: use "
-                                f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
-        return self.render_outputs(scene, ("color",), color_format)["color"]
+        return self.render_submit(scene, color_format).result()
+
+    @_gpu_faults
+    def render_submit(self, scene: Scene, color_format: str = COLOR_FORMAT) -> PendingFrame:
+        """``render`` up to the submit: the returned frame's ``result()`` is the image."""
+        return self.render_outputs_submit(scene, ("color",), color_format, pick="color")
 
     OUTPUTS = ("color", "coverage", "depth", "normal")
     HOST_IMAGES = {"color": "image", "coverage": "coverage", "depth": "linear_depth",
@@ -495,6 +525,14 @@ class Renderer:
         FLOAT_FORMAT; its alpha is the coverage when coverage is asked for), coverage
         (H, W) float32 in [0, 1], depth (H, W) float32 linear eye-space depth (inf where
         empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty)."""
+        return self.render_outputs_submit(scene, outputs, color_format).result()
+
+    @_gpu_faults
+    def render_outputs_submit(self, scene: Scene, outputs: Sequence[str] = ("color",),
+                              color_format: str = COLOR_FORMAT, *,
+                              pick: str | None = None) -> PendingFrame:
+        """``render_outputs`` up to the submit: the returned frame's ``result()`` is the
+        {name: array} dict (only output ``pick`` when given)."""
         wanted = tuple(outputs)
         unknown = [o for o in wanted if o not in self.OUTPUTS]
         if unknown or not wanted:
@@ -506,9 +544,12 @@ class Renderer:
         output = Output(color_format, readback=True, color="color" in wanted,
                         coverage="coverage" in wanted, depth="depth" in wanted,
                         normal="normal" in wanted)
-        got = self._frame(scene, output, {})
+        run = self._submit(scene, output, {})
         self.counters["frames"] += 1
-        return {name: got[self.HOST_IMAGES[name]] for name in wanted}
+        names = {name: self.HOST_IMAGES[name] for name in wanted}
+        if pick is not None:
+            return PendingFrame(self, run, lambda got: got[names[pick]])
+        return PendingFrame(self, run, lambda got: {n: got[h] for n, h in names.items()})
 
     @_gpu_faults
     def render_to(self, scene: Scene, color_view: wgpu.GPUTextureView,

@@ -3,8 +3,11 @@
 :class:`Targets` creates a GPU texture for each :class:`~wgpu_tex.graph.Attachment` a plan
 names, and keeps it while the next frame asks for the same one (a changed size, format or
 sample count replaces it); a colour attachment supplied from outside (a window's current
-texture) is used as given. The readback buffer is sized for the host image, rows padded
-to 256 bytes, plus room for the GPU timestamps copied next to it.
+texture) is used as given. A readback buffer is sized for the host image, rows padded
+to 256 bytes, plus room for the GPU timestamps copied next to it; each frame in flight
+holds its own (:meth:`Targets.readback` hands out one no other frame holds,
+:meth:`Targets.release` takes it back once its pixels are copied out), so a frame
+submitted before the last one's pixels were read never copies into a buffer being read.
 """
 from __future__ import annotations
 
@@ -23,7 +26,8 @@ class Targets:
         self.device = device
         self.counters = counters
         self._textures: dict[str, tuple] = {}    # name -> (attachment, texture, view)
-        self._readbacks: dict[str, tuple] = {}    # host image name -> (key, buffer, row_bytes)
+        # host image name -> (key, [(buffer, row_bytes) free for the next frame])
+        self._readbacks: dict[str, tuple] = {}
 
     def texture(self, att):
         """(GPU texture, view) for attachment ``att``, created when new or changed."""
@@ -46,32 +50,50 @@ class Targets:
         return tex, view
 
     def readback(self, image, timestamps: bool):
-        """(buffer, bytes per row) to copy host image ``image`` through."""
+        """(buffer, bytes per row) to copy host image ``image`` through: a free one of
+        this image's size and format, else a new one. The frame holds it until it gives
+        it back with :meth:`release`."""
         import wgpu
         bpp = PIXEL[image.format][0]
         w, h = image.size
         row = (bpp * w + 255) // 256 * 256
         key = (image, timestamps)
         have = self._readbacks.get(image.name)
-        if have is None or have[0] != key:
-            size = row * h + (TIMESTAMP_BYTES if timestamps else 0)
-            buf = self.device.create_buffer(
-                label=f"readback {image.name}", size=size,
-                usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
-            have = self._readbacks[image.name] = (key, buf, row)
-        return have[1], have[2]
+        if have is None or have[0] != key:    # a new size or format: the old ones go
+            have = self._readbacks[image.name] = (key, [])
+        if have[1]:
+            return have[1].pop()
+        size = row * h + (TIMESTAMP_BYTES if timestamps else 0)
+        buf = self.device.create_buffer(
+            label=f"readback {image.name}", size=size,
+            usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+        self.counters["readback_buffers_created"] += 1
+        return buf, row
+
+    def release(self, image, timestamps: bool, buf, row: int):
+        """Take back a readback buffer (unmapped) for the next frame of the same image."""
+        have = self._readbacks.get(image.name)
+        if have is not None and have[0] == (image, timestamps):
+            have[1].append((buf, row))
 
     def clear(self):
         self._textures.clear()
         self._readbacks.clear()
 
 
-def read_image(buf, row_bytes: int, image) -> tuple[np.ndarray, memoryview]:
-    """Map ``buf`` and copy host image ``image`` out of it: ((H, W, 4) array, the mapped
-    memory for any timestamps behind the image). The caller unmaps ``buf``."""
+def start_map(buf):
+    """Ask for ``buf`` to be mapped for reading once the GPU has written it (call right
+    after the submit that copies into it); returns the promise :func:`read_image` waits on."""
+    return buf.map_async(1)  # MapMode.READ
+
+
+def read_image(buf, row_bytes: int, image, mapping=None) -> tuple[np.ndarray, memoryview]:
+    """Map ``buf`` (or wait for ``mapping``, its :func:`start_map`) and copy host image
+    ``image`` out of it: ((H, W, 4) array, the mapped memory for any timestamps behind
+    the image). The caller unmaps ``buf``."""
     w, h = image.size
     bpp, dtype = PIXEL[image.format]
-    buf.map_sync(1)  # MapMode.READ
+    (mapping or start_map(buf)).sync_wait()
     mem = buf.read_mapped(copy=False)  # a view of the mapping: one copy below
     raw = np.frombuffer(mem, np.uint8, row_bytes * h).reshape(h, row_bytes)
     img = raw[:, :bpp * w].copy().view(dtype).reshape(h, w, 4)
