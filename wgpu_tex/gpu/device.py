@@ -88,9 +88,9 @@ def _limit_backends() -> str:
 
 def list_adapters() -> list:
     _quiet_mesa()
-    backends = _limit_backends()
     from wgpu_tex.gpu import warmup
-    warmup.preparse()   # wgpu-py's C struct types in one parse instead of ~60
+    warmup.preparse()   # wgpu-py's C types in one parse instead of ~70 (the instance's too)
+    backends = _limit_backends()
     import wgpu
     try:
         adapters = list(wgpu.gpu.enumerate_adapters_sync())

@@ -83,8 +83,17 @@ class Targets:
 
 def start_map(buf):
     """Ask for ``buf`` to be mapped for reading once the GPU has written it (call right
-    after the submit that copies into it); returns the promise :func:`read_image` waits on."""
-    return buf.map_async(1)  # MapMode.READ
+    after the submit that copies into it); returns the promise :func:`read_image` waits on.
+
+    wgpu-py 0.32's ``map_async(READ)`` first submits an empty command buffer (a fix for
+    data written through a mapping and not yet submitted, wgpu-native issue 305; ours is
+    written by a copy already submitted), and on lavapipe that submit waits for the frame
+    before it: the map would block for the whole frame. Its mode "READ_NOSYNC" skips
+    that submit; a wgpu-py without it gets the plain READ."""
+    try:
+        return buf.map_async("READ_NOSYNC")
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return buf.map_async(1)  # MapMode.READ
 
 
 def read_image(buf, row_bytes: int, image, mapping=None) -> tuple[np.ndarray, memoryview]:

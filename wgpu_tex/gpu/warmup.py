@@ -3,7 +3,9 @@
 wgpu-py (0.32, cffi in ABI mode) builds every struct it hands to wgpu-native with
 ``ffi.new("WGPUXxx *")``; cffi parses each such type string with pycparser the first time,
 and each parse re-declares every typedef the library has: about 20 ms a type on
-lavapipe's machine, some 60 types before a first frame is read back, ~1.2 s in all.
+lavapipe's machine, some 70 types before a first frame is read back, ~1.5 s in all
+(callback signatures and ``ffi.cast`` strings included: the cache is keyed by the exact
+string).
 :func:`preparse` parses the types a frame needs in a single pycparser run (~25 ms) and
 stores them in cffi's own cache, exactly as ``ffi.typeof`` would (a test compares every
 type both ways). It touches cffi internals (``_parser``, ``_parsed_types``,
@@ -92,6 +94,12 @@ FFI_TYPES = (
     "uint8_t *",
     "intptr_t",
     "void(WGPUMapAsyncStatus, WGPUStringView, void *, void *)",
+    # the device request's cast (the cache is keyed by the exact string) and callbacks:
+    # 20-50 ms each when parsed alone
+    "WGPUChainedStruct * ",
+    "void(WGPUDevice const *, WGPUDeviceLostReason, WGPUStringView, void *, void *)",
+    "void(WGPUDevice const *, WGPUErrorType, WGPUStringView, void *, void *)",
+    "void(WGPURequestDeviceStatus, WGPUDevice, WGPUStringView, void *, void *)",
 )
 
 _done = False
