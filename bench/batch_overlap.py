@@ -7,7 +7,8 @@ each running every technique's jobs through ``render_each`` and the PNG writer t
 once per depth, the depths' order alternating round by round (ABBA: no order bias);
 with ``--block B`` each technique's jobs go in blocks of B, each block once per depth
 (order alternating block by block), so both depths see the same moment's load.
-Reported per technique and depth: the median ms per image over the rounds, and the
+Reported per technique and depth: the median ms per image over the rounds (wall clock,
+and CPU time of all this process's threads, lavapipe's included), and the
 median of the per-block ratios depth 2 / depth 1 (below 1: the overlap helps) and the
 share of blocks where depth 2 was the faster.
 
@@ -44,13 +45,16 @@ def run(views: int, size: int, model: str | None, rounds: int, block_size: int =
         def block(tech, depth, folder, part=slice(None)):
             mine = B._as_jobs([[t, *o, "-o", str(cwd / folder / n)] for t, o, n in todo
                                if t == tech][part])
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             done = list(B.write_behind(B.render_each(mine, depth)))
             secs = (time.perf_counter() - t0) / len(mine)
+            cpu_ms[tech][depth].append((time.process_time() - c0) / len(mine) * 1e3)
             assert all(d.status == "ok" for d in done), [d.error for d in done]
             return secs
+        cpu_ms = {t: {d: [] for d in DEPTHS} for t in TECHNIQUES}   # all our threads
         for tech in TECHNIQUES:
             block(tech, 1, "warm")
+        cpu_ms = {t: {d: [] for d in DEPTHS} for t in TECHNIQUES}
         ms = {t: {d: [] for d in DEPTHS} for t in TECHNIQUES}
         step = block_size or views
         flip = 0
@@ -72,6 +76,10 @@ def run(views: int, size: int, model: str | None, rounds: int, block_size: int =
                            for t, v in ms.items()}
     res["depth_2_over_depth_1"] = {
         t: round(statistics.median(a / b for a, b in zip(v[2], v[1])), 3) for t, v in ms.items()}
+    res["cpu_ms_per_image"] = {t: {f"depth_{d}": round(statistics.median(v[d]), 1)
+                                   for d in DEPTHS} for t, v in cpu_ms.items()}
+    res["cpu_depth_2_over_depth_1"] = {
+        t: round(statistics.median(a / b for a, b in zip(v[2], v[1])), 3) for t, v in cpu_ms.items()}
     res["depth_2_faster_share"] = {
         t: round(sum(a < b for a, b in zip(v[2], v[1])) / len(v[1]), 2) for t, v in ms.items()}
     res["per_round_ms"] = {t: {f"depth_{d}": [round(x, 1) for x in v[d]] for d in DEPTHS}

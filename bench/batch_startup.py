@@ -14,8 +14,9 @@ JIT-compiles llvmpipe's shader variants: creating the pipeline compiles little).
 
 ``--trees A B ...``: the same batch (``--views`` per technique, default 1: three jobs)
 as whole cold processes from each tree in turn (``--runs`` rounds, the trees' order
-rotating each round), wall clock; the median per tree and the median of the per-round
-ratios to the first tree.
+rotating each round), wall clock and CPU time (user + system, all its threads: less
+swayed by other jobs on the cores); the median per tree and the median of the
+per-round ratios to the first tree.
 
     PYTHONPATH=. .venv/bin/python bench/batch_startup.py --breakdown --model ../shared/data/models/bunny.t
     PYTHONPATH=. .venv/bin/python bench/batch_startup.py --trees /tmp/before . --runs 8 --model ../shared/data/models/bunny.t
@@ -149,22 +150,34 @@ def _env(tree: Path) -> dict:
 
 
 def trees(paths, runs: int, size: int, model: str | None, views: int = 1, log=print) -> dict:
+    import resource
     secs = {str(p): [] for p in paths}
+    cpu = {str(p): [] for p in paths}     # the process's user + system time, all threads
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(runs):
             order = list(paths)[k % len(paths):] + list(paths)[:k % len(paths)]
             for p in order:
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t0 = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "wgpu_tex", *batch_argv(tmp, size, model, views)],
                                env=_env(Path(p).resolve()), cwd=tmp, check=True,
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
                 secs[str(p)].append(time.perf_counter() - t0)
-            log(f"round {k}: " + ", ".join(f"{p} {v[-1]:.2f} s" for p, v in secs.items()))
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu[str(p)].append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+            log(f"round {k}: " + ", ".join(f"{p} {v[-1]:.2f} s ({cpu[p][-1]:.2f} s CPU)"
+                                           for p, v in secs.items()))
     first = str(paths[0])
+
+    def ratios(d):
+        return {p: round(statistics.median(a / b for a, b in zip(v, d[first])), 3)
+                for p, v in d.items()}
     return {"median_s": {p: round(statistics.median(v), 3) for p, v in secs.items()},
-            "ratio_to_first": {p: round(statistics.median(a / b for a, b in zip(v, secs[first])), 3)
-                               for p, v in secs.items()},
-            "runs_s": {p: [round(x, 3) for x in v] for p, v in secs.items()}}
+            "ratio_to_first": ratios(secs),
+            "median_cpu_s": {p: round(statistics.median(v), 3) for p, v in cpu.items()},
+            "cpu_ratio_to_first": ratios(cpu),
+            "runs_s": {p: [round(x, 3) for x in v] for p, v in secs.items()},
+            "runs_cpu_s": {p: [round(x, 3) for x in v] for p, v in cpu.items()}}
 
 
 def main(argv=None) -> int:
