@@ -52,23 +52,30 @@ def _image_log(request):
     import hashlib
     import json
     from wgpu_tex.gpu.renderer import Renderer
-    original = Renderer.render_outputs      # render() and the CLI come through here
+    original = Renderer.render_outputs_submit   # render(), render_outputs(), the CLI, batch
     count = [0]
 
     @functools.wraps(original)
     def logged(self, *args, **kwargs):
-        got = original(self, *args, **kwargs)
-        img = got.get("color")
-        if img is not None:
-            digest = hashlib.sha256(img.tobytes()).hexdigest()
-            with open(_IMAGE_LOG, "a") as f:
-                f.write(json.dumps([request.node.nodeid, count[0], list(img.shape),
-                                    str(img.dtype), digest]) + "\n")
-            count[0] += 1
-        return got
+        pending = original(self, *args, **kwargs)
+        if "color" not in kwargs.get("outputs", args[1] if len(args) > 1 else ("color",)):
+            return pending
+        index, pick = count[0], pending._pick     # colour frames, numbered in submit order
+        count[0] += 1
 
-    Renderer.render_outputs = logged
+        def log_then_pick(got):
+            img = got.get(Renderer.HOST_IMAGES["color"])
+            if img is not None:
+                digest = hashlib.sha256(img.tobytes()).hexdigest()
+                with open(_IMAGE_LOG, "a") as f:
+                    f.write(json.dumps([request.node.nodeid, index, list(img.shape),
+                                        str(img.dtype), digest]) + "\n")
+            return pick(got)
+        pending._pick = log_then_pick
+        return pending
+
+    Renderer.render_outputs_submit = logged
     try:
         yield
     finally:
-        Renderer.render_outputs = original
+        Renderer.render_outputs_submit = original
