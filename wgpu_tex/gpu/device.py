@@ -75,8 +75,6 @@ def _limit_backends() -> str:
     instance is made once, so this must run before anything else asks for adapters."""
     global _instance_backends
     if _instance_backends is None:
-        from wgpu_tex.gpu import warmup
-        warmup.cache_parses()   # before wgpu-py's backend parses its C header
         want = "all" if os.environ.get(BACKENDS_ENV, "").strip().lower() == "all" else "primary"
         if want == "primary":
             try:
@@ -90,9 +88,10 @@ def _limit_backends() -> str:
 
 def list_adapters() -> list:
     _quiet_mesa()
-    backends = _limit_backends()
     from wgpu_tex.gpu import warmup
-    warmup.preparse()   # wgpu-py's C struct types in one parse instead of ~60
+    warmup.cache_parses()   # before wgpu-py's backend parses its C header
+    warmup.preparse()   # wgpu-py's C types in one parse instead of ~70 (the instance's too)
+    backends = _limit_backends()
     import wgpu
     try:
         adapters = list(wgpu.gpu.enumerate_adapters_sync())
