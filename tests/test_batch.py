@@ -142,6 +142,23 @@ def test_shorthand_views_equal_rotated_renders(inputs, monkeypatch):
     assert not np.array_equal(views[0], views[1]) and not np.array_equal(views[1], views[2])
 
 
+def test_a_rerun_removes_what_a_killed_writer_left(tmp_path):
+    """A process killed inside io.atomic leaves a hidden temporary or folder probe next
+    to its output; the next batch writing to that folder removes them, and nothing else."""
+    out = tmp_path / "out"
+    out.mkdir()
+    left = [out / ".torus_0.k2j4x9.tmp.png", out / ".torus_1.q8w1e0.probe"]
+    keep = [out / ".hidden_notes.txt", out / "notes.probe.txt"]
+    for f in left + keep:
+        f.write_bytes(b"partial")
+    res = run_batch(tmp_path, "torus", "--views", "2", "-o", "out/{technique}_{view}.png",
+                    "--set", f"size={SIZE}")
+    assert res.returncode == 0, res.stderr
+    assert not any(f.exists() for f in left) and all(f.exists() for f in keep)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "notes.probe.txt", "torus_0.png", "torus_1.png"]
+
+
 @pytest.mark.slow
 def test_killed_run_leaves_whole_files_and_rerun_finishes(tmp_path):
     args = ["carve", "mirror", "--views", "40", "-o", "out/{technique}_{view:02d}.png",

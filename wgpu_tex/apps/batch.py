@@ -43,6 +43,7 @@ from pathlib import Path
 
 from wgpu_tex.apps import outputs
 from wgpu_tex.io import save_image
+from wgpu_tex.io.atomic import TEMP_GLOBS
 from wgpu_tex.errors import BadInputError
 
 EXECUTORS = ("local", "dask")
@@ -585,8 +586,9 @@ def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
         else:
             todo.append(job)
     for folder in {Path(k).parent for k in owners}:   # left by a run that was killed
-        for stale in folder.glob(".*.tmp.*"):      # io.atomic's temporaries
-            stale.unlink(missing_ok=True)
+        for pattern in TEMP_GLOBS:                 # io.atomic's temporaries and probes
+            for stale in folder.glob(pattern):
+                stale.unlink(missing_ok=True)
     return todo, known
 
 

@@ -39,6 +39,11 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
+# The names of the files this module creates next to an output (a temporary being written,
+# a probe of the folder): what a process killed mid-write can leave behind.
+TEMP_GLOBS = (".*.tmp.*", ".*.probe")
+
+
 @contextlib.contextmanager
 def atomic_path(path, mkdir: bool = True):
     """Yield a temporary path next to ``path`` (same suffix, so format-guessing writers
