@@ -148,7 +148,8 @@ fn reflection(normal: vec3f, world_pos: vec3f, share: f32) -> vec3f {
 // pixel, each from the normal and point extrapolated there along their screen
 // derivatives, each filtered over its 1/k^2 of the footprint, averaged: shading at k^2
 // samples where a curved mirror turns the reflection within a pixel (what MSAA does not
-// do), without rasterising k^2 times the pixels as supersampling does.
+// do) without rasterising k^2 times the pixels (on llvmpipe no faster than supersampling:
+// bench/TIME_VS_ERROR.md).
 override SUBPIXELS: u32 = 1u;
 
 @fragment

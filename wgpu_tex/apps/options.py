@@ -236,8 +236,8 @@ def add_technique_options(p: argparse.ArgumentParser):
                         "or 'reflect' (reflected eye ray, exact under perspective; default)")
     g.add_argument("--subpixels", type=int, choices=(1, 2, 3), default=None, metavar="K",
                    help="mirror: reflection lookups at K x K points of each pixel, for curved "
-                        "meshes whose reflection turns within a pixel (1, 2 or 3; default 1; "
-                        "2 halves the knot's error at about twice the GPU time)")
+                        "meshes whose reflection turns within a pixel (1, 2 or 3; default 1; on "
+                        "lavapipe 2x2 supersampling is about as fast)")
     g.add_argument("--taps", type=int, choices=range(0, 5), default=None, metavar="N",
                    help="carve, torus: N trilinear taps along the pixel footprint's major axis "
                         "(0: one hardware tap; default 0 for carve, 2 for the torus)")

@@ -26,8 +26,8 @@ interpolated one) or "sphere_hit" (the sphere's normal where the eye ray meets i
 1.2-1.5x the frame time); the outline stays the triangles'. ``subpixels`` k (1 default;
 2, 3): the reflection looked up at k x k points of each pixel (the normal and point
 extrapolated along their screen derivatives), each over its share of the footprint, and
-averaged: for curved meshes, whose reflection turns within a pixel, at a fraction of
-supersampling's cost (bench/TIME_VS_ERROR.md).
+averaged: for curved meshes, whose reflection turns within a pixel (on lavapipe 2x2
+supersampling measured about as fast and more accurate: bench/TIME_VS_ERROR.md).
 """
 from __future__ import annotations
 
