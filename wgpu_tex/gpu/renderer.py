@@ -1,17 +1,19 @@
 """The renderer: the GPU state that outlives a frame, and the entry points of a frame.
 
 ``render(scene)`` (offscreen, image returned) and ``render_to(scene, view, format)`` (a
-window's texture) take the same path; ``render_submit(scene)`` (and
+window's texture) take the same path: the view step (``wgpu_tex.scene.view``), the
+frame's passes (``wgpu_tex.graph.frame``), the compiled plan (cached by the passes), and
+``wgpu_tex.gpu.executor`` running it. ``render_submit(scene)`` (and
 ``render_outputs_submit``) stops after the submit and returns a :class:`PendingFrame`
 whose ``result()`` reads the pixels back later, so the next frame can be encoded and
-submitted while this one draws (each frame in flight has its own readback buffer): the view step (``wgpu_tex.scene.view``), the
-frame's passes (``wgpu_tex.graph.frame``), the compiled plan (cached by the passes), and
-``wgpu_tex.gpu.executor`` running it. This class owns what the passes reuse across
-frames, keyed by what defines each thing: shader modules, pipelines, samplers, bind
-group layouts, uploaded textures (by texture version), uploaded mesh geometry (weakly
+submitted while this one draws (each frame in flight has its own readback buffer).
+
+This class owns what the passes reuse across frames, keyed by what defines each thing:
+shader modules, pipelines, samplers, bind group layouts, uploaded textures (by texture
+version; generated ones shared by their generator's key), uploaded mesh geometry (weakly
 keyed by the Mesh: objects sharing a mesh share its buffers), per-object uniform buffers
-and generated geometry (weakly keyed by their object), the attachments and readback buffer
-(``targets``), and the GPU timer. ``counters`` records the work done so tests and
+and generated geometry (weakly keyed by their object), the attachments and readback
+buffers (``targets``), and the GPU timer. ``counters`` records the work done so tests and
 benchmarks can read it.
 
 Benchmark hooks: ``Renderer(timestamps=True)`` times the render pass (and a compute pass)
