@@ -31,15 +31,9 @@ fn solid_at(tc: vec3f) -> vec3f {
     let dims = vec3f(textureDimensions(volume, 0));
     let tx = gx * dims;
     let ty = gy * dims;
-    let lx = dot(tx, tx);
-    let ly = dot(ty, ty);
-    let major = select(gy, gx, lx >= ly);
-    let lmaj2 = max(max(lx, ly), 1e-20);
-    let c = cross(tx, ty);
-    let minor2 = dot(c, c) / lmaj2;
+    let major = select(gy, gx, dot(tx, tx) >= dot(ty, ty));
     let n = f32(TAPS);
-    let width2 = max(minor2, lmaj2 / (n * n));
-    let lod = 0.5 * log2(max(width2, 1e-20)) + LOD_BIAS;
+    let lod = footprint_lod(tx, ty, n) + LOD_BIAS;
     var acc = vec3f(0.0);
     for (var i = 0u; i < TAPS; i++) {
         let off = (f32(i) + 0.5) / n - 0.5;

@@ -87,3 +87,15 @@ fn phong(base: vec3f, normal: vec3f, pos: vec3f) -> vec3f {
     let specular = select(0.0, specular_power(max(rdv, 0.0)), ndl > 0.0);
     return base * (frame.ambient.rgb + frame.diffuse.rgb * max(ndl, 0.0)) + frame.specular.rgb * specular;
 }
+
+// The mip level for n taps spread along the major axis of a pixel's footprint whose two
+// axes, in texels, are tx and ty (a 2D texture's with z = 0): log2 of the footprint's
+// width max(minor, major / n), the minor axis being the parallelogram's area over the
+// major one. The software anisotropic filters of carve and the torus take their level
+// here (plus their LOD_BIAS) and their tap direction from the longer axis.
+fn footprint_lod(tx: vec3f, ty: vec3f, n: f32) -> f32 {
+    let lmaj2 = max(max(dot(tx, tx), dot(ty, ty)), 1e-20);
+    let c = cross(tx, ty);
+    let width2 = max(dot(c, c) / lmaj2, lmaj2 / (n * n));
+    return 0.5 * log2(max(width2, 1e-20));
+}
