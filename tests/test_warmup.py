@@ -1,5 +1,6 @@
 """The start-up pre-parse of wgpu-py's C types gives exactly the types cffi's own lazy
-parse gives (each compared by its C name, kind and pointed-to size), and it really runs."""
+parse gives (each compared by its C name, kind and pointed-to size), and it really runs;
+the on-disk parse caches give the same types and declarations as no cache."""
 import json
 import os
 import subprocess
@@ -49,13 +50,18 @@ import json, sys
 from wgpu_tex.gpu import warmup
 cached = warmup.cache_parses()
 from wgpu.backends.wgpu_native._ffi import ffi
-warmup.preparse()
+added = warmup.preparse()
 def described(t):
     ct = ffi._typeof(t, consider_function_as_funcptr=True)
     item = getattr(ct, "item", None)
     size = ffi.sizeof(item) if item is not None and item.kind in ("struct", "primitive") else None
     return [ffi.getctype(ct), ct.kind, size]
-print(json.dumps({"hits": cached.hits if cached else None, "misses": cached.misses if cached else None,
+decl = cached.declarations if cached else None
+declared = {name: [tp._get_c_name() if hasattr(tp, "_get_c_name") else repr(tp), quals]
+            for name, (tp, quals) in ffi._parser._declarations.items()}
+print(json.dumps({"added": added, "hits": cached.hits if cached else None, "misses": cached.misses if cached else None,
+                  "declared": [decl.hits, decl.misses] if decl else None,
+                  "declarations": declared, "constants": ffi._parser._int_constants,
                   "types": {t: described(t) for t in warmup.FFI_TYPES}}))
 """
 
@@ -70,15 +76,29 @@ def _probe(cache_home, **env_extra):
 
 
 def test_parse_cache_is_filled_then_reused_and_gives_the_same_types(tmp_path):
+    from wgpu_tex.gpu.warmup import FFI_TYPES
+    folder = tmp_path / "wgpu_tex" / "cparse"
     first = _probe(tmp_path)
-    files = sorted((tmp_path / "wgpu_tex" / "cparse").glob("*.pickle"))
-    assert first["misses"] >= 2 and first["hits"] == 0       # the header and the preparse
-    assert len(files) == first["misses"]
+    trees, declared = sorted(folder.glob("*.pickle")), sorted(folder.glob("*.declarations"))
+    # the preparse's tree and its types (and the types parsed before it); the header's
+    # declarations instead of its tree
+    assert first["misses"] >= 2 and first["hits"] == 0 and first["declared"] == [0, 1]
+    assert len(trees) + 1 == first["misses"] and len(declared) == len(list(folder.glob("*.types"))) == 1
+    assert max(p.stat().st_size for p in trees) < 200_000     # no header's tree (~600 kB)
     second = _probe(tmp_path)
-    assert second["hits"] == first["misses"] and second["misses"] == 0
+    assert second["declared"] == [1, 0]
+    assert second["hits"] >= 1 and second["misses"] == 0
+    declared[0].write_bytes(b"\x80\x05 damaged")      # declared again, and rewritten
+    third = _probe(tmp_path)
+    assert third["declared"] == [0, 1] and third["misses"] == 0
+    assert _probe(tmp_path)["declared"] == [1, 0]
     plain = _probe(tmp_path, WGPU_TEX_NO_WARMUP="1")          # no cache, no preparse
-    assert plain["hits"] is None
-    assert first["types"] == second["types"] == plain["types"]
+    assert plain["hits"] is None and plain["declared"] is None
+    assert len(plain["declarations"]) > 500 and len(plain["constants"]) > 100
+    # the pre-parse really ran, from the cache too (not left to cffi's lazy parse)
+    assert min(first["added"], second["added"], third["added"]) >= len(FFI_TYPES) - 5
+    for key in ("types", "declarations", "constants"):
+        assert first[key] == second[key] == third[key] == plain[key], key
 
 
 def test_parse_cache_parses_again_what_it_cannot_read(tmp_path):

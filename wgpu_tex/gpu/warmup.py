@@ -14,17 +14,20 @@ the same types, only slower. ``WGPU_TEX_NO_WARMUP=1`` turns it off (for timing).
 below was recorded from one frame of every technique and output, in first-use order
 (``scripts/record_ffi_types.py`` records it again).
 
-What is left of the parsing (wgpu-py's ``ffi.cdef`` of the whole header, ~110 ms on a quiet
-machine, and the few types parsed before :func:`preparse` can run) :func:`cache_parses`
-keeps on disk: pycparser's syntax trees, pickled under the cache folder keyed by the exact
-text parsed and the cffi, pycparser and Python versions, loaded in a few ms instead of
-parsed again. The folder is the user's own (``$XDG_CACHE_HOME/wgpu_tex/cparse``), so what
-is unpickled there is what this package wrote; an unreadable file is parsed again and
-rewritten.
+What is left of the parsing :func:`cache_parses` keeps on disk, under the cache folder
+(``$XDG_CACHE_HOME/wgpu_tex/cparse``), keyed by the exact text and the cffi, pycparser and
+Python versions: wgpu-py's ``ffi.cdef`` of the whole header as cffi's own declarations
+(the parser's dicts of model types, ~2 ms to read, where parsing the header costs ~110 ms
+and walking its syntax tree ~40 ms more), the pre-parse's model types (the structs it
+names found again among those declarations, cffi comparing them by identity), and
+pycparser's syntax trees of the few type strings parsed before :func:`preparse` runs.
+The folder is the user's own, so what is unpickled there is what this package wrote; an
+unreadable file is parsed again and rewritten.
 """
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import pickle
 import sys
@@ -135,71 +138,170 @@ def preparse(types=FFI_TYPES) -> int:
             todo = [t for t in types if t not in ffi._parsed_types]
             if not todo:
                 return 0
-            ast = parser._parse("void __dummy(\n%s\n);" % ",\n".join(todo))[0]
-            params = ast.ext[-1].type.args.params
-            if len(params) != len(todo):
+            models = _model_types(ffi, todo)
+            if models is None:
                 return 0
-            parsed = {}
-            for name, param in zip(todo, params):
-                tp = parser._get_type_and_quals(param.type)[0]
-                raw = tp.is_raw_function
-                if raw:
-                    tp = tp.as_function_pointer()
-                parsed[name] = (ffi._get_cached_btype(tp), raw)
+            parsed = {name: (ffi._get_cached_btype(tp), raw) for name, (tp, raw) in zip(todo, models)}
             ffi._parsed_types.update(parsed)
         return len(parsed)
     except Exception:    # a type this wgpu-py lacks, or other cffi internals: parse lazily
         return 0
 
 
+def _model_types(ffi, todo) -> list | None:
+    """cffi's model type and raw-function flag of each C type string in ``todo``, from one
+    pycparser run, or from the parse cache's file for these strings and this header."""
+    from cffi import cparser
+    cache = cparser._parser_cache if isinstance(cparser._parser_cache, CachedParser) else None
+    parser = ffi._parser
+    path = cache.path_for(*ffi._cdefsources, *todo, suffix="types") if cache else None
+    models = cache.load(path, lambda blob: _unpickle_models(blob, parser)) if cache else None
+    if isinstance(models, list) and len(models) == len(todo):
+        return models
+    params = parser._parse("void __dummy(\n%s\n);" % ",\n".join(todo))[0].ext[-1].type.args.params
+    if len(params) != len(todo):
+        return None
+    models = []
+    for param in params:
+        tp = parser._get_type_and_quals(param.type)[0]
+        raw = tp.is_raw_function
+        models.append((tp.as_function_pointer() if raw else tp, raw))
+    if cache:
+        cache.store_later(path, models, lambda value: _pickle_models(value, parser))
+    return models
+
+
+# cffi compares structs, unions and enums by identity: a pickle of model types names those
+# the header declared, and unpickling finds the parser's own objects by these names
+def _pickle_models(value, parser) -> bytes:
+    from cffi import model
+    named = {id(tp): name for name, (tp, _) in parser._declarations.items()
+             if isinstance(tp, model.BaseTypeByIdentity)}
+    out = io.BytesIO()
+    pickler = pickle.Pickler(out, protocol=pickle.HIGHEST_PROTOCOL)
+    pickler.persistent_id = lambda obj: named.get(id(obj))
+    pickler.dump(value)
+    return out.getvalue()
+
+
+def _unpickle_models(blob: bytes, parser):
+    unpickler = pickle.Unpickler(io.BytesIO(blob))
+    unpickler.persistent_load = lambda name: parser._declarations[name][0]
+    return unpickler.load()
+
+
 CACHE_FOLDER = "cparse"
 
 
-class CachedParser:
-    """pycparser's ``CParser`` with its syntax trees kept on disk by the text parsed."""
+class _DiskCache:
+    """Pickles kept under ``folder``, named by a hash of the versions and what was
+    parsed; misses written atomically on a writer thread."""
 
-    def __init__(self, parser, folder: Path, versions: str):
-        self.parser, self.folder, self.versions = parser, folder, versions
+    def __init__(self, folder: Path, versions: str):
+        self.folder, self.versions = folder, versions
         self.hits = self.misses = 0
         self._writers: list = []
 
-    def path_for(self, text: str) -> Path:
-        key = hashlib.sha256((self.versions + "\n" + text).encode()).hexdigest()[:32]
-        return self.folder / f"{key}.pickle"
+    def path_for(self, *parts, suffix: str = "pickle") -> Path:
+        key = hashlib.sha256("\n".join([self.versions, *map(str, parts)]).encode())
+        return self.folder / f"{key.hexdigest()[:32]}.{suffix}"
 
-    def parse(self, text: str, filename: str = "", debug: bool = False):
-        path = self.path_for(text)
+    def load(self, path: Path, loads=pickle.loads):
+        """The pickle at ``path``, or None when it is absent, unreadable or from elsewhere."""
         try:
-            ast = pickle.loads(path.read_bytes())
-            self.hits += 1
-            return ast
-        except Exception:   # absent, unreadable or from elsewhere: parse it again
-            pass
-        ast = self.parser.parse(text, filename, debug)
+            found = loads(path.read_bytes())
+        except Exception:
+            return None
+        self.hits += 1
+        return found
+
+    def store_later(self, path: Path, value, dumps=None) -> None:
+        """Count a miss and write ``value`` beside the device's start-up, pickled by the
+        writer or, given ``dumps``, now (a value that changes after); not a daemon thread,
+        so the interpreter finishes the (atomic) write before it exits."""
         self.misses += 1
-        # pickled and written beside the device's start-up (the header's tree takes ~0.1 s);
-        # not a daemon, so the interpreter finishes the (atomic) write before it exits
-        writer = threading.Thread(target=_store, args=(path, ast), name="wgpu_tex-cparse")
+        value = value if dumps is None else dumps(value)
+        writer = threading.Thread(target=_store, args=(path, value), name="wgpu_tex-cparse")
         writer.start()
         self._writers.append(writer)
-        return ast
 
     def flush(self) -> None:
-        """Wait for the trees still being written."""
+        """Wait for the files still being written."""
         while self._writers:
             self._writers.pop().join()
 
 
-def _store(path: Path, ast) -> None:
+def _store(path: Path, value) -> None:
     try:
-        write_bytes(path, pickle.dumps(ast, protocol=pickle.HIGHEST_PROTOCOL))
+        write_bytes(path, value if isinstance(value, bytes) else
+                    pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
     except Exception:   # a read-only or full disk: the cache is an optimisation only
         pass
 
 
+class CachedParser(_DiskCache):
+    """pycparser's ``CParser`` with its syntax trees kept on disk by the text parsed."""
+
+    def __init__(self, parser, folder: Path, versions: str):
+        super().__init__(folder, versions)
+        self.parser = parser
+        self.declarations: CachedDeclarations | None = None   # set by cache_parses
+        self.keep = True     # False: parse without the cache (a header being declared)
+
+    def parse(self, text: str, filename: str = "", debug: bool = False):
+        if not self.keep:
+            return self.parser.parse(text, filename, debug)
+        path = self.path_for(text)
+        ast = self.load(path)
+        if ast is None:
+            ast = self.parser.parse(text, filename, debug)
+            self.store_later(path, ast)
+        return ast
+
+
+# what cffi's Parser._internal_parse changes on the parser (cffi 1.15-1.17)
+PARSER_STATE = ("_declarations", "_included_declarations", "_anonymous_counter",
+                "_int_constants", "_recomplete", "_uses_new_feature")
+WHOLE_HEADER = 8192    # characters: a cdef this long is a header, not a type string
+
+
+class CachedDeclarations(_DiskCache):
+    """cffi's declarations of a whole header, kept on disk by the text declared.
+
+    Walking the header's syntax tree into cffi's type model (``Parser._internal_parse``)
+    costs as much again as unpickling the tree; its result, the parser's few dicts of
+    model types, unpickles in ~2 ms. Only a cdef into a parser that has declared nothing
+    yet is kept, so the result depends on the text, its options and the versions alone."""
+
+    def __init__(self, internal_parse, trees: CachedParser):
+        super().__init__(trees.folder, trees.versions)
+        self.internal_parse, self.trees = internal_parse, trees
+
+    def __call__(self, parser, csource: str) -> None:
+        fresh = not (parser._declarations or parser._int_constants or parser._included_declarations)
+        if len(csource) < WHOLE_HEADER or not fresh:
+            self.internal_parse(parser, csource)
+            return
+        path = self.path_for(sorted(parser._options.items()), csource, suffix="declarations")
+        state = self.load(path)
+        if isinstance(state, dict) and sorted(state) == sorted(PARSER_STATE):
+            for name in PARSER_STATE:
+                setattr(parser, name, state[name])
+            return
+        # the header's tree is not kept: its declarations are (once read, a few ms)
+        self.trees.keep = False
+        try:
+            self.internal_parse(parser, csource)
+        finally:
+            self.trees.keep = True
+        self.store_later(path, {name: getattr(parser, name) for name in PARSER_STATE},
+                         lambda state: pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
 def cache_parses(folder: Path | None = None) -> CachedParser | None:
     """Route cffi's pycparser runs through a :class:`CachedParser` in ``folder`` (default
-    the cache folder's ``cparse``); must run before wgpu-py's backend is imported to cover
+    the cache folder's ``cparse``) and its header declarations through a
+    :class:`CachedDeclarations`; must run before wgpu-py's backend is imported to cover
     its ``cdef``. Returns the parser (None when disabled, without a cache folder, or with a
     cffi whose parser hook differs)."""
     if os.environ.get(NO_WARMUP_ENV):
@@ -221,6 +323,12 @@ def cache_parses(folder: Path | None = None) -> CachedParser | None:
         versions = f"cffi {cffi.__version__} pycparser {pycparser.__version__} {sys.version}"
         cached = CachedParser(cparser._get_parser(), Path(folder), versions)
         cparser._parser_cache = cached
+        internal = cparser.Parser._internal_parse
+        if all(hasattr(cparser.Parser(), name) for name in PARSER_STATE):
+            declarations = CachedDeclarations(internal, cached)
+            # a plain function on the class, so that parser._internal_parse(text) binds it
+            cparser.Parser._internal_parse = lambda parser, text: declarations(parser, text)
+            cached.declarations = declarations
         return cached
     except Exception:
         return None
