@@ -672,6 +672,8 @@ def add_arguments(p):
     p.add_argument("--peer", dest="peer_names", action="append", choices=("moderngl", "pyrender", "pyvista", "open3d"),
                    help="with --peers: only these peers (repeatable; default all)")
     p.add_argument("--no-cold-start", action="store_true", help="with --peers: leave the one-shot runs out")
+    p.add_argument("--cold-runs", type=_count, default=None, metavar="N",
+                   help="with --peers: one-shot runs per contender, cold and warm each (default 2)")
     p.add_argument("--json", help="write the results here")
     p.add_argument("--plot", help="write the frame-time curves here (PNG)")
     p.add_argument("--markdown", help="write the table here (Markdown)")

@@ -529,6 +529,8 @@ def cmd_peers(args, json_path=None, sheet_path=None, md_path=None):
     if getattr(args, "quick", False):
         kw.setdefault("rounds", 3)
         kw.update(warmup=1, cold_runs=1)
+    if getattr(args, "cold_runs", None):
+        kw["cold_runs"] = int(args.cold_runs)
     if getattr(args, "no_cold_start", False):
         kw["cold_start"] = False
     st = Settings(**kw)
