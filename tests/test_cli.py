@@ -131,3 +131,42 @@ def test_filter_knobs_warn_where_they_do_nothing(tmp_path, capsys, renderer):
     assert "--taps has no effect with mirror (only carve, torus)" in capsys.readouterr().err
     assert cli.main(["render", "mirror", "--subpixels", "5", "-o", str(tmp_path / "c.png")]) == 2
     assert "--subpixels: invalid choice: 5 (choose from 1, 2, 3)" in capsys.readouterr().err
+
+
+QUICK_EXIT = r"""
+import atexit, sys, threading, time
+from pathlib import Path
+from wgpu_tex.apps.cli import quick_exit
+out = Path(sys.argv[1])
+atexit.register(lambda: (out / "atexit").write_text("ran"))
+def late():
+    time.sleep(0.3)
+    (out / "thread").write_text("joined")
+threading.Thread(target=late).start()
+sys.stdout.write("buffered, no newline")
+quick_exit(int(sys.argv[2]))
+(out / "after").write_text("not reached")
+"""
+
+
+@pytest.mark.parametrize("code", [0, 3])
+def test_quick_exit_finishes_what_a_normal_exit_would(tmp_path, code):
+    """The command's fast exit still joins running threads, runs atexit handlers and
+    flushes stdout, and keeps the status; nothing after it runs."""
+    res = subprocess.run([sys.executable, "-c", QUICK_EXIT, str(tmp_path), str(code)],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == code, res.stderr
+    assert res.stdout == "buffered, no newline"
+    assert (tmp_path / "thread").read_text() == "joined"
+    assert (tmp_path / "atexit").read_text() == "ran"
+    assert not (tmp_path / "after").exists()
+
+
+def test_the_command_exits_with_mains_status(tmp_path):
+    """``python -m wgpu_tex`` (the quick exit): the usage error's status 2, --help's 0."""
+    bad = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", "nosuch"],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "invalid choice" in bad.stderr
+    ok = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", "--help"],
+                        capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and "usage:" in ok.stdout

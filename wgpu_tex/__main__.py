@@ -1,3 +1,3 @@
-from wgpu_tex.apps.cli import main
+from wgpu_tex.apps.cli import run
 
-raise SystemExit(main())
+run()

@@ -4,8 +4,10 @@ status 3; never a traceback."""
 from __future__ import annotations
 
 import argparse
+import atexit
 import os
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -269,3 +271,34 @@ def main(argv=None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return 141
     return 0
+
+
+def run() -> None:
+    """The ``wgpu-tex`` command (and ``python -m wgpu_tex``): :func:`main`, then
+    :func:`quick_exit` with its status."""
+    try:
+        code = main()
+    except SystemExit as exc:    # --help, --version: argparse's own exit
+        code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    quick_exit(code)
+
+
+def quick_exit(code: int) -> None:
+    """End the process without the interpreter's teardown (releasing every wgpu object,
+    freeing every module: ~45 ms of a one-shot render on llvmpipe, bench/README.md "Cold
+    start"), once everything a normal exit does that matters is done, in its order: the
+    threads still running joined (the parse caches' writers; every file is written by
+    rename, so a file is whole or absent either way), the ``atexit`` handlers run
+    (logging's flush among them), stdout and stderr flushed (a failure there exits 120,
+    as Python's own exit does)."""
+    for thread in threading.enumerate():
+        if thread is not threading.main_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:
+            code = code or 120
+    os._exit(code)
+
