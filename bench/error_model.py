@@ -21,6 +21,12 @@ own truth. Writes ``bench/error_model_validation.json`` and prints a markdown ta
 
     PYTHONPATH=. .venv/bin/python bench/error_model.py            # fit (the torus alone: ~12 min at load 4)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~1 min)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --simulate # margin rules, no rendering (~5 s)
+
+Simulate (``--simulate``): each torus fitting view left out in turn, the per-view fits
+made again from the others under several margin rules (``MARGIN_RULES``), and the choice
+for the left-out view checked against its stored errors: the trade between choices within
+E and next cheaper points that miss it, with no rendering.
 """
 from __future__ import annotations
 
@@ -152,6 +158,72 @@ def feature_fit(features, errs_by_size) -> list[list[float]]:
     return [[round(float(a), 4), round(float(b), 4), margin] for a, b in lines]
 
 
+def _loo_over(x, e) -> list[float]:
+    """Each view's error minus the line fitted without it (leave-one-out)."""
+    return [float(e[i] - x[i] @ np.linalg.lstsq(np.delete(x, i, 0), np.delete(e, i), rcond=None)[0])
+            for i in range(len(e))]
+
+
+def _margin_rule(quantile: float | None, per_size: bool):
+    """A per-view fit like :func:`feature_fit` whose margin is the ``quantile`` of the
+    leave-one-out excesses (None: the largest, >= 0), per size or over all sizes."""
+    def fit_rule(features, errs_by_size):
+        f = np.asarray(features, float)
+        x = np.stack([np.ones_like(f), f], 1)
+        lines = [np.linalg.lstsq(x, np.asarray(e, float), rcond=None)[0] for e in errs_by_size]
+        overs = [_loo_over(x, np.asarray(e, float)) for e in errs_by_size]
+        pick = (lambda v: max([0.0, *v])) if quantile is None else (
+            lambda v: max(0.0, float(np.quantile(v, quantile))))
+        margins = [pick(v) for v in overs] if per_size else [pick(sum(overs, []))] * len(lines)
+        return [[float(a), float(b), m] for (a, b), m in zip(lines, margins)]
+    return fit_rule
+
+
+# margin rules the simulation compares (the shipped one, feature_fit's, first)
+MARGIN_RULES = {"largest excess over all sizes (shipped)": _margin_rule(None, False),
+                "largest excess per size": _margin_rule(None, True),
+                "95 % quantile of the excesses per size": _margin_rule(0.95, True),
+                "90 % quantile per size": _margin_rule(0.90, True),
+                "80 % quantile per size": _margin_rule(0.80, True)}
+
+
+def simulate(table: dict, tech: str = "torus") -> list[dict]:
+    """The budget on each fitting view as an unseen one, without rendering: every margin
+    rule refitted on the other views, ``budget.choose`` at each measured size and budget,
+    and the stored errors of the left-out view at the chosen and the next cheaper setting
+    (its measured errors at every setting are in the table). Per rule: how many choices
+    held E, and how often the next cheaper point missed it."""
+    import copy
+    tab = table["tables"][tech]
+    feats = np.asarray(tab["feature"]["values"], float)
+    by_settings = {json.dumps(r["settings"], sort_keys=True): r for r in tab["rows"]}
+    out = []
+    for label, rule in MARGIN_RULES.items():
+        held = total = missed = nexts = 0
+        for i in range(len(feats)):
+            keep = np.arange(len(feats)) != i
+            t = copy.deepcopy(tab)
+            for r in t["rows"]:
+                r["rms_fit"] = rule(feats[keep], [np.asarray(v)[keep] for v in r["rms_views"]])
+            trial = {**table, "tables": {tech: t}}
+            for si, size in enumerate(tab["sizes"]):
+                for e in BUDGETS:
+                    try:
+                        ch = budget.choose(tech, size, e, trial, feature=float(feats[i]))
+                    except Exception:     # noqa: BLE001 (no setting predicted within E)
+                        continue
+                    total += 1
+                    held += by_settings[json.dumps(ch.settings, sort_keys=True)]["rms_views"][si][i] <= e
+                    if ch.next_cheaper:
+                        nexts += 1
+                        nxt = by_settings[json.dumps(ch.next_cheaper["settings"], sort_keys=True)]
+                        missed += nxt["rms_views"][si][i] > e
+        out.append({"rule": label, "choices": total, "within": held, "next_cheaper": nexts,
+                    "next_misses": missed})
+        print(f"{label}: within E {held}/{total}, next cheaper misses E {missed}/{nexts}", flush=True)
+    return out
+
+
 def fit(renderer, refs: References, techs, rounds: int, frames: int) -> dict:
     tables = {}
     timed_rows, timed_scenes = [], []
@@ -277,11 +349,19 @@ def main(argv=None) -> int:
     ap.add_argument("--refit", action="store_true",
                     help="recompute the time model and the per-view fits of the table at "
                          "--out from its measured times and errors (no rendering)")
+    ap.add_argument("--simulate", action="store_true",
+                    help="compare margin rules on the shipped torus table, each fitting view "
+                         "left out in turn (no rendering); writes bench/error_model_simulation.json")
     args = ap.parse_args(argv)
+    from wgpu_tex.io.atomic import write_text
+    if args.simulate:
+        rows = simulate(budget.load_table())
+        write_text(REPO / "bench" / "error_model_simulation.json",
+                   json.dumps({"table": str(budget.TABLE.name), "budgets": BUDGETS, "rules": rows}, indent=1))
+        return 0
     from wgpu_tex.bench.benchmark import meta as bench_meta
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.gpu.renderer import Renderer
-    from wgpu_tex.io.atomic import write_text
     if args.refit:
         data = json.loads(Path(args.out).read_text())
         for tab in data["tables"].values():

@@ -203,3 +203,26 @@ def test_cli_refuses_an_impossible_budget(tmp_path):
     assert "max error 0.01 cannot be met for torus at 64x64 px" in p.stderr
     assert f"best the error model predicts is {best:.2f} levels RMS" in p.stderr
     assert not (tmp_path / "t.png").exists()
+
+
+def test_simulation_studies_the_shipped_margin_rule():
+    """bench/error_model.py --simulate: its first rule is the fit the table ships (the
+    stored rms_fit of every torus row, recomputed from the stored per-view errors), and a
+    rule with a smaller margin is never more often within E (only tighter)."""
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1] / "bench"))
+    import error_model
+    tab = budget.load_table()["tables"]["torus"]
+    shipped = next(iter(error_model.MARGIN_RULES.values()))
+    for r in tab["rows"][:12]:
+        got = shipped(tab["feature"]["values"], r["rms_views"])
+        assert np.allclose(np.array(got), np.array(r["rms_fit"]), atol=2e-4), r["settings"]
+    small = {"meta": {}, "sizes": tab["sizes"], "tables": {"torus": {**tab, "rows": tab["rows"]}}}
+    rules = error_model.MARGIN_RULES
+    error_model.MARGIN_RULES = {k: rules[k] for k in list(rules)[::4]}   # shipped, 80 %
+    try:
+        res = error_model.simulate(small)
+    finally:
+        error_model.MARGIN_RULES = rules
+    shipped_res, loose = res
+    assert shipped_res["within"] / shipped_res["choices"] >= loose["within"] / loose["choices"]
+    assert loose["next_misses"] / loose["next_cheaper"] >= shipped_res["next_misses"] / shipped_res["next_cheaper"]
