@@ -49,8 +49,10 @@ CACHED_PROBE = """
 import json, sys
 from wgpu_tex.gpu import warmup
 cached = warmup.cache_parses()
+warmup.preparse()              # as the device does: this imports wgpu-py's backend
 from wgpu.backends.wgpu_native._ffi import ffi
-added = warmup.preparse()
+added = warmup.preparsed()     # in wgpu-py's import already, with the cache's hook
+early = {t: t in ffi._parsed_types for t in warmup.FFI_TYPES[:2]}
 def described(t):
     ct = ffi._typeof(t, consider_function_as_funcptr=True)
     item = getattr(ct, "item", None)
@@ -59,7 +61,7 @@ def described(t):
 decl = cached.declarations if cached else None
 declared = {name: [tp._get_c_name() if hasattr(tp, "_get_c_name") else repr(tp), quals]
             for name, (tp, quals) in ffi._parser._declarations.items()}
-print(json.dumps({"added": added, "hits": cached.hits if cached else None, "misses": cached.misses if cached else None,
+print(json.dumps({"added": added, "early": early, "hits": cached.hits if cached else None, "misses": cached.misses if cached else None,
                   "declared": [decl.hits, decl.misses] if decl else None,
                   "declarations": declared, "constants": ffi._parser._int_constants,
                   "types": {t: described(t) for t in warmup.FFI_TYPES}}))
@@ -80,11 +82,11 @@ def test_parse_cache_is_filled_then_reused_and_gives_the_same_types(tmp_path):
     folder = tmp_path / "wgpu_tex" / "cparse"
     first = _probe(tmp_path)
     trees, declared = sorted(folder.glob("*.pickle")), sorted(folder.glob("*.declarations"))
-    # the preparse's tree and its types (and the types parsed before it); the header's
-    # declarations instead of its tree
-    assert first["misses"] >= 2 and first["hits"] == 0 and first["declared"] == [0, 1]
+    # the pre-parse's types (and the trees of type strings parsed before it); the header's
+    # declarations; neither the header's tree (~600 kB) nor the pre-parse's (~100 kB)
+    assert first["misses"] >= 1 and first["hits"] == 0 and first["declared"] == [0, 1]
     assert len(trees) + 1 == first["misses"] and len(declared) == len(list(folder.glob("*.types"))) == 1
-    assert max(p.stat().st_size for p in trees) < 200_000     # no header's tree (~600 kB)
+    assert max([p.stat().st_size for p in trees], default=0) < 90_000
     second = _probe(tmp_path)
     assert second["declared"] == [1, 0]
     assert second["hits"] >= 1 and second["misses"] == 0
@@ -96,7 +98,10 @@ def test_parse_cache_is_filled_then_reused_and_gives_the_same_types(tmp_path):
     assert plain["hits"] is None and plain["declared"] is None
     assert len(plain["declarations"]) > 500 and len(plain["constants"]) > 100
     # the pre-parse really ran, from the cache too (not left to cffi's lazy parse)
-    assert min(first["added"], second["added"], third["added"]) >= len(FFI_TYPES) - 5
+    assert min(first["added"], second["added"], third["added"]) >= len(FFI_TYPES) - 3
+    # wgpu-py's import itself used the pre-parsed types: no string was parsed before
+    assert first["added"] == second["added"] == len(FFI_TYPES)
+    assert all(first["early"].values()) and all(second["early"].values())
     for key in ("types", "declarations", "constants"):
         assert first[key] == second[key] == third[key] == plain[key], key
 

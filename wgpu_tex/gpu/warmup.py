@@ -20,7 +20,10 @@ Python versions: wgpu-py's ``ffi.cdef`` of the whole header as cffi's own declar
 (the parser's dicts of model types, ~2 ms to read, where parsing the header costs ~110 ms
 and walking its syntax tree ~40 ms more), the pre-parse's model types (the structs it
 names found again among those declarations, cffi comparing them by identity), and
-pycparser's syntax trees of the few type strings parsed before :func:`preparse` runs.
+pycparser's syntax trees of any type string parsed outside it. With the cache on, the
+pre-parse runs inside wgpu-py's import, as soon as its ``ffi.dlopen`` has loaded the
+library (a hook on ``cffi.FFI.dlopen`` that acts only for the header declared here), so
+that the types the import itself uses come from it too.
 The folder is the user's own, so what is unpickled there is what this package wrote; an
 unreadable file is parsed again and rewritten.
 """
@@ -32,6 +35,7 @@ import os
 import pickle
 import sys
 import threading
+import weakref
 from pathlib import Path
 
 # imported here, not in the writer thread: an import there could meet the main thread's
@@ -41,6 +45,10 @@ from wgpu_tex.io.atomic import write_bytes
 NO_WARMUP_ENV = "WGPU_TEX_NO_WARMUP"
 
 FFI_TYPES = (
+    # used by wgpu-py's own import, right after it loads the library (cache_parses'
+    # hook pre-parses there)
+    "void(WGPULogLevel, WGPUStringView, void *)",
+    "WGPUStringView *",
     "WGPUInstanceExtras *",
     "WGPUInstanceDescriptor *",
     "WGPUAdapter[]",
@@ -49,7 +57,6 @@ FFI_TYPES = (
     "WGPUNativeLimits *",
     "WGPULimits *",
     "char []",
-    "WGPUStringView *",
     "WGPUQueueDescriptor *",
     "WGPUDeviceExtras *",
     "WGPUDeviceLostCallbackInfo *",
@@ -122,18 +129,25 @@ FFI_TYPES = (
 )
 
 _done = False
+_added = 0
 
 
-def preparse(types=FFI_TYPES) -> int:
-    """Parse ``types`` (C type strings) into cffi's cache in one pycparser run; returns
-    how many were added (0 when disabled, already done, or cffi surprised us)."""
-    global _done
+def preparse(types=FFI_TYPES, ffi=None) -> int:
+    """Parse ``types`` (C type strings) into cffi's cache of ``ffi`` (default wgpu-py's)
+    in one pycparser run; returns how many were added (0 when disabled, already done, or
+    cffi surprised us)."""
+    global _done, _added
     if _done or os.environ.get(NO_WARMUP_ENV):
+        return 0
+    try:
+        if ffi is None:    # its import may pre-parse already (cache_parses' hook)
+            from wgpu.backends.wgpu_native._ffi import ffi
+    except Exception:
+        return 0
+    if _done:
         return 0
     _done = True
     try:
-        from wgpu.backends.wgpu_native._ffi import ffi
-        parser = ffi._parser
         with ffi._lock:
             todo = [t for t in types if t not in ffi._parsed_types]
             if not todo:
@@ -143,9 +157,15 @@ def preparse(types=FFI_TYPES) -> int:
                 return 0
             parsed = {name: (ffi._get_cached_btype(tp), raw) for name, (tp, raw) in zip(todo, models)}
             ffi._parsed_types.update(parsed)
-        return len(parsed)
+        _added = len(parsed)
+        return _added
     except Exception:    # a type this wgpu-py lacks, or other cffi internals: parse lazily
         return 0
+
+
+def preparsed() -> int:
+    """How many types :func:`preparse` added in this process (wherever it ran)."""
+    return _added
 
 
 def _model_types(ffi, todo) -> list | None:
@@ -158,7 +178,13 @@ def _model_types(ffi, todo) -> list | None:
     models = cache.load(path, lambda blob: _unpickle_models(blob, parser)) if cache else None
     if isinstance(models, list) and len(models) == len(todo):
         return models
-    params = parser._parse("void __dummy(\n%s\n);" % ",\n".join(todo))[0].ext[-1].type.args.params
+    if cache:
+        cache.keep = False       # the tree is not kept: the types it gives are
+    try:
+        params = parser._parse("void __dummy(\n%s\n);" % ",\n".join(todo))[0].ext[-1].type.args.params
+    finally:
+        if cache:
+            cache.keep = True
     if len(params) != len(todo):
         return None
     models = []
@@ -276,12 +302,14 @@ class CachedDeclarations(_DiskCache):
     def __init__(self, internal_parse, trees: CachedParser):
         super().__init__(trees.folder, trees.versions)
         self.internal_parse, self.trees = internal_parse, trees
+        self.headers = weakref.WeakSet()   # the parsers that declared a header here
 
     def __call__(self, parser, csource: str) -> None:
         fresh = not (parser._declarations or parser._int_constants or parser._included_declarations)
         if len(csource) < WHOLE_HEADER or not fresh:
             self.internal_parse(parser, csource)
             return
+        self.headers.add(parser)
         path = self.path_for(sorted(parser._options.items()), csource, suffix="declarations")
         state = self.load(path)
         if isinstance(state, dict) and sorted(state) == sorted(PARSER_STATE):
@@ -296,6 +324,22 @@ class CachedDeclarations(_DiskCache):
             self.trees.keep = True
         self.store_later(path, {name: getattr(parser, name) for name in PARSER_STATE},
                          lambda state: pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def _preparse_on_dlopen(declarations: CachedDeclarations) -> None:
+    """Pre-parse as soon as a header declared through ``declarations`` has its library
+    loaded (wgpu-py's import: ``ffi.cdef`` then ``ffi.dlopen``), so that even the types
+    wgpu-py's import itself uses come from the one pre-parse. Another FFI's ``dlopen``
+    is left as it is."""
+    import cffi
+    dlopen = cffi.FFI.dlopen
+
+    def dlopen_then_preparse(ffi, *args, **kwargs):
+        lib = dlopen(ffi, *args, **kwargs)
+        if ffi._parser in declarations.headers:
+            preparse(ffi=ffi)
+        return lib
+    cffi.FFI.dlopen = dlopen_then_preparse
 
 
 def cache_parses(folder: Path | None = None) -> CachedParser | None:
@@ -329,6 +373,7 @@ def cache_parses(folder: Path | None = None) -> CachedParser | None:
             # a plain function on the class, so that parser._internal_parse(text) binds it
             cparser.Parser._internal_parse = lambda parser, text: declarations(parser, text)
             cached.declarations = declarations
+            _preparse_on_dlopen(declarations)
         return cached
     except Exception:
         return None
