@@ -9,6 +9,8 @@ toolchain and the API, not two algorithms; the torus port keeps the third varyin
 wgsl/torus.wgsl has since dropped, as the shaders were when the port was written), and
 :class:`ModernGLPeer`, which draws one frame into a framebuffer (4x multisampled and
 resolved when ``msaa`` is 4) and reads it back as uint8 (H, W, 4), row 0 at the top.
+Back faces are culled where the renderer culls them (``SceneInputs.cull_back_faces``,
+from the view step), so the two still draw the same triangles.
 
 The std140 layout of the GLSL uniform blocks equals the WGSL uniform layout of the same
 structs (mat4 and vec4 members only), so the renderer's bytes are uploaded as they are.
@@ -259,6 +261,7 @@ class SceneInputs:
     camera: object = None        # the view step's camera in the GPU's world (scene.camera)
     light: object = None         # the scene's Light
     clear: tuple = CLEAR
+    cull_back_faces: bool = False   # as the renderer draws it (ObjectView.cull_back_faces)
 
 
 def scene_inputs(scene) -> SceneInputs:
@@ -304,7 +307,8 @@ def scene_inputs(scene) -> SceneInputs:
         uniforms.object_bytes(obj, tech, unit_box, cam, scene.light,
                               (ov.rotation, ov.offset, ov.scale), box, plan),
         texp.tobytes(), arrays, [np.ascontiguousarray(x) for x in tex.mip_levels(tex.texels())],
-        tex.sampler_descriptor(), constants, cam, scene.light)
+        tex.sampler_descriptor(), constants, cam, scene.light,
+        cull_back_faces=ov.cull_back_faces)
 
 
 def _defines(constants: dict) -> str:
@@ -441,7 +445,10 @@ class ModernGLPeer:
         with ctx:
             self.fbo.use()
             ctx.enable(moderngl.DEPTH_TEST)
-            ctx.disable(moderngl.CULL_FACE)
+            if self.inputs.cull_back_faces:     # GL's defaults: back faces, CCW in front
+                ctx.enable(moderngl.CULL_FACE)
+            else:
+                ctx.disable(moderngl.CULL_FACE)
             self.fbo.clear(*self.inputs.clear, depth=1.0)
             for buf, binding in self.ubos:
                 buf.bind_to_uniform_block(binding)

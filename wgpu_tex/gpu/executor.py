@@ -284,7 +284,8 @@ def _draw(run, p, index):
         constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
     color = p.writes[0]
     pipeline = run.r.pipeline(tech, color.samples, constants, color.format,
-                              tech.entry_points_for(obj.params))
+                              tech.entry_points_for(obj.params),
+                              run.view.objects[p.subject].cull_back_faces)
     _draw_object(run, p, index, pipeline, run.textures[texture.name].bind_group,
                  tech.attributes, f"the {tech.name} technique needs")
     run.r.counters["draws"] += 1
@@ -328,7 +329,8 @@ def _draw_aux(run, p, index):
     tech = techniques.get(obj.technique)
     own = tech.aux_entry_points(obj.params) if tech.aux_entry_points else None
     pipeline = run.r.aux_pipeline(p.writes[0].format, tech if own else None, own,
-                                  tech.constants_for(obj.params) if own else {})
+                                  tech.constants_for(obj.params) if own else {},
+                                  run.view.objects[p.subject].cull_back_faces)
     _draw_object(run, p, index, pipeline, run.r.empty_bind_group,
                  AUX_ATTRIBUTES, "depth and normal outputs need")
     run.r.counters["draws.aux"] += 1

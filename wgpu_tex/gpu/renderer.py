@@ -216,11 +216,11 @@ class Renderer:
         return self._shaders[key]
 
     def pipeline(self, tech, msaa: int, constants: dict, color_format: str = COLOR_FORMAT,
-                 entry_points=("vs_main", "fs_main")):
-        """The render pipeline of ``tech`` for these samples, constants, colour format
-        and entry points (built once, then cached by exactly those)."""
+                 entry_points=("vs_main", "fs_main"), cull_back_faces: bool = False):
+        """The render pipeline of ``tech`` for these samples, constants, colour format,
+        entry points and face culling (built once, then cached by exactly those)."""
         key = (tech.name, tech.shader, msaa, tuple(sorted(constants.items())), color_format,
-               tuple(entry_points))
+               tuple(entry_points), bool(cull_back_faces))
         if key in self._pipelines:
             return self._pipelines[key]
         module = self.shader_module(tech.shader)
@@ -240,7 +240,8 @@ class Renderer:
                 label=f"{tech.name} pipeline",
                 layout=self._layouts["pipeline"][tech.texture.dimension],
                 vertex=vertex,
-                primitive={"topology": "triangle-list", "cull_mode": "none", "front_face": "ccw"},
+                primitive={"topology": "triangle-list", "front_face": "ccw",
+                           "cull_mode": "back" if cull_back_faces else "none"},
                 depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
                                "depth_compare": "less"},
                 multisample={"count": msaa},
@@ -253,14 +254,16 @@ class Renderer:
         return pipe
 
     def aux_pipeline(self, color_format: str, tech=None, entry_points=None,
-                     constants: dict | None = None):
+                     constants: dict | None = None, cull_back_faces: bool = False):
         """The aux pipeline: normals and camera-aligned z of any object with positions
         and normals, single-sample; the engine's ``wgsl/aux.wgsl``, or ``tech``'s shader
-        with its aux ``entry_points`` and override ``constants``."""
+        with its aux ``entry_points`` and override ``constants``; back faces culled as
+        the colour draw culls them."""
         constants = dict(constants or {})
-        key = ("aux", color_format) if tech is None else (
+        cull = bool(cull_back_faces)
+        key = ("aux", color_format, cull) if tech is None else (
             "aux", color_format, tech.name, tech.shader, tuple(entry_points),
-            tuple(sorted(constants.items())))
+            tuple(sorted(constants.items())), cull)
         if key not in self._pipelines:
             module = self.shader_module(AUX_SHADER if tech is None else tech.shader)
             vs, fs = entry_points or ("vs_main", "fs_main")
@@ -275,7 +278,8 @@ class Renderer:
                 vertex["constants"] = fragment["constants"] = constants
             self._pipelines[key] = self.device.create_render_pipeline(
                 label="aux pipeline", layout=self._layouts["pipeline"]["aux"],
-                vertex=vertex, primitive={"topology": "triangle-list", "cull_mode": "none"},
+                vertex=vertex, primitive={"topology": "triangle-list", "front_face": "ccw",
+                                          "cull_mode": "back" if cull else "none"},
                 depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
                                "depth_compare": "less"},
                 multisample={"count": 1}, fragment=fragment)

@@ -114,6 +114,36 @@ def is_closed(triangles) -> bool:
     return bool(np.all(counts == 2))
 
 
+def is_closed_oriented(triangles) -> bool:
+    """True when every directed edge (a, b) of the triangles' windings occurs exactly once
+    and so does its reverse (b, a): closed, and every pair of neighbours wound alike
+    (False if empty, or with a degenerate edge)."""
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(t) == 0 or int(t.max()) >= 2**31:
+        return False
+    a, b = t.reshape(-1), t[:, [1, 2, 0]].reshape(-1)
+    if np.any(a == b):
+        return False
+    n = int(t.max()) + 1
+    forward, backward = np.sort(a * n + b), np.sort(b * n + a)
+    return bool(np.all(forward[1:] != forward[:-1]) and np.array_equal(forward, backward))
+
+
+_closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
+
+
+def closed_outward(mesh: Mesh) -> bool:
+    """Whether ``mesh`` as drawn (:func:`prepared`: wound counter-clockwise from outside
+    when its volume says so) is closed and consistently wound with a positive volume: from
+    outside, then, no back face can show. Computed once per mesh."""
+    found = _closed.get(mesh)
+    if found is None:
+        prep = prepared(mesh)
+        found = _closed[mesh] = (is_closed_oriented(prep.triangles)
+                                 and signed_volume(prep.positions_rel, prep.triangles) > 0)
+    return found
+
+
 def orient_outward(mesh: Mesh) -> Mesh:
     """New Mesh whose winding is counter-clockwise seen from outside, normals recomputed.
 

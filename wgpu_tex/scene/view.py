@@ -33,6 +33,9 @@ class ObjectView:
     scale: float
     radius: float
     pixels_per_unit: float
+    # its surface closed (Technique.surface_closed) and its bounding sphere wholly beyond
+    # the near plane: no back face can show, so the draw culls them (images unchanged)
+    cull_back_faces: bool = False
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,13 @@ def placement(obj, transform=None) -> tuple[np.ndarray, np.ndarray]:
     return R @ rot, R @ offset + t
 
 
+def _outside(cam: Camera, centre, radius: float) -> bool:
+    """Whether the sphere (``centre``, ``radius``, GPU units) lies wholly beyond ``cam``'s
+    near plane (a clipped closed surface shows its inside), with 1 % to spare."""
+    near = cam.near_far()[0]
+    return bool(cam.distance - float(centre[2]) - 1.01 * radius > near)
+
+
 def frame_view(scene) -> FrameView:
     """The camera framing every visible object of ``scene``, and each object's view."""
     spec = getattr(scene, "camera", None)
@@ -130,5 +140,7 @@ def frame_view(scene) -> FrameView:
         s = float(obj.scale)
         ppu = s * pixels_per_unit(gcam, scene.size[1], offset / w, r0 * s / w) / w
         views.append(ObjectView(rotation=rot, offset=offset / w,
-                                scale=s * object_unit(obj) / w, radius=r0, pixels_per_unit=ppu))
+                                scale=s * object_unit(obj) / w, radius=r0, pixels_per_unit=ppu,
+                                cull_back_faces=_outside(gcam, offset / w, r0 * s / w)
+                                and techniques.get(obj.technique).surface_closed(obj.params, obj.mesh)))
     return FrameView(camera=cam, objects=tuple(views), gpu_camera=gcam, unit=w)

@@ -55,7 +55,9 @@ class ComputeStage:
     returns the dispatch: an object with ``key`` (changes iff the geometry does),
     ``uniform`` (numpy array), ``workgroups`` (x, y, z), ``buffer_bytes`` ({output: bytes})
     and ``index_count``. ``pixels_per_unit`` is the view's (screen pixels per object
-    unit), or None without a view. ``bounding_radius(params)`` frames the object."""
+    unit), or None without a view. ``bounding_radius(params)`` frames the object.
+    ``closed(params)``: whether the surface made is closed and wound counter-clockwise
+    seen from outside, so that from outside no back face ever shows (None: not known)."""
 
     shader: str
     outputs: tuple
@@ -63,6 +65,7 @@ class ComputeStage:
     bounding_radius: Callable[[dict], float]
     workgroup_size: int = 64
     entry_point: str = "cs_main"
+    closed: Callable[[dict], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,10 @@ class Technique:
     # options -> validated params, given the object's texture (None: the default);
     # None: the options as given, checked against the overrides
     make_params: Callable[[dict, object], dict] | None = None
+    # Whether an object's params make the shader show back faces on purpose (a carve cut
+    # shades them as its cap); None: never. Closed surfaces are otherwise drawn with their
+    # back faces culled (wgpu_tex.scene.view: ObjectView.cull_back_faces)
+    shows_back_faces: Callable[[dict], bool] | None = None
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def constants_for(self, params: dict) -> dict:
@@ -119,6 +126,16 @@ class Technique:
         if self.constants:
             out.update(self.constants(params))
         return out
+
+    def surface_closed(self, params: dict, mesh=None) -> bool:
+        """Whether the object's surface is closed, wound counter-clockwise from outside,
+        and drawn with no back face on purpose: seen from outside, only front faces show."""
+        if self.shows_back_faces is not None and self.shows_back_faces(params):
+            return False
+        if self.compute is not None:
+            return bool(self.compute.closed and self.compute.closed(params))
+        from wgpu_tex.scene.geometry import closed_outward
+        return mesh is not None and closed_outward(mesh)
 
     def entry_points_for(self, params: dict) -> tuple[str, str]:
         return self.entry_points(params) if self.entry_points else ("vs_main", "fs_main")

@@ -167,6 +167,7 @@ TECHNIQUE = Technique(
     constants=constants,
     options=("cuts",),
     make_params=make_params,
+    shows_back_faces=lambda params: bool(params.get("cuts")),
     check_mesh=check_mesh,
     summary="3D (solid) texture: the model looks carved from a block of marble",
 )

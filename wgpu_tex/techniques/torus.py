@@ -391,6 +391,14 @@ def bounding_radius(params: dict) -> float:
     return float(sum(radii(params)))
 
 
+def closed(params: dict) -> bool:
+    """The grid is closed (its seam rings repeat angle 0 exactly) and counter-clockwise
+    from outside (geometry.torus_grid); with r >= R the tube passes through the axis and
+    the surface crosses itself, which is left to draw both sides."""
+    R, r = radii(params)
+    return r < R
+
+
 TECHNIQUE = Technique(
     name="torus",
     shader="torus.wgsl",
@@ -399,7 +407,8 @@ TECHNIQUE = Technique(
     lit=True,
     compute=ComputeStage(shader="torus_gen.wgsl", outputs=("position", "normal", "uv", "index"),
                          plan=lambda params, limits, ppu: compute_plan(params, limits, ppu),
-                         bounding_radius=bounding_radius, workgroup_size=WORKGROUP_SIZE),
+                         bounding_radius=bounding_radius, workgroup_size=WORKGROUP_SIZE,
+                         closed=lambda params: closed(params)),
     overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),
                ("taps", "TAPS", TAP_CHOICES, DEFAULT_TAPS),
                ("on_surface", "ON_SURFACE", {False: 0, True: 1}, True)),
