@@ -33,28 +33,15 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None)
     a = p.parse_args(argv)
     gpu = get_gpu()
-    with_culling = rmod.frame_view
-
-    def without_culling(scene):
-        fv = with_culling(scene)
-        return replace(fv, objects=tuple(o and replace(o, cull_back_faces=False) for o in fv.objects))
-
     cases = []
     for tech in ("torus", "carve", "mirror"):
         for msaa in (1, 4):
             scene = (_scene_for(tech, a.size, msaa, None)[1] if tech == "torus" else
                      make_scene([make_object(tech, rotate=(30.0, 40.0, 10.0))], size=a.size, msaa=msaa))
-            on, off = rmod.Renderer(gpu), rmod.Renderer(gpu)
+            on, off = rmod.Renderer(gpu), rmod.Renderer(gpu, cull_back_faces=False)
             inputs = scene_inputs(scene)
             gl_on, gl_off = ModernGLPeer(inputs), ModernGLPeer(replace(inputs, cull_back_faces=False))
-
-            def unculled():
-                rmod.frame_view = without_culling
-                try:
-                    return off.render(scene)
-                finally:
-                    rmod.frame_view = with_culling
-            runs = {"culled": lambda: on.render(scene), "unculled": unculled,
+            runs = {"culled": lambda: on.render(scene), "unculled": lambda: off.render(scene),
                     "moderngl culled": gl_on.frame, "moderngl unculled": gl_off.frame}
             images = {k: np.asarray(f()) for k, f in runs.items()}
             times = {k: [] for k in runs}

@@ -2,8 +2,6 @@
 drawn by a technique that shows no back face on purpose, whose bounding sphere lies
 wholly beyond the near plane; and culling them leaves the image as it was except at a
 few occlusion-edge pixels."""
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -55,26 +53,21 @@ def test_which_objects_are_culled(shared_data):
     assert _culls(make_object("torus"), zoom=1.5)
 
 
-def _render_unculled(renderer, scene, monkeypatch):
-    from wgpu_tex.gpu import renderer as rmod
-    plain = rmod.frame_view
-
-    def no_culling(sc):
-        fv = plain(sc)
-        return replace(fv, objects=tuple(o and replace(o, cull_back_faces=False) for o in fv.objects))
-    with monkeypatch.context() as m:
-        m.setattr(rmod, "frame_view", no_culling)
-        return renderer.render(scene)
+@pytest.fixture(scope="module")
+def two_sided(gpu):
+    from wgpu_tex.gpu.renderer import Renderer
+    return Renderer(gpu, cull_back_faces=False)
 
 
 @pytest.mark.parametrize("tech", ["torus", "carve", "mirror"])
 @pytest.mark.parametrize("msaa", [1, 4])
-def test_culling_changes_only_occlusion_edge_pixels(renderer, monkeypatch, tech, msaa):
+def test_culling_changes_only_occlusion_edge_pixels(renderer, two_sided, tech, msaa):
     scene = make_scene([make_object(tech, rotate=(30.0, 40.0, 10.0))], size=128, msaa=msaa)
     culled = renderer.render(scene)
     keys = [k for k in renderer._pipelines if k[0] == tech and k[-1] is True]
     assert keys, "the draw did not use a culling pipeline"
-    plain = _render_unculled(renderer, scene, monkeypatch)
+    plain = two_sided.render(scene)
+    assert not any(k[-1] for k in two_sided._pipelines if k[0] == tech)
     diff = np.abs(culled.astype(int) - plain.astype(int)).max(-1)
     covered = (np.abs(plain.astype(int) - plain[0, 0].astype(int)).max(-1) > 0).sum()
     # culling the wrong side would change nearly every covered pixel

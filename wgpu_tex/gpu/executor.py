@@ -285,7 +285,7 @@ def _draw(run, p, index):
     color = p.writes[0]
     pipeline = run.r.pipeline(tech, color.samples, constants, color.format,
                               tech.entry_points_for(obj.params),
-                              run.view.objects[p.subject].cull_back_faces)
+                              run.r.cull_back_faces and run.view.objects[p.subject].cull_back_faces)
     _draw_object(run, p, index, pipeline, run.textures[texture.name].bind_group,
                  tech.attributes, f"the {tech.name} technique needs")
     run.r.counters["draws"] += 1
@@ -330,7 +330,7 @@ def _draw_aux(run, p, index):
     own = tech.aux_entry_points(obj.params) if tech.aux_entry_points else None
     pipeline = run.r.aux_pipeline(p.writes[0].format, tech if own else None, own,
                                   tech.constants_for(obj.params) if own else {},
-                                  run.view.objects[p.subject].cull_back_faces)
+                                  run.r.cull_back_faces and run.view.objects[p.subject].cull_back_faces)
     _draw_object(run, p, index, pipeline, run.r.empty_bind_group,
                  AUX_ATTRIBUTES, "depth and normal outputs need")
     run.r.counters["draws.aux"] += 1

@@ -19,7 +19,9 @@ benchmarks can read it.
 Benchmark hooks: ``Renderer(timestamps=True)`` times the render pass (and a compute pass)
 of ``render()`` on the GPU (``last_gpu_ms``, ``last_gpu_passes``);
 ``Renderer(skip_unchanged=False)`` turns per-frame skipping off (every frame re-uploads,
-recomputes, rewrites and rebinds) for comparison.
+recomputes, rewrites and rebinds) for comparison; ``Renderer(cull_back_faces=False)``
+draws both sides of every surface, even where the view step found that no back face
+can show (``ObjectView.cull_back_faces``).
 """
 from __future__ import annotations
 
@@ -145,9 +147,11 @@ class Renderer:
     window's texture (``render_to``).
 
     ``timestamps``: time the GPU passes of ``render()`` (when the device has the
-    timestamp-query feature); ``skip_unchanged=False``: redo all per-frame work."""
+    timestamp-query feature); ``skip_unchanged=False``: redo all per-frame work;
+    ``cull_back_faces=False``: draw both sides of every surface."""
 
-    def __init__(self, gpu=None, *, timestamps: bool = False, skip_unchanged: bool = True):
+    def __init__(self, gpu=None, *, timestamps: bool = False, skip_unchanged: bool = True,
+                 cull_back_faces: bool = True):
         self.gpu = gpu or get_gpu()
         self.device = self.gpu.device
         self.counters = collections.Counter()
@@ -168,6 +172,7 @@ class Renderer:
         self.last_plan: Plan | None = None
         self.last_view: FrameView | None = None
         self.skip_unchanged = bool(skip_unchanged)
+        self.cull_back_faces = bool(cull_back_faces)
         self._plans: OrderedDict = OrderedDict()
         self.timer = (PassTimer(self.device)
                       if timestamps and "timestamp-query" in self.device.features else None)
