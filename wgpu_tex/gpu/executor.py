@@ -271,6 +271,12 @@ def _draw_object(run, p, index, pipeline, group1, attributes, lacks: str):
     rp.draw_indexed(st.index_count)
 
 
+def _culls(run, p) -> bool:
+    """Whether the draw of pass ``p`` culls back faces: its object's view says none can
+    show (``ObjectView.cull_back_faces``) and the renderer culls at all."""
+    return run.r.cull_back_faces and run.view.objects[p.subject].cull_back_faces
+
+
 @step("draw")
 def _draw(run, p, index):
     """One object with its technique's pipeline, reading the texture its pass names."""
@@ -285,7 +291,7 @@ def _draw(run, p, index):
     color = p.writes[0]
     pipeline = run.r.pipeline(tech, color.samples, constants, color.format,
                               tech.entry_points_for(obj.params),
-                              run.r.cull_back_faces and run.view.objects[p.subject].cull_back_faces)
+                              _culls(run, p))
     _draw_object(run, p, index, pipeline, run.textures[texture.name].bind_group,
                  tech.attributes, f"the {tech.name} technique needs")
     run.r.counters["draws"] += 1
@@ -330,7 +336,7 @@ def _draw_aux(run, p, index):
     own = tech.aux_entry_points(obj.params) if tech.aux_entry_points else None
     pipeline = run.r.aux_pipeline(p.writes[0].format, tech if own else None, own,
                                   tech.constants_for(obj.params) if own else {},
-                                  run.r.cull_back_faces and run.view.objects[p.subject].cull_back_faces)
+                                  _culls(run, p))
     _draw_object(run, p, index, pipeline, run.r.empty_bind_group,
                  AUX_ATTRIBUTES, "depth and normal outputs need")
     run.r.counters["draws.aux"] += 1
