@@ -22,6 +22,12 @@ own truth. Writes ``bench/error_model_validation.json`` and prints a markdown ta
     PYTHONPATH=. .venv/bin/python bench/error_model.py            # fit (the torus alone: ~12 min at load 4)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~1 min)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --simulate # margin rules, no rendering (~5 s)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate --verify   # the verified budget
+
+Validate the verified budget (``--validate --verify``, :mod:`wgpu_tex.verified`): the
+held-back views at ``VERIFY_SIZES`` (above 256 px the check samples pixels), each choice
+and the front point below it measured on the whole 4x4 truth; also the check's time and
+the GPU time predicted for the verified choice against the prediction-only choice's.
 
 Simulate (``--simulate``): each torus fitting view left out in turn, the per-view fits
 made again from the others under several margin rules (``MARGIN_RULES``), and the choice
@@ -31,6 +37,7 @@ E and next cheaper points that miss it, with no rendering.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import sys
@@ -288,6 +295,13 @@ def time_model(table: dict) -> None:
     table["time_model_rms"] = [round(v, 3) for v in resid]
 
 
+def _next_row(renderer, refs, tech, size, rot, e, nxt: dict, **extra) -> dict:
+    """The next cheaper point's columns: its settings, its measured RMS, whether over E."""
+    nrms, _, _ = errors(renderer, refs, tech, nxt["settings"], size, rot)
+    return {"next_settings": nxt["settings"], **extra, "next_measured": round(nrms, 3),
+            "next_over": nrms > e}
+
+
 def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
     out = []
     for tech in techs:
@@ -311,13 +325,81 @@ def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
                 row.update(settings=ch.settings, predicted=round(ch.error, 3),
                            measured=round(rms, 3), within=rms <= e, predicted_ms=round(ch.gpu_ms, 2))
                 if ch.next_cheaper:
-                    nrms, _, _ = errors(renderer, refs, tech, ch.next_cheaper["settings"], size, rot)
-                    row.update(next_settings=ch.next_cheaper["settings"],
-                               next_predicted=round(ch.next_cheaper["error"], 3),
-                               next_measured=round(nrms, 3), next_over=nrms > e)
+                    row.update(_next_row(renderer, refs, tech, size, rot, e, ch.next_cheaper,
+                                         next_predicted=round(ch.next_cheaper["error"], 3)))
                 out.append(row)
                 print(json.dumps(row), flush=True)
     return out
+
+
+# --validate --verify: the sizes (px) and views; above 256 px the check samples 4000 pixels
+VERIFY_SIZES = {"carve": (128, 384), "mirror": (128, 384), "torus": (128, 192, 384)}
+
+
+def validate_verified(renderer, refs: References, table: dict, techs) -> list[dict]:
+    """``verified.render_verified`` on the held-back views: its choice and the front point
+    below it, each measured on the whole 4x4 truth; and the prediction-only choice's cost."""
+    from wgpu_tex import verified
+    out = []
+    for tech in techs:
+        held = HELD_BACK + HELD_BACK_EXTRA.get(tech, ())
+        spec = table["tables"][tech].get("feature")
+        for size in VERIFY_SIZES[tech]:
+            views = held if size == 128 else HELD_BACK[:1] if tech == "carve" else HELD_BACK
+            for rot in views:
+                for e in BUDGETS:
+                    scene = make_scene([make_object(tech, _model(tech), rotate=rot)], size=size)
+                    feature = budget.view_feature(scene, spec) if spec else None
+                    row = {"technique": tech, "rotate": rot, "size": size, "budget": e}
+                    try:
+                        ch = budget.choose(tech, size, e, table, feature=feature)
+                        row.update(predicted_settings=ch.settings, predicted_ms=round(ch.gpu_ms, 2))
+                    except Exception as exc:      # noqa: BLE001 (recorded: the refusal)
+                        row["predicted_refused"] = str(exc)
+                        ch = budget.choose(tech, size, 1e9, table, feature=feature)
+                        ch = dataclasses.replace(ch, max_error=e)
+                    t0 = time.perf_counter()
+                    try:
+                        img, v = verified.render_verified(renderer, scene, ch)
+                    except Exception as exc:      # noqa: BLE001 (recorded: the refusal)
+                        row["refused"] = str(exc)
+                        out.append(row)
+                        print(json.dumps(row), flush=True)
+                        continue
+                    ref = refs.get(tech, size, rot)
+                    rms = compare(img, ref.rgb, ref.coverage)["rms"]
+                    m = v.measured
+                    row.update(settings=v.settings, seconds=round(time.perf_counter() - t0, 2),
+                               truth_s=round(m["truth_s"], 2), renders=m["renders"],
+                               exact=m["exact"], estimate=round(m["error"], 3),
+                               se=round(m["se"], 3), measured=round(rms, 3), within=rms <= e,
+                               verified_ms=round(v.gpu_ms, 2))
+                    if v.next_cheaper:
+                        row.update(_next_row(renderer, refs, tech, size, rot, e, v.next_cheaper,
+                                             next_estimate=round(v.next_cheaper["measured"], 3)))
+                    out.append(row)
+                    print(json.dumps(row), flush=True)
+    return out
+
+
+def markdown_verified(rows: list[dict]) -> str:
+    lines = ["| technique | rotation | px | E | chosen (verified) | estimate | measured | within | "
+             "next cheaper on the front: measured | over E | renders | check s | GPU ms: "
+             "verified / predicted choice |",
+             "|---|---|---:|---:|---|---:|---:|---|---:|---|---:|---:|---|"]
+    for r in rows:
+        head = f"| {r['technique']} | {r['rotate']} | {r['size']} | {r['budget']:g} |"
+        if "refused" in r:
+            lines.append(f"{head} refused: {r['refused'].split(': ', 1)[-1]} | | | | | | | | |")
+            continue
+        est = f"{r['estimate']:.2f}" + ("" if r["exact"] else f" +- {r['se']:.2f}")
+        pred = f"{r['predicted_ms']:.1f}" if "predicted_ms" in r else "refused"
+        nxt = (f"{r['next_measured']:.2f} | {'yes' if r['next_over'] else '**no**'}"
+               if "next_measured" in r else "- | -")
+        lines.append(f"{head} {budget._knobs(r['settings'])} | {est} | {r['measured']:.2f} | "
+                     f"{'yes' if r['within'] else '**no**'} | {nxt} | {r['renders']} | "
+                     f"{r['seconds']:.2f} | {r['verified_ms']:.1f} / {pred} |")
+    return "\n".join(lines)
 
 
 def markdown(rows: list[dict]) -> str:
@@ -341,6 +423,9 @@ def markdown(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--validate", action="store_true", help="validate the shipped table instead")
+    ap.add_argument("--verify", action="store_true",
+                    help="with --validate: validate the verified budget (wgpu_tex.verified) "
+                         "instead; writes bench/error_model_verified.json")
     ap.add_argument("--only", default="carve,mirror,torus")
     ap.add_argument("--samples", type=int, default=4)
     ap.add_argument("--rounds", type=int, default=2)
@@ -378,6 +463,15 @@ def main(argv=None) -> int:
     refs = References(args.samples)
     techs = args.only.split(",")
     t0 = time.perf_counter()
+    if args.validate and args.verify:
+        rows = validate_verified(renderer, refs, budget.load_table(), techs)
+        meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
+                "held_back": HELD_BACK, "held_back_extra": HELD_BACK_EXTRA, "budgets": BUDGETS,
+                "sizes": VERIFY_SIZES}
+        write_text(REPO / "bench" / "error_model_verified.json",
+                   json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
+        print(markdown_verified(rows))
+        return 0
     if args.validate:
         rows = validate(renderer, refs, budget.load_table(), techs)
         meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),

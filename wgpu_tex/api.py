@@ -241,7 +241,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
            camera: CameraSpec | Mapping[str, Any] | None = None,
            outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
            transparent: bool = False, renderer: Renderer | None = None,
-           max_error: float | None = None,
+           max_error: float | None = None, verify: bool = False,
            **object_options: Any) -> np.ndarray | RenderResult:
     """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
 
@@ -253,7 +253,11 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     image (msaa 1). ``transparent``: the background's alpha is 0 and edge pixels carry
     their coverage, as straight alpha. ``outputs``: a tuple of color, coverage, depth,
     normal: returns a :class:`RenderResult` of just those (see
-    ``Renderer.render_outputs``). Other options: see :func:`make_object`."""
+    ``Renderer.render_outputs``). ``max_error``: the cheapest settings the error model
+    predicts within that many levels RMS (:mod:`wgpu_tex.budget`); with ``verify=True``
+    the candidates are measured against the float64 truth of this scene and the cheapest
+    measured within it is returned (:mod:`wgpu_tex.verified`: a CPU cost of 0.2-5 s).
+    Other options: see :func:`make_object`."""
     from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT, default_renderer
     floating = np.dtype(dtype) == np.float32
     if not floating and np.dtype(dtype) != np.uint8:
@@ -263,9 +267,11 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     if floating and msaa != 1:
         raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
     obj = make_object(technique, model, texture, **object_options)
+    if verify and max_error is None:
+        raise BadInputError("verify=True checks an error budget: give max_error= too")
     if max_error is not None:
         return _render_budget(technique, model, texture, object_options, obj, max_error,
-                              renderer, size=size, projection=projection, fovy=fovy, zoom=zoom,
+                              renderer, verify=verify, size=size, projection=projection, fovy=fovy, zoom=zoom,
                               light=light, background=background, msaa=msaa, camera=camera,
                               plain=outputs is None and not floating and not transparent)
     scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
@@ -285,9 +291,9 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
 
 
 def _render_budget(technique, model, texture, options, obj, max_error, renderer, *, plain,
-                   **scene_kw) -> np.ndarray:
+                   verify=False, **scene_kw) -> np.ndarray:
     """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
-    when they say so."""
+    when they say so; with ``verify``, measured on the truth first."""
     from wgpu_tex import budget
     from wgpu_tex.gpu.renderer import default_renderer
     if not plain:
@@ -295,6 +301,9 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
                             "float32 or transparent)")
     scene = make_scene([obj], **scene_kw)
     choice = budget.plan(technique, model, texture, options, scene, max_error)
+    if verify:
+        from wgpu_tex import verified
+        return verified.render_verified(renderer or default_renderer(), scene, choice)[0]
     return budget.render(renderer or default_renderer(), scene, choice)
 
 

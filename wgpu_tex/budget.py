@@ -60,13 +60,15 @@ class Choice:
     adapter: str
     notes: tuple = ()
     feature: dict | None = None     # the view feature used: name, value, fitted range
+    measured: dict | None = None    # verify=: the error measured on the truth (wgpu_tex.verified)
 
     def explain(self) -> str:
         knobs = ", ".join(f"{k}={v}" for k, v in self.settings.items())
         lines = [f"error budget: {self.technique} at {self.size[0]}x{self.size[1]} px, "
                  f"max error {self.max_error:g} levels RMS (interior, against the float64 truth)",
                  f"  chosen: {knobs}",
-                 f"  predicted error: {self.error:.2f} RMS (object incl. outline "
+                 f"  predicted error{' (with the fit margin)' if self.measured else ''}: "
+                 f"{self.error:.2f} RMS (object incl. outline "
                  f"{'at the worst fitting view ' if self.feature else ''}{self.object_error:.2f})",
                  f"  predicted cost: {self.gpu_ms:.1f} ms GPU (render pass on {self.adapter})",
                  f"  defaults would be: {self.default['error']:.2f} RMS, {self.default['gpu_ms']:.1f} ms"]
@@ -75,12 +77,31 @@ class Choice:
             lines.insert(2, f"  view feature: {f['name']} = {f['value']:.4f} (fitted on "
                             f"{f['views']} views, {f['lo']:.4f} .. {f['hi']:.4f}): errors "
                             "predicted for this view")
-        if self.next_cheaper:
-            nc = self.next_cheaper
+        nc = self.next_cheaper
+        if nc and "measured" in nc:
+            lines.append(f"  next cheaper on the front: {_knobs(nc['settings'])}: measured "
+                         f"{nc['measured']:.2f} RMS (over budget), {nc['gpu_ms']:.1f} ms")
+        elif nc:
             lines.append(f"  next cheaper: {_knobs(nc['settings'])}: {nc['error']:.2f} RMS "
                          f"(over budget), {nc['gpu_ms']:.1f} ms")
+        if self.measured:
+            lines += _measured_lines(self.measured)
         lines += [f"  note: {n}" for n in self.notes]
         return "\n".join(lines)
+
+
+def _measured_lines(m: dict) -> list[str]:
+    """--explain's lines for a verified choice: the error measured for it and for every
+    setting tried on the way."""
+    how = ("the whole interior" if m["exact"] else
+           f"{m['pixels']} interior pixels drawn at random, standard error shown")
+    lines = [f"  measured against the float64 truth ({m['truth_s']:.2f} s CPU; {how}):"]
+    for t in m["tried"]:
+        se = "" if m["exact"] else f" +- {t['se']:.2f}"
+        verdict = "within E" if t["ok"] else "over E"
+        lines.append(f"    {_knobs(t['settings'])}: {t['rms']:.2f}{se} RMS, {verdict}"
+                     f"{' (chosen)' if t.get('chosen') else ''}")
+    return lines
 
 
 def _knobs(settings: dict) -> str:
@@ -128,11 +149,12 @@ def view_feature(scene, spec: dict) -> float:
     return features[spec["name"]](scene, size=int(spec["size"]), grid=int(spec["grid"]))
 
 
-def _row_errors(row: dict, feature: float | None) -> list[float]:
-    """A row's error at each measured size: per view where it has a fit, else the worst."""
+def _row_errors(row: dict, feature: float | None, margin: bool = True) -> list[float]:
+    """A row's error at each measured size: per view where it has a fit (its line, plus
+    the leave-one-out margin unless ``margin`` is False), else the worst."""
     if feature is None or "rms_fit" not in row:
         return row["rms"]
-    return [max(0.0, a + b * feature + margin) for a, b, margin in row["rms_fit"]]
+    return [max(0.0, a + b * feature + (m if margin else 0.0)) for a, b, m in row["rms_fit"]]
 
 
 def predictions(technique: str, size, table: dict | None = None,
@@ -151,6 +173,7 @@ def predictions(technique: str, size, table: dict | None = None,
     for row in data["tables"][technique]["rows"]:
         out.append({"settings": row["settings"], "default": row.get("default", False),
                     "error": _interp_error(sizes, _row_errors(row, feature), s),
+                    "central": _interp_error(sizes, _row_errors(row, feature, False), s),
                     "object_error": _interp_error(sizes, row["object_rms"], s),
                     "gpu_ms": _interp_time(sizes, row["gpu_ms"], s)})
     return sorted(out, key=lambda r: r["gpu_ms"])
@@ -281,11 +304,11 @@ def plan(technique: str, model, texture, options: dict, scene, max_error: float)
     return choose(technique, scene.size, max_error, notes=tuple(notes), feature=feature)
 
 
-def render(renderer, scene, choice: Choice) -> np.ndarray:
-    """Render ``scene`` (one object: the budget's) at ``choice``'s settings: the object's
-    parameters and model set, supersampled and box-downsampled when the choice says so;
-    returns the uint8 colour image at the scene's size."""
-    k = apply(choice.settings, scene.objects[0])
+def render(renderer, scene, choice: Choice | dict) -> np.ndarray:
+    """Render ``scene`` (one object: the budget's) at ``choice``'s settings (or a row's
+    settings dict): the object's parameters and model set, supersampled and
+    box-downsampled when they say so; returns the uint8 colour image at the scene's size."""
+    k = apply(choice.settings if isinstance(choice, Choice) else choice, scene.objects[0])
     w, h = scene.size
     scene.size = (w * k, h * k)
     try:

@@ -28,6 +28,8 @@ def cmd_render(args):
     check_output(args.output)
     outputs.check_paths(args)
     scene = scene_from_args(args, [object_from_args(args, args.technique)])
+    if args.verify and args.max_error is None:
+        raise BadInputError("--verify checks an error budget: give --max-error E too")
     if args.max_error is not None:
         _render_budget(args, scene, default_renderer())
         return
@@ -48,7 +50,12 @@ def _render_budget(args, scene, r):
     opts = {"radii": args.radii, "segments": args.segments, "tiles": args.tiles,
             "lookup": args.lookup, "cuts": getattr(args, "cut", None)}
     choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error)
-    save(args.output, budget.render(r, scene, choice))
+    if args.verify:
+        from wgpu_tex import verified
+        image, choice = verified.render_verified(r, scene, choice)
+    else:
+        image = budget.render(r, scene, choice)
+    save(args.output, image)
     if args.explain:
         print(choice.explain())
 
@@ -183,6 +190,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="render at the cheapest settings the measured error model predicts "
                         "within E levels RMS (0..255) of the ground truth (built-in scenes; "
                         "--explain prints the settings, predicted error and cost)")
+    r.add_argument("--verify", action="store_true",
+                   help="with --max-error: measure the candidate settings against the float64 "
+                        "truth of this scene (the whole reference up to 256x256 px, a random "
+                        "4000-pixel sample above; 0.2-5 s of CPU) and keep the cheapest "
+                        "measured within E instead of trusting the prediction's margin")
     add_camera_light_outputs(r)
     r.set_defaults(func=cmd_render)
 

@@ -587,22 +587,21 @@ class ReferenceImage:
         return self.coverage >= 1.0
 
 
-def subpixel_ndc(width: int, height: int, a: int, b: int, k: int):
+def subpixel_ndc(width: int, height: int, a: int, b: int, k: int, xs=None, ys=None):
     """NDC of sub-sample (a, b) of a k x k grid in every pixel, shape (H, W); for k = 1 the
-    pixel centres of ``camera.pixel_ndc``."""
+    pixel centres of ``camera.pixel_ndc``. With pixel columns ``xs`` and rows ``ys``
+    (equal-length integer arrays): the same points in just those pixels, shape (N,)."""
+    if xs is not None:
+        xs, ys = np.asarray(xs, np.float64), np.asarray(ys, np.float64)
+        return (xs + (a + 0.5) / k) / width * 2.0 - 1.0, 1.0 - (ys + (b + 0.5) / k) / height * 2.0
     x = (np.arange(width) + (a + 0.5) / k) / width * 2.0 - 1.0
     y = 1.0 - (np.arange(height) + (b + 0.5) / k) / height * 2.0
     return np.meshgrid(x, y)
 
 
-def render_reference(scene, shape=None, samples: int = 1, texture=None) -> ReferenceImage:
-    """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (None: the
-    object's own radii for the torus technique, the unit sphere for a mesh marked
-    ``analytic="sphere"`` (the built-in one), its mesh as a :class:`MeshShape`
-    otherwise): samples x samples rays per
-    pixel, box filtered; each sample clipped to [0, 1] as the unorm target does.
-    ``texture`` overrides the object's (default: its texture or the technique's built-in
-    one)."""
+def resolve(scene, shape=None, texture=None):
+    """What the truth of ``scene.objects[0]`` is rendered from: (object, shape, texture,
+    camera), with :func:`render_reference`'s defaults for ``shape`` and ``texture``."""
     if not scene.objects:
         raise BadInputError("the scene has no object to render")
     obj = scene.objects[0]
@@ -617,22 +616,40 @@ def render_reference(scene, shape=None, samples: int = 1, texture=None) -> Refer
         else:
             raise BadInputError(f"the reference needs a shape for {obj.technique}")
     tex = texture or obj.texture or default_texture(tech.texture.default)
+    return obj, shape, tex, camera_for(scene, shape, obj.technique, obj.offset)
+
+
+def shade_samples(scene, obj, shape, tex, cam, ndc) -> tuple[np.ndarray, Hits]:
+    """Colour (..., 3) of the rays through the NDC points ``ndc`` (x, y arrays): the
+    object's shading where they hit, the scene's background elsewhere; and the hits."""
+    hits = trace(shape, cam, *ndc, obj.rotation, obj.offset)
+    bg = np.asarray(scene.background, dtype=np.float64)
+    col = np.broadcast_to(bg, (*hits.hit.shape, 3)).copy()
+    if hits.hit.any():
+        sub = Hits(*(getattr(hits, f.name)[hits.hit] for f in fields(Hits)))
+        col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params)
+    return col, hits
+
+
+def render_reference(scene, shape=None, samples: int = 1, texture=None) -> ReferenceImage:
+    """Ground truth for ``scene.objects[0]`` drawn as the analytic ``shape`` (None: the
+    object's own radii for the torus technique, the unit sphere for a mesh marked
+    ``analytic="sphere"`` (the built-in one), its mesh as a :class:`MeshShape`
+    otherwise): samples x samples rays per
+    pixel, box filtered; each sample clipped to [0, 1] as the unorm target does.
+    ``texture`` overrides the object's (default: its texture or the technique's built-in
+    one)."""
     k = int(samples)
     if k < 1:
         raise BadInputError(f"samples must be >= 1, got {samples}")
-    cam = camera_for(scene, shape, obj.technique, obj.offset)
+    obj, shape, tex, cam = resolve(scene, shape, texture)
     w, h = scene.size
-    bg = np.asarray(scene.background, dtype=np.float64)
     acc = np.zeros((h, w, 3))
     cov = np.zeros((h, w))
     t_lo, t_hi = np.full((h, w), np.inf), np.full((h, w), -np.inf)
     for b in range(k):
         for a in range(k):
-            hits = trace(shape, cam, *subpixel_ndc(w, h, a, b, k), obj.rotation, obj.offset)
-            col = np.broadcast_to(bg, (h, w, 3)).copy()
-            if hits.hit.any():
-                sub = Hits(*(getattr(hits, f.name)[hits.hit] for f in fields(Hits)))
-                col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params)
+            col, hits = shade_samples(scene, obj, shape, tex, cam, subpixel_ndc(w, h, a, b, k))
             acc += col
             cov += hits.hit
             t_lo = np.where(hits.hit, np.minimum(t_lo, hits.t), t_lo)
