@@ -26,7 +26,8 @@ Each case: GPU time (render-pass timestamps) and wall time (``render()`` to nump
 over 3 rounds x 5 frames (rounds interleave all cases, so load changes on a shared machine
 fall on all alike), and errors in 0..255 levels: ``rms`` / ``max`` over the
 reference's interior (``metrics.compare``), ``object_rms`` over every pixel the object
-touches (edges included: what MSAA changes). Writes ``bench/time_vs_error.json``, ``.csv``
+touches (edges included: what MSAA changes). Writes ``bench/time_vs_error.json``, ``.csv``,
+``.md`` (every case as a table)
 and ``.png`` (Pareto fronts of GPU time against object RMS per technique). References are
 cached across knobs that do not change the ground truth.
 
@@ -513,6 +514,34 @@ CSV_FIELDS = ("technique", "sweep", "label", "size", "fovy", "msaa", "scale", "f
               "edge_shift_px", "edge_coverage_rms", "front", "pareto")
 
 
+def markdown(rows: list[dict], meta: dict) -> str:
+    """Every case of a run as one markdown table per technique (what TIME_VS_ERROR.md
+    quotes), headed by the adapter, the load and the date."""
+    load = ", ".join(f"{x:.1f}" for x in meta.get("load_average", []))
+    out = [f"# Time against error: every case of the latest run", "",
+           f"Written by `bench/time_vs_error.py` from the same run as `time_vs_error.json`: "
+           f"{meta['adapter']}, {meta.get('driver', '')}, {meta.get('date', '')}, load average "
+           f"{load}, {len(rows)} cases in {meta.get('seconds')} s. GPU ms: render-pass "
+           "timestamps, wall ms: `render()` to numpy, medians over "
+           f"{meta.get('rounds')} rounds x {meta.get('frames')} frames; errors in 0..255 levels "
+           f"against the float64 truth ({meta.get('reference_samples')}x"
+           f"{meta.get('reference_samples')}); front: on the technique's Pareto front of GPU "
+           "time against object RMS.", ""]
+    for tech in ("carve", "mirror", "torus"):
+        mine = [r for r in rows if r["technique"] == tech]
+        if not mine:
+            continue
+        out += [f"## {tech}", "", "| sweep | case | px | MSAA | GPU ms | wall ms | RMS | max | "
+                "object RMS | front |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+        for r in mine:
+            gpu = f"{r['gpu_ms']:.2f}" if r.get("gpu_ms") else "-"
+            out.append(f"| {r['sweep']} | {r['label']} | {r['size']} | {r['msaa']} | {gpu} | "
+                       f"{r['wall_ms']:.2f} | {r['rms']:.2f} | {r['max']:.1f} | "
+                       f"{r['object_rms']:.2f} | {'yes' if r.get('pareto') else ''} |")
+        out.append("")
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer knobs and frames (~1-2 min)")
@@ -564,6 +593,7 @@ def main(argv=None) -> int:
         w.writeheader()
         for r in rows:
             w.writerow(r)
+    write_text(out.with_suffix(".md"), markdown(rows, meta))
     if len({r["technique"] for r in rows}) == 3:
         plot(rows, summary, out.with_suffix(".png"), meta)
     for tech in ("carve", "mirror", "torus"):
@@ -577,7 +607,7 @@ def main(argv=None) -> int:
         print(f"torus {a['size']} px: auto {a['auto_segments']} {a['auto_gpu_ms']:.1f} ms vs fixed "
               f"{a['fixed_segments']} {a['fixed_gpu_ms']:.1f} ms: saves {100 * a['saved_gpu']:.0f} %")
     print(f"{len(rows)} cases in {meta['seconds']} s (references {meta['reference_seconds']} s); "
-          f"wrote {out}.json/.csv/.png")
+          f"wrote {out}.json/.csv/.md/.png")
     return 0
 
 
