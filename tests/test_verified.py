@@ -111,3 +111,25 @@ def test_cli_verify_explains_what_it_measured(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "measured against the float64 truth" in p.stdout and "(chosen)" in p.stdout
     assert out.exists()
+
+
+@pytest.mark.parametrize("tech,model,options,e", [
+    ("carve", "builtin:tetrahedron", {}, 5.0),        # a model the table was not fitted on
+    ("torus", None, {"radii": (1.0, 0.2), "tiles": (3, 12)}, 3.0),   # other shape options
+])
+def test_verify_renders_scenes_the_table_was_not_fitted_on(renderer, tech, model, options, e):
+    """With verify the budget takes another model or shape (the prediction only orders the
+    candidates): the image is within E on that scene's own full truth, and --explain says
+    the error was measured there. Without verify the same call is refused."""
+    with pytest.raises(BadInputError):
+        render(tech, model, size=96, max_error=e, rotate=VIEW, **options)
+    img = render(tech, model, size=96, max_error=e, verify=True, rotate=VIEW, renderer=renderer,
+                 **options)
+    scene = make_scene([make_object(tech, model, rotate=VIEW, **options)], size=96)
+    ref = render_reference(scene, samples=4)
+    assert compare(img, ref.rgb, ref.coverage)["rms"] <= e
+    choice = budget.plan(tech, model, None, options, scene, e, verify=True)
+    assert any("measured on this scene" in n for n in choice.notes)
+    # what the knobs cannot be applied to stays refused
+    with pytest.raises(BadInputError, match="cuts"):
+        budget.fitted_scene("carve", None, None, {"cuts": [(0, 0, 1, 0)]}, {}, verify=True)

@@ -300,7 +300,7 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
         raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "
                             "float32 or transparent)")
     scene = make_scene([obj], **scene_kw)
-    choice = budget.plan(technique, model, texture, options, scene, max_error)
+    choice = budget.plan(technique, model, texture, options, scene, max_error, verify)
     if verify:
         from wgpu_tex import verified
         return verified.render_verified(renderer or default_renderer(), scene, choice)[0]

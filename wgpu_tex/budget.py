@@ -225,28 +225,46 @@ def split_settings(settings: dict) -> tuple[dict, int, int | None]:
     return params, int(settings.get("ssaa", 1)), settings.get("mesh")
 
 
+# What verify= lets a budget render beyond the fitted scenes: the truth of that scene is
+# measured, so the table only has to order the candidates (the knobs must still apply:
+# the mirror's knobs replace its model with the built-in sphere, so its model stays fixed)
+VERIFIED_MODELS = ("carve",)
+VERIFIED_OPTIONS = {"torus": ("radii", "tiles"), "mirror": ("lookup",)}
+
+
 def fitted_scene(technique: str, model, texture, options: dict, scene_kw: dict,
-                 table: dict | None = None) -> list[str]:
+                 table: dict | None = None, verify: bool = False) -> list[str]:
     """Refuse (BadInputError) what the table was not measured on (another model, texture or
-    shape parameters); return notes for scene settings that differ from the fitted ones
-    (the prediction then extrapolates)."""
+    shape parameters; with ``verify``, only what the knobs cannot be applied to); return
+    notes for scene settings that differ from the fitted ones (the prediction then
+    extrapolates, or with ``verify`` only orders the candidates)."""
     data = table or load_table()
     if technique not in data["tables"]:
         raise BadInputError(f"the error model has no table for {technique!r}")
     fitted = data["tables"][technique]
     builtin = fitted.get("model")
+    notes = []
+    measured = "the error is measured on this scene (verify), the table only orders the candidates"
     if model is not None and not (isinstance(model, str) and model == builtin):
-        raise BadInputError(f"max error: the error model was measured on {technique}'s built-in "
-                            f"scene ({builtin or 'the generated torus'}), not on model {model!r}; "
-                            "render without the budget, or measure it (bench/error_model.py)")
+        if not (verify and technique in VERIFIED_MODELS):
+            hint = " or add --verify (verify=True)" if technique in VERIFIED_MODELS else ""
+            raise BadInputError(f"max error: the error model was measured on {technique}'s built-in "
+                                f"scene ({builtin or 'the generated torus'}), not on model {model!r}; "
+                                f"render without the budget, measure it (bench/error_model.py){hint}")
+        notes.append(f"fitted on {builtin}, rendering another model: {measured}")
     if texture is not None:
-        raise BadInputError(f"max error: the error model was measured with {technique}'s built-in "
-                            "texture; no prediction for another one")
+        if not verify:
+            raise BadInputError(f"max error: the error model was measured with {technique}'s built-in "
+                                "texture; no prediction for another one (add --verify, verify=True, "
+                                "to measure it on this scene)")
+        notes.append(f"fitted with the built-in texture, rendering another: {measured}")
     for k in ("radii", "tiles", "segments", "cuts", "lookup", "evaluate", "surface"):
         if options.get(k) is not None:
+            if verify and k in VERIFIED_OPTIONS.get(technique, ()):
+                notes.append(f"fitted at the default {k}, rendering {k}={options[k]!r}: {measured}")
+                continue
             raise BadInputError(f"max error: the error model was measured at {technique}'s default "
                                 f"{k}; no prediction with {k}={options[k]!r}")
-    notes = []
     scene = data.get("meta", {}).get("scene", {})
     for k, v in scene.items():
         if k in scene_kw and scene_kw[k] != v:
@@ -288,14 +306,16 @@ def apply(choice_settings: dict, obj) -> int:
     return k
 
 
-def plan(technique: str, model, texture, options: dict, scene, max_error: float):
+def plan(technique: str, model, texture, options: dict, scene, max_error: float,
+         verify: bool = False):
     """The :class:`Choice` for rendering ``scene`` (its one object made from ``model``,
     ``texture`` and ``options``) within ``max_error``: :func:`fitted_scene` says what is
-    refused and what is only noted."""
+    refused and what is only noted (``verify``: the choice will be measured on the scene,
+    :mod:`wgpu_tex.verified`)."""
     from wgpu_tex.scene import Light
     kw = {"projection": scene.projection, "fovy": scene.fovy, "zoom": scene.zoom,
           "camera": scene.camera, "light": "default" if scene.light == Light() else "custom"}
-    notes = fitted_scene(technique, model, texture, options, kw)
+    notes = fitted_scene(technique, model, texture, options, kw, verify=verify)
     if scene.msaa != 4:
         notes.append(f"fitted at MSAA 4, rendering at MSAA {scene.msaa}: the interior errors "
                      "are the same, the times are MSAA 4's")

@@ -49,7 +49,7 @@ def _render_budget(args, scene, r):
         texture = "the built-in texture with --wrap/--filter"
     opts = {"radii": args.radii, "segments": args.segments, "tiles": args.tiles,
             "lookup": args.lookup, "cuts": getattr(args, "cut", None)}
-    choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error)
+    choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error, args.verify)
     if args.verify:
         from wgpu_tex import verified
         image, choice = verified.render_verified(r, scene, choice)
