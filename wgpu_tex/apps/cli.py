@@ -52,6 +52,7 @@ def _render_budget(args, scene, r):
     choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error, args.verify)
     if args.verify:
         from wgpu_tex import verified
+        say("measuring the candidate settings against the float64 truth of this scene ...")
         image, choice = verified.render_verified(r, scene, choice)
     else:
         image = budget.render(r, scene, choice)
