@@ -294,17 +294,14 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
                    verify=False, **scene_kw) -> np.ndarray:
     """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
     when they say so; with ``verify``, measured on the truth first."""
-    from wgpu_tex import budget
+    from wgpu_tex import budget, verified
     from wgpu_tex.gpu.renderer import default_renderer
     if not plain:
         raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "
                             "float32 or transparent)")
     scene = make_scene([obj], **scene_kw)
     choice = budget.plan(technique, model, texture, options, scene, max_error, verify)
-    if verify:
-        from wgpu_tex import verified
-        return verified.render_verified(renderer or default_renderer(), scene, choice)[0]
-    return budget.render(renderer or default_renderer(), scene, choice)
+    return verified.render_budget(renderer or default_renderer(), scene, choice, verify)[0]
 
 
 def layout_row(objects, spacing: float = 2.1) -> list:

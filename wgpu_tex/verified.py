@@ -39,6 +39,15 @@ def front(preds: list[dict]) -> list[dict]:
     return out
 
 
+def render_budget(renderer, scene, choice: budget.Choice, verify: bool
+                  ) -> tuple[np.ndarray, budget.Choice]:
+    """The budget's image of ``scene`` and the choice it was rendered at: ``choice`` as
+    predicted, or with ``verify`` the one :func:`render_verified` measures."""
+    if verify:
+        return render_verified(renderer, scene, choice)
+    return budget.render(renderer, scene, choice), choice
+
+
 def proxy_weights(candidate: np.ndarray, best: np.ndarray) -> np.ndarray:
     """Sampling weights (H, W) for the truth: half uniform, half proportional to the squared
     difference between a candidate's render and the most accurate setting's, which is

@@ -39,7 +39,7 @@ def cmd_render(args):
 def _render_budget(args, scene, r):
     """--max-error: the error model's cheapest settings within E (wgpu_tex.budget); with
     --explain, the settings, predicted error and cost."""
-    from wgpu_tex import budget
+    from wgpu_tex import budget, verified
     if outputs.requested(args) != ("color",) or args.float_image:
         raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
                             "--coverage, --float or --transparent)")
@@ -51,11 +51,8 @@ def _render_budget(args, scene, r):
             "lookup": args.lookup, "cuts": getattr(args, "cut", None)}
     choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error, args.verify)
     if args.verify:
-        from wgpu_tex import verified
         say("measuring the candidate settings against the float64 truth of this scene ...")
-        image, choice = verified.render_verified(r, scene, choice)
-    else:
-        image = budget.render(r, scene, choice)
+    image, choice = verified.render_budget(r, scene, choice, args.verify)
     save(args.output, image)
     if args.explain:
         print(choice.explain())

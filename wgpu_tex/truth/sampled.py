@@ -120,20 +120,20 @@ def pixel_truth(scene, pixels: int = 4000, samples: int = 4, band: int = 1, seed
     p = np.full(w * h, 1.0 / (w * h)) if weights is None else np.asarray(weights, np.float64).ravel()
     p = p / p.sum()
     rng = np.random.default_rng(seed)
-    known: dict[int, bool] = {}              # pixel -> interior, for pixels already tested
+    tested = np.zeros(w * h, bool)           # pixels whose interior test has run
+    inside = np.zeros(w * h, bool)           # ... and its answer
     draws: list[np.ndarray] = []
     found = drawn = 0
     batch = 2 * int(pixels)
     while found < pixels and drawn < 50 * pixels:
         idx = rng.choice(w * h, size=batch, p=p)
-        new = np.unique(idx[[i not in known for i in idx]]) if known else np.unique(idx)
+        new = np.unique(idx[~tested[idx]])
         xs, ys = new % w, new // w
         centre = reference.trace(shape, cam, *reference.subpixel_ndc(w, h, 0, 0, 1, xs, ys),
                                  obj.rotation, obj.offset).hit
-        inner = np.zeros(len(new), bool)
-        inner[centre] = _interior(scene, obj, shape, cam, xs[centre], ys[centre], k, band)
-        known.update(zip(new.tolist(), inner.tolist()))
-        hit = np.array([known[i] for i in idx.tolist()])
+        inside[new[centre]] = _interior(scene, obj, shape, cam, xs[centre], ys[centre], k, band)
+        tested[new] = True
+        hit = inside[idx]
         draws.append(idx[hit])
         found += int(hit.sum())
         drawn += batch
