@@ -371,7 +371,8 @@ def validate_verified(renderer, refs: References, table: dict, techs) -> list[di
                     m = v.measured
                     row.update(settings=v.settings, seconds=round(time.perf_counter() - t0, 2),
                                truth_s=round(m["truth_s"], 2), renders=m["renders"],
-                               exact=m["exact"], estimate=round(m["error"], 3),
+                               exact=m["exact"], refined=m["refined"],
+                               estimate=round(m["error"], 3),
                                se=round(m["se"], 3), measured=round(rms, 3), within=rms <= e,
                                verified_ms=round(v.gpu_ms, 2))
                     if v.next_cheaper:
@@ -393,6 +394,8 @@ def markdown_verified(rows: list[dict]) -> str:
             lines.append(f"{head} refused: {r['refused'].split(': ', 1)[-1]} | | | | | | | | |")
             continue
         est = f"{r['estimate']:.2f}" + ("" if r["exact"] else f" +- {r['se']:.2f}")
+        if r.get("refined"):
+            est += " (sample undecided: whole truth)"
         pred = f"{r['predicted_ms']:.1f}" if "predicted_ms" in r else "refused"
         nxt = (f"{r['next_measured']:.2f} | {'yes' if r['next_over'] else '**no**'}"
                if "next_measured" in r else "- | -")

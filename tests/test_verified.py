@@ -85,6 +85,28 @@ def test_verified_choice_is_within_e_and_the_cheaper_front_point_is_not(renderer
     assert "measured against the float64 truth" in v.explain()
 
 
+def test_an_undecided_sample_is_replaced_by_the_whole_truth(renderer, monkeypatch):
+    """A budget a hair above a front point's exact error: the sampled estimate of that
+    point lands within its standard errors of E, so the check falls back to the whole
+    reference, and the choice is within E while the front point below it is not, exactly."""
+    scene = _scene(96)
+    choice = budget.plan("torus", None, None, {}, scene, 1.5)
+    _, exact = verified.render_verified(renderer, scene, choice)
+    assert exact.measured["exact"] and not exact.measured["refined"]
+    e = exact.measured["error"] + 0.004
+    monkeypatch.setattr(sampled, "FULL_BELOW", 0)      # 96 px on the sampled path
+    img, v = verified.render_verified(renderer, scene, budget.plan("torus", None, None, {},
+                                                                   scene, e))
+    m = v.measured
+    assert m["refined"] and m["exact"]
+    ref = render_reference(_scene(96), samples=4)
+    assert compare(img, ref.rgb, ref.coverage)["rms"] == pytest.approx(m["error"], abs=1e-9)
+    assert m["error"] <= e
+    below = budget.render(renderer, _scene(96), v.next_cheaper["settings"])
+    assert compare(below, ref.rgb, ref.coverage)["rms"] > e
+    assert "came within its standard errors of E" in v.explain()
+
+
 def test_an_unreachable_budget_names_the_best_measured_error(renderer):
     scene = _scene(64)
     choice = budget.choose("torus", 64, 50.0, feature=budget.view_feature(

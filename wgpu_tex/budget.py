@@ -95,6 +95,8 @@ def _measured_lines(m: dict) -> list[str]:
     setting tried on the way."""
     how = ("the whole interior" if m["exact"] else
            f"{m['pixels']} interior pixels drawn at random, standard error shown")
+    if m.get("refined"):
+        how += ", after a sampled estimate came within its standard errors of E"
     lines = [f"  measured against the float64 truth ({m['truth_s']:.2f} s CPU; {how}):"]
     for t in m["tried"]:
         se = "" if m["exact"] else f" +- {t['se']:.2f}"

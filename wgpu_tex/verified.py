@@ -10,10 +10,12 @@ first one predicted within E. Each candidate is rendered and its interior RMS me
 against the float64 truth of this very scene (:func:`wgpu_tex.truth.sampled.pixel_truth`:
 the whole reference up to 256 x 256 px, a random sample of interior pixels above). A
 candidate passes when its measured RMS plus ``z`` standard errors is within E (the
-whole reference: no standard error). From the start the walk goes down the front while
-the cheaper setting passes, or up until one passes; the image returned is the chosen
-setting's own render. When no setting on the front passes, the budget is refused with
-the best error measured.
+whole reference: no standard error). A sampled estimate within ``z`` standard errors of
+E decides nothing, so the first such one replaces the sample with the whole reference
+(exact; 1.3-2.5x the sample's cost, measured at 384 px) and the walk starts again on it.
+From the start the walk goes down the front while the cheaper setting passes, or up
+until one passes; the image returned is the chosen setting's own render. When no
+setting on the front passes, the budget is refused with the best error measured.
 """
 from __future__ import annotations
 
@@ -59,6 +61,36 @@ def proxy_weights(candidate: np.ndarray, best: np.ndarray) -> np.ndarray:
     return uniform if total <= 0 else 0.5 * uniform + 0.5 * q / total
 
 
+class _Undecided(Exception):
+    """A sampled estimate too close to E to decide at ``z`` standard errors."""
+
+
+def _walk(preds: list[dict], i: int, image, truth, e: float, z: float
+          ) -> tuple[int, dict[int, dict]]:
+    """The walk along the front from ``i``: the index of the cheapest point measured within
+    ``e`` (``len(preds)`` when none is) and what was measured on the way, by index.
+    Raises _Undecided where a sampled estimate is within ``z`` standard errors of ``e``."""
+    tried: dict[int, dict] = {}
+
+    def passes(j: int) -> bool:
+        if j not in tried:
+            rms, se = truth.error(image(j))
+            if not truth.exact and abs(rms - e) <= z * se:
+                raise _Undecided
+            tried[j] = {"settings": dict(preds[j]["settings"]), "rms": rms, "se": se,
+                        "ok": rms + z * se <= e}
+        return tried[j]["ok"]
+
+    if passes(i):
+        while i > 0 and passes(i - 1):
+            i -= 1
+    else:
+        while i + 1 < len(preds) and not passes(i + 1):
+            i += 1
+        i += 1
+    return i, tried
+
+
 def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 4000,
                     z: float = Z, seed: int = 0, table: dict | None = None
                     ) -> tuple[np.ndarray, budget.Choice]:
@@ -85,30 +117,20 @@ def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 400
         weights = proxy_weights(image(i), image(len(preds) - 1))
     t1 = time.perf_counter()
     truth = pixel_truth(scene, pixels=pixels, seed=seed, weights=weights)
+    refined = False
+    while True:
+        try:
+            i, tried = _walk(preds, i, image, truth, e, z)
+            break
+        except _Undecided:
+            truth, refined = pixel_truth(scene, full_below=w * h), True
     truth_s = time.perf_counter() - t1
-    tried: dict[int, dict] = {}
-
-    def passes(j: int) -> bool:
-        if j not in tried:
-            rms, se = truth.error(image(j))
-            tried[j] = {"settings": dict(preds[j]["settings"]), "rms": rms, "se": se,
-                        "ok": rms + z * se <= e}
-        return tried[j]["ok"]
-
-    if passes(i):
-        while i > 0 and passes(i - 1):
-            i -= 1
-    else:
-        while i + 1 < len(preds) and not passes(i + 1):
-            i += 1
-        i += 1
-        if i >= len(preds):
-            best = min(tried.values(), key=lambda t: t["rms"])
-            w, h = choice.size
-            raise BadInputError(
-                f"max error {e:g} cannot be met for {choice.technique} at {w}x{h} px: the "
-                f"best error measured on this scene is {best['rms']:.2f} levels RMS "
-                f"({budget._knobs(best['settings'])})")
+    if i >= len(preds):
+        best = min(tried.values(), key=lambda t: t["rms"])
+        raise BadInputError(
+            f"max error {e:g} cannot be met for {choice.technique} at {w}x{h} px: the "
+            f"best error measured on this scene is {best['rms']:.2f} levels RMS "
+            f"({budget._knobs(best['settings'])})")
     pick = preds[i]
     tried[i]["chosen"] = True
     # the front point below the chosen one was tried and failed (or there is none)
@@ -116,7 +138,8 @@ def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 400
     nxt = below and {"settings": below["settings"], "error": preds[i - 1]["error"],
                      "gpu_ms": preds[i - 1]["gpu_ms"], "measured": below["rms"]}
     measured = {"error": tried[i]["rms"], "se": tried[i]["se"], "exact": truth.exact,
-                "pixels": len(truth.xs), "truth_s": truth_s, "check_s": time.perf_counter() - t0,
+                "refined": refined, "pixels": len(truth.xs), "truth_s": truth_s,
+                "check_s": time.perf_counter() - t0,
                 "renders": len(images), "tried": [tried[j] for j in sorted(tried)]}
     return images[i], dataclasses.replace(
         choice, settings=dict(pick["settings"]), error=pick["error"],
