@@ -11,11 +11,13 @@ fovy 40, model rotated (30, 40, 10)):
   sub-sample coverage; the footprint taps (0..4), the brick's mip filter (box, kaiser,
   lanczos3 against the default lanczos2), the flat triangles' uv instead of the surface
   point, and the previous default (one hardware tap, box mips, flat uv, auto 0.1 px) at
-  128/256/512 px (``summary["torus_vs_previous"]``: RMS and time ratio).
+  128/256/512 px (``summary["torus_vs_previous"]``: RMS and time ratio), then issue 17's
+  knobs added to it one at a time (``LADDER``: which knob bought what).
 - mirror: ``normal`` vs ``reflect`` lookup at fovy 20/40/70/100 (each against the exact,
   reflected-ray truth); lookup per vertex (interpolated) vs per fragment on icospheres of
   2..5 subdivisions; the sphere shaded on the exact sphere (the default, ``surface``) vs
-  the interpolated vertex normals on icospheres 2..5 and at 256 / 512 px.
+  the interpolated vertex normals on icospheres 2..5 and at 256 / 512 px, and vs the
+  sphere's normal at the eye ray's hit (``sphere_hit``) per size and per icosphere.
 - carve: icosphere subdivisions 1..5. (Its texture coordinate is linear in the position,
   so per-vertex interpolation is already exact: there is no per-fragment variant to time.)
 - all: texture filtering (nearest / linear / mipmapped with LOD bias 0 .. -1.5 /
@@ -24,7 +26,8 @@ fovy 40, model rotated (30, 40, 10)):
 
 Each case: GPU time (render-pass timestamps) and wall time (``render()`` to numpy), medians
 over 3 rounds x 5 frames (rounds interleave all cases, so load changes on a shared machine
-fall on all alike), and errors in 0..255 levels: ``rms`` / ``max`` over the
+fall on all alike; the comparisons that decide a default, ``AB_GROUPS``, are timed again
+frame-interleaved, ``summary["ab"]``, the tables at the top of the ``.md``), and errors in 0..255 levels: ``rms`` / ``max`` over the
 reference's interior (``metrics.compare``), ``object_rms`` over every pixel the object
 touches (edges included: what MSAA changes). Writes ``bench/time_vs_error.json``, ``.csv``,
 ``.md`` (every case as a table)
@@ -67,6 +70,11 @@ FINE_FOR_PX = 1024        # the fixed "fine" torus grid: what auto picks for a 1
 # automatic tessellation at 0.1 px
 PREVIOUS_TORUS = {"taps": 0, "on_surface": False, "target": 0.1, "filter": "mipmap", "mip_filter": "box",
                   "lod_bias": -1.0}
+
+# ... and the knobs issue 17 added, one per step (cumulative); the next step is the default
+LADDER = (("+ 2 footprint taps", {"taps": 2}),
+          ("+ Lanczos-2 mips", {"taps": 2, "mip_filter": "lanczos2"}),
+          ("+ on the surface", {"taps": 2, "mip_filter": "lanczos2", "on_surface": True}))
 
 
 @dataclass
@@ -120,6 +128,14 @@ def cases(quick: bool) -> list[Case]:
         for k in (4, 5):
             out.append(Case("mirror", "surface", f"interpolated normals icosphere({k}) {size}px",
                             {"mesh": k, "surface": "mesh"}, size=size, front=False))
+    # the exact sphere at the eye ray's hit: per size, and per tessellation at 128 px
+    for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
+        out.append(Case("mirror", "surface", f"sphere_hit icosphere(4) {size}px",
+                        {"surface": "sphere_hit"}, size=size, front=size == DISPLAY))
+    for k in levels[1:]:
+        if k != 4:
+            out.append(Case("mirror", "surface", f"sphere_hit icosphere({k})",
+                            {"mesh": k, "surface": "sphere_hit"}))
     for fovy in ((20.0, 70.0) if quick else (20.0, 70.0, 100.0)):
         for lookup in ("normal", "reflect"):
             out.append(Case("mirror", "lookup", f"{lookup} fovy{fovy:g}", {"lookup": lookup},
@@ -146,6 +162,12 @@ def cases(quick: bool) -> list[Case]:
     for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
         out.append(Case("torus", "previous-default", f"previous default {size}px", dict(PREVIOUS_TORUS),
                         size=size, front=size == DISPLAY))
+    # which knob bought what: the previous default, then one knob added per step (the last
+    # step, auto 0.25 px, is the default: the "default" and "size" cases)
+    for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
+        for label, knobs in LADDER:
+            out.append(Case("torus", "ladder", f"{label} {size}px", {**PREVIOUS_TORUS, **knobs},
+                            size=size, front=size == DISPLAY))
     fine = fine_segments()
     for size in ((DISPLAY, 256) if quick else (DISPLAY, 256, 512)):
         out.append(Case("torus", "auto-vs-fixed", f"fixed {fine[0]}x{fine[1]} {size}px",
@@ -348,6 +370,56 @@ def time_rounds(renderer, rows, scenes, rounds: int, frames: int, progress=None)
         rows[i]["gpu_ms"] = float(np.median(g)) if g and all(x is not None for x in g) else None
 
 
+AB_ROUNDS = 10    # the A/B groups: rounds of 3 frames per scene, interleaved scene by scene
+
+
+def _mirror_surface(r) -> bool:
+    """The default, the interpolated normals on icosphere(4) and (5), and the sphere's
+    normal at the eye ray's hit on icosphere(3) and (4)."""
+    if r["technique"] != "mirror":
+        return False
+    if r["sweep"] in ("default", "size"):
+        return True
+    hit = "sphere_hit" in r["label"]
+    return r["sweep"] == "surface" and r["mesh"] in ((3, 4) if hit else (4, 5))
+
+
+# the comparisons that decide a default, timed again frame-interleaved per size (a load
+# change during one case's batch then cannot decide them): name -> which rows, first = 1
+AB_GROUPS = {
+    "torus ladder": lambda r: r["technique"] == "torus" and r["sweep"] in (
+        "previous-default", "ladder", "default", "size"),
+    "mirror surface": _mirror_surface,
+}
+AB_ORDER = {"torus ladder": ("previous-default", "ladder", "default", "size"),     # by sweep
+            "mirror surface": ("default", "size", "surface")}
+
+
+def time_ab(renderer, rows, scenes, rounds: int, frames: int = 3) -> dict:
+    """Each AB_GROUPS group, per size: its scenes timed ``rounds`` x ``frames``, interleaved
+    scene by scene; {group: {size: [{"label", "gpu_ms", "ratio"}]}}, the ratio against the
+    group's first scene (the previous default, the default)."""
+    out: dict = {}
+    for name, member in AB_GROUPS.items():
+        order = AB_ORDER[name]
+        for size in sorted({r["size"] for r in rows if member(r)}):
+            idx = [i for i, r in enumerate(rows) if member(r) and r["size"] == size]
+            idx.sort(key=lambda i: order.index(rows[i]["sweep"]))    # stable: case order within
+            ms = {i: [] for i in idx}
+            for i in idx:
+                renderer.render(scenes[i])
+            for _ in range(rounds):
+                for i in idx:
+                    for _ in range(frames):
+                        renderer.render(scenes[i])
+                        ms[i].append(renderer.last_gpu_ms)
+            med = {i: float(np.median(ms[i])) for i in idx}
+            out.setdefault(name, {})[size] = [
+                {"label": rows[i]["label"], "rms": rows[i]["rms"], "object_rms": rows[i]["object_rms"],
+                 "gpu_ms": med[i], "ratio": med[i] / med[idx[0]]} for i in idx]
+    return out
+
+
 # -- analysis ---------------------------------------------------------------------------------
 def time_of(row) -> float:
     return row["gpu_ms"] if row["gpu_ms"] is not None else row["wall_ms"]
@@ -514,7 +586,7 @@ CSV_FIELDS = ("technique", "sweep", "label", "size", "fovy", "msaa", "scale", "f
               "edge_shift_px", "edge_coverage_rms", "front", "pareto")
 
 
-def markdown(rows: list[dict], meta: dict) -> str:
+def markdown(rows: list[dict], meta: dict, summary: dict | None = None) -> str:
     """Every case of a run as one markdown table per technique (what TIME_VS_ERROR.md
     quotes), headed by the adapter, the load and the date."""
     load = ", ".join(f"{x:.1f}" for x in meta.get("load_average", []))
@@ -527,6 +599,34 @@ def markdown(rows: list[dict], meta: dict) -> str:
            f"against the float64 truth ({meta.get('reference_samples')}x"
            f"{meta.get('reference_samples')}); front: on the technique's Pareto front of GPU "
            "time against object RMS.", ""]
+    ab = (summary or {}).get("ab", {})
+    if "torus ladder" in ab:
+        sizes = sorted(ab["torus ladder"])
+        out += ["## Which knob bought what (torus)", "",
+                "One knob added per step to the previous default (one hardware trilinear tap, "
+                "box mips, the flat triangles' uv, auto 0.1 px); the last step is today's "
+                "default (auto 0.25 px). Interior RMS; GPU ms (median) and its ratio to the "
+                "previous default at the same size, timed again after the sweep with the steps "
+                f"interleaved ({AB_ROUNDS} rounds x 3 frames each).", "",
+                "| step | " + " | ".join(f"{s} px: RMS, GPU ms (x previous)" for s in sizes) + " |",
+                "|---|" + "---|" * len(sizes)]
+        for i, st in enumerate(ab["torus ladder"][sizes[0]]):
+            name = ("default: + auto 0.25 px" if st["label"].startswith("default") else
+                    st["label"].rsplit(" ", 1)[0])
+            cells = [ab["torus ladder"][s][i] for s in sizes]
+            out.append(f"| {name} | " + " | ".join(f"{c['rms']:.2f}, {c['gpu_ms']:.2f} ({c['ratio']:.2f})"
+                                                    for c in cells) + " |")
+        out.append("")
+    if "mirror surface" in ab:
+        out += ["## The mirror's built-in sphere: how it is shaded", "",
+                "Interior RMS / object RMS, GPU ms and its ratio to the default (icosphere(4), "
+                "`surface=\"sphere\"`) at the same size, interleaved as above.", "",
+                "| size | case | RMS | object RMS | GPU ms (x default) |", "|---:|---|---:|---:|---|"]
+        for size, cells in sorted(ab["mirror surface"].items()):
+            for c in cells:
+                out.append(f"| {size} | {c['label']} | {c['rms']:.2f} | {c['object_rms']:.2f} | "
+                           f"{c['gpu_ms']:.2f} ({c['ratio']:.2f}) |")
+        out.append("")
     for tech in ("carve", "mirror", "torus"):
         mine = [r for r in rows if r["technique"] == tech]
         if not mine:
@@ -578,6 +678,7 @@ def main(argv=None) -> int:
     time_rounds(renderer, rows, scenes, rounds, frames, bar)
     bar.close()
     summary = summarize(rows)
+    summary["ab"] = time_ab(renderer, rows, scenes, AB_ROUNDS if not args.quick else 3)
     meta = bench_meta(gpu)
     meta.update({"seconds": round(time.perf_counter() - t0, 1), "reference_seconds":
                  round(builder.ref_seconds, 1), "frames": frames, "rounds": rounds, "warmup": warmup,
@@ -593,7 +694,7 @@ def main(argv=None) -> int:
         w.writeheader()
         for r in rows:
             w.writerow(r)
-    write_text(out.with_suffix(".md"), markdown(rows, meta))
+    write_text(out.with_suffix(".md"), markdown(rows, meta, summary))
     if len({r["technique"] for r in rows}) == 3:
         plot(rows, summary, out.with_suffix(".png"), meta)
     for tech in ("carve", "mirror", "torus"):

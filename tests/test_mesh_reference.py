@@ -25,9 +25,21 @@ def brute_force(shape, o, d):
     return t
 
 
+@pytest.fixture(params=["embree", "tree"])
+def broad_phase(request, monkeypatch):
+    """Each candidate search: embreex's ray interface (the test extra installs it) and the
+    numpy fallback's triangle tree (what a machine without embreex uses)."""
+    import trimesh
+    if request.param == "embree":
+        assert trimesh.ray.has_embree, "embreex is in the test extra: pip install -e '.[test]'"
+    else:
+        monkeypatch.setattr(trimesh.ray, "has_embree", False)
+    return request.param
+
+
 @pytest.mark.parametrize("projection", ["perspective", "ortho"])
 @pytest.mark.parametrize("which", ["icosphere", "knot"])
-def test_camera_rays_find_the_same_nearest_hit_as_brute_force(projection, which):
+def test_camera_rays_find_the_same_nearest_hit_as_brute_force(projection, which, broad_phase):
     mesh = Mesh(*icosphere(1)) if which == "icosphere" else Mesh(*torus_knot_mesh(segments=48, sides=6))
     shape = MeshShape.from_mesh(mesh)
     scene = make_scene([make_object("carve", mesh)], size=24, projection=projection)
