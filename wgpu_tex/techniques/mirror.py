@@ -15,15 +15,15 @@ toward n.xy, and tc is kept ``1.5`` texels inside the disk so no bilinear tap re
 texel outside it (the shader also caps the mip level near the rim for the same reason).
 
 Override parameters (bench/TIME_VS_ERROR.md has the measurements behind the defaults):
-``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: no faster on
-lavapipe, and no more accurate); ``lod_bias`` (default -0.25 on the built-in sphere: a
+``evaluate`` "fragment" (default) or "vertex" (tc per vertex, interpolated: 0.77x the
+time on lavapipe, and much less accurate); ``lod_bias`` (default -0.25 on the built-in sphere: a
 trilinear tap blurs about twice the pixel footprint; with the sphere framed by its bounding
 sphere at 128 px, -0.25 matches a box-filtered pixel best; -0.75 on other meshes,
 :func:`mesh_bias`); ``surface`` "mesh" (default for a mesh: the interpolated
 vertex normals), "sphere" (default for the built-in sphere, ``Mesh.analytic``: the normal
 of the unit sphere about the model's origin through the fragment's point, as cheap as the
 interpolated one) or "sphere_hit" (the sphere's normal where the eye ray meets it: exact,
-1.2-1.5x the frame time); the outline stays the triangles'. ``subpixels`` k (1 default;
+1.05-1.08x the frame time); the outline stays the triangles'. ``subpixels`` k (1 default;
 2, 3): the reflection looked up at k x k points of each pixel (the normal and point
 extrapolated along their screen derivatives), each over its share of the footprint, and
 averaged: for curved meshes, whose reflection turns within a pixel (on lavapipe 2x2
