@@ -126,3 +126,22 @@ def test_bunny_carve_against_the_mesh_reference(renderer, shared_data):
     rms_ss = compare(small, ref.rgb, ref.coverage)["rms"]
     assert rms < 4.9
     assert rms_ss < 2.0 and rms_ss < 0.5 * rms
+
+
+def test_bunny_mirror_error_is_shading_rate(renderer, shared_data):
+    """The mirror on the course bunny at default quality, 128 px, against the 4x4 mesh
+    truth: measured 9.49 levels, 4.53 with 2x2 and 2.35 with 4x4 supersampling. The error
+    falls like 1/k with k x k shading samples, as an aliasing error does and a bias would
+    not (bench/TIME_VS_ERROR.md, "the mirror's shading rate"); the outline agrees."""
+    obj = make_object("mirror", str(shared_data / "models" / "bunny.t"), rotate=(30, 40, 10))
+    scene = make_scene([obj], size=128)
+    ref = render_reference(scene, None, samples=4)
+    c = compare(renderer.render(scene), ref.rgb, ref.coverage)
+    assert c["silhouette_mismatches"] < 30
+    errs = [c["rms"]]
+    for k in (2, 4):
+        big = renderer.render(make_scene([obj], size=128 * k))[..., :3].astype(float)
+        small = np.round(big.reshape(128, k, 128, k, 3).mean(axis=(1, 3))).astype(np.uint8)
+        errs.append(compare(small, ref.rgb, ref.coverage)["rms"])
+    assert errs[0] < 10.5, errs
+    assert errs[1] < 0.6 * errs[0] and errs[2] < 0.6 * errs[1], errs
