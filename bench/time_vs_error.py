@@ -607,7 +607,7 @@ def markdown(rows: list[dict], meta: dict, summary: dict | None = None) -> str:
                 "box mips, the flat triangles' uv, auto 0.1 px); the last step is today's "
                 "default (auto 0.25 px). Interior RMS; GPU ms (median) and its ratio to the "
                 "previous default at the same size, timed again after the sweep with the steps "
-                f"interleaved ({AB_ROUNDS} rounds x 3 frames each).", "",
+                f"interleaved ({summary.get('ab_rounds', AB_ROUNDS)} rounds x 3 frames each).", "",
                 "| step | " + " | ".join(f"{s} px: RMS, GPU ms (x previous)" for s in sizes) + " |",
                 "|---|" + "---|" * len(sizes)]
         for i, st in enumerate(ab["torus ladder"][sizes[0]]):
@@ -678,7 +678,8 @@ def main(argv=None) -> int:
     time_rounds(renderer, rows, scenes, rounds, frames, bar)
     bar.close()
     summary = summarize(rows)
-    summary["ab"] = time_ab(renderer, rows, scenes, AB_ROUNDS if not args.quick else 3)
+    summary["ab_rounds"] = AB_ROUNDS if not args.quick else 3
+    summary["ab"] = time_ab(renderer, rows, scenes, summary["ab_rounds"])
     meta = bench_meta(gpu)
     meta.update({"seconds": round(time.perf_counter() - t0, 1), "reference_seconds":
                  round(builder.ref_seconds, 1), "frames": frames, "rounds": rounds, "warmup": warmup,

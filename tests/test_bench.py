@@ -184,3 +184,59 @@ def test_floor_script_writes_the_png(tmp_path):
     assert (img[0, 0, :3] == np.round(np.array([0.1, 0.1, 0.12]) * 255)).all()  # corner: clear
     assert (img[24, 12, :3] != img[0, 0, :3]).any()                             # the ring
     assert (img[24, 24, :3] == img[0, 0, :3]).all()                             # its hole
+
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _bench_script(name):
+    """bench/NAME.py imported as a module (the scripts are not a package)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", REPO / "bench" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod                     # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.gpu
+def test_time_vs_error_ladder_each_knob_lowers_the_torus_error(tmp_path):
+    """time_vs_error --quick on the torus: the knob ladder (TIME_VS_ERROR.md's "which knob
+    bought what") lowers the interior RMS at every step at 128 and 256 px, the default
+    stays within 2/255, the interleaved A/B timing is relative to the previous default,
+    and the .md the doc quotes has the table."""
+    tve = _bench_script("time_vs_error")
+    out = tmp_path / "tve"
+    assert tve.main(["--quick", "--only", "torus", "--frames", "1", "--out", str(out)]) == 0
+    summary = json.loads(out.with_suffix(".json").read_text())["summary"]
+    ladder = summary["ab"]["torus ladder"]
+    assert sorted(ladder) == ["128", "256"]
+    for size, steps in ladder.items():
+        assert steps[0]["label"].startswith("previous default") and steps[0]["ratio"] == 1.0
+        rms = [s["rms"] for s in steps[:-1]]                 # the knobs, added one by one
+        assert all(a > b for a, b in zip(rms, rms[1:])), (size, rms)
+        assert steps[-1]["label"].startswith("default") and steps[-1]["rms"] < 2.0
+        assert all(s["gpu_ms"] > 0 for s in steps)
+    md = out.with_suffix(".md").read_text()
+    assert "## Which knob bought what (torus)" in md and "| + 2 footprint taps |" in md
+
+
+@pytest.mark.gpu
+def test_mesh_error_measures_the_knobs_against_one_truth(gpu):
+    """mesh_error on the knot at 48 px (4x4 truth): the mirror's error falls with
+    supersampling (its shading rate), the footprint taps lower carve's texture error, the
+    knobs' GPU times are relative to the default's, and the markdown has one row per model
+    and size in each table."""
+    me = _bench_script("mesh_error")
+    from wgpu_tex.gpu.renderer import Renderer
+    timed = Renderer(gpu, timestamps=True)
+    rows = [me.measure(timed, "builtin:knot", tech, 48, samples=4) for tech in ("carve", "mirror")]
+    carve, mirror = rows
+    assert mirror["rms_ssaa4"] < mirror["rms_ssaa2"] < mirror["rms"]
+    assert carve["rms_taps=2"] > 0 and carve["rms_unlit_taps=2"] < carve["rms_unlit"]
+    for r in rows:
+        assert r["gpu_vs_default"]["default"] == 1.0 and r["gpu_ms"]["ssaa2"] > 0
+    assert set(mirror["rms_by_bias"]) == set(me.MIRROR_BIASES)
+    md = me.markdown(rows, {"adapter": "a", "rotate": me.ROTATE, "samples": 4,
+                            "timing_rounds_frames": me.TIMING, "load_average": [0.0]})
+    assert md.count("| knot (built-in) | 48 |") == 4
