@@ -11,7 +11,7 @@ fovy 40, model rotated (30, 40, 10)):
   sub-sample coverage; the footprint taps (0..4), the brick's mip filter (box, kaiser,
   lanczos3 against the default lanczos2), the flat triangles' uv instead of the surface
   point, and the previous default (one hardware tap, box mips, flat uv, auto 0.1 px) at
-  128/256/512 px (``summary["torus_vs_previous"]``: RMS and time ratio), then issue 17's
+  128/256/512 px, then issue 17's
   knobs added to it one at a time (``LADDER``: which knob bought what).
 - mirror: ``normal`` vs ``reflect`` lookup at fovy 20/40/70/100 (each against the exact,
   reflected-ray truth); lookup per vertex (interpolated) vs per fragment on icospheres of
@@ -385,14 +385,13 @@ def _mirror_surface(r) -> bool:
 
 
 # the comparisons that decide a default, timed again frame-interleaved per size (a load
-# change during one case's batch then cannot decide them): name -> which rows, first = 1
+# change during one case's batch then cannot decide them): name -> (which rows, the order
+# of their sweeps; the first row is the one the others are timed against)
 AB_GROUPS = {
-    "torus ladder": lambda r: r["technique"] == "torus" and r["sweep"] in (
-        "previous-default", "ladder", "default", "size"),
-    "mirror surface": _mirror_surface,
+    "torus ladder": (lambda r: r["technique"] == "torus",
+                     ("previous-default", "ladder", "default", "size")),
+    "mirror surface": (_mirror_surface, ("default", "size", "surface")),
 }
-AB_ORDER = {"torus ladder": ("previous-default", "ladder", "default", "size"),     # by sweep
-            "mirror surface": ("default", "size", "surface")}
 
 
 def time_ab(renderer, rows, scenes, rounds: int, frames: int = 3) -> dict:
@@ -400,10 +399,10 @@ def time_ab(renderer, rows, scenes, rounds: int, frames: int = 3) -> dict:
     scene by scene; {group: {size: [{"label", "gpu_ms", "ratio"}]}}, the ratio against the
     group's first scene (the previous default, the default)."""
     out: dict = {}
-    for name, member in AB_GROUPS.items():
-        order = AB_ORDER[name]
-        for size in sorted({r["size"] for r in rows if member(r)}):
-            idx = [i for i, r in enumerate(rows) if member(r) and r["size"] == size]
+    for name, (member, order) in AB_GROUPS.items():
+        rows_in = [i for i, r in enumerate(rows) if member(r) and r["sweep"] in order]
+        for size in sorted({rows[i]["size"] for i in rows_in}):
+            idx = [i for i in rows_in if rows[i]["size"] == size]
             idx.sort(key=lambda i: order.index(rows[i]["sweep"]))    # stable: case order within
             ms = {i: [] for i in idx}
             for i in idx:
@@ -484,12 +483,6 @@ def summarize(rows: list[dict]) -> dict:
     # auto versus the fixed fine grid at each size
     auto = {r["size"]: r for r in rows if r["technique"] == "torus" and r["sweep"] in ("default", "size")}
     fixed = {r["size"]: r for r in rows if r["sweep"] == "auto-vs-fixed"}
-    prev = {r["size"]: r for r in rows if r["sweep"] == "previous-default"}
-    out["torus_vs_previous"] = [
-        {"size": size, "previous_gpu_ms": prev[size]["gpu_ms"], "gpu_ms": auto[size]["gpu_ms"],
-         "time_ratio": time_of(auto[size]) / time_of(prev[size]),
-         "previous_rms": prev[size]["rms"], "rms": auto[size]["rms"]}
-        for size in sorted(set(prev) & set(auto))]
     out["auto_vs_fixed"] = []
     for size in sorted(set(auto) & set(fixed)):
         a, f = auto[size], fixed[size]
@@ -703,8 +696,10 @@ def main(argv=None) -> int:
             d = summary[tech]["default"]
             print(f"{tech:6s} default: {d['gpu_ms'] or d['wall_ms']:.1f} ms, RMS {d['rms']:.2f} "
                   f"(object {d['object_rms']:.2f}), on front: {summary[tech]['default_on_front']}")
-    for a in summary.get("torus_vs_previous", []):
-        print(f"torus {a['size']} px: RMS {a['previous_rms']:.2f} -> {a['rms']:.2f}, GPU time x{a['time_ratio']:.2f}")
+    for size, steps in summary["ab"].get("torus ladder", {}).items():
+        prev, default = steps[0], steps[-1]
+        print(f"torus {size} px: RMS {prev['rms']:.2f} -> {default['rms']:.2f}, GPU time "
+              f"x{default['ratio']:.2f} (interleaved)")
     for a in summary.get("auto_vs_fixed", []):
         print(f"torus {a['size']} px: auto {a['auto_segments']} {a['auto_gpu_ms']:.1f} ms vs fixed "
               f"{a['fixed_segments']} {a['fixed_gpu_ms']:.1f} ms: saves {100 * a['saved_gpu']:.0f} %")
