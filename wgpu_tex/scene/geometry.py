@@ -24,8 +24,11 @@ def _check_indices(triangles: np.ndarray, n_vertices: int) -> None:
 
 
 def referenced_mask(mesh: Mesh) -> np.ndarray:
-    """Bool (V,): True for vertices used by at least one triangle."""
+    """Bool (V,): True for vertices used by at least one triangle (or, for a part of a
+    larger model, ``mesh.frame``: the vertices of the whole model)."""
     _check_indices(mesh.triangles, mesh.n_vertices)
+    if mesh.frame is not None:
+        return np.asarray(mesh.frame, dtype=bool).reshape(mesh.n_vertices)
     mask = np.zeros(mesh.n_vertices, dtype=bool)
     mask[mesh.triangles.ravel()] = True
     return mask
