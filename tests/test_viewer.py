@@ -270,12 +270,13 @@ def test_course_inputs_report_each_fallback(tmp_path):
     (tmp_path / "envmap.ppm").write_bytes(b"P6\n1 1\n255\n\x00\x00\x00")
     lines = []
     found = course_inputs(tmp_path, out=lines.append)
-    assert found["envmap"] == str(tmp_path / "envmap.ppm")
-    assert found["model"] is None and found["texture"] is None and found["volume"] is None
+    assert found["envmap.ppm"] == str(tmp_path / "envmap.ppm")
+    assert found["input.t"] is None and found["tilable.ppm"] is None
+    assert found["marble.rgb"] is None
     missing = [ln for ln in lines if "not found" in ln]
     assert len(missing) == 3
-    assert any("input.t" in ln and "built-in" in ln for ln in missing)
-    assert any("marble.rgb" in ln and "procedural marble" in ln for ln in missing)
+    assert any("input.t" in ln and "built-in model (knot)" in ln for ln in missing)
+    assert any("marble.rgb" in ln and "marble" in ln for ln in missing)
     assert any("tilable.ppm" in ln and "brick" in ln for ln in missing)
 
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
 
 import numpy as np
@@ -27,7 +28,7 @@ TextureLike = Union[str, "os.PathLike[str]", "ArrayLike", "Image.Image", Texture
 Vec3 = Sequence[float]
 Size = Union[int, "tuple[int, int]"]
 
-BUILTIN_MODELS = ("knot", "sphere", "tetrahedron")
+BUILTIN_MODELS = ("knot", "sphere", "tetrahedron", "crate")
 
 
 def shipped_file(name: str):
@@ -42,8 +43,11 @@ def shipped_file(name: str):
 
 
 def builtin_mesh(name: str = "knot") -> Mesh:
-    """A model the project generates (knot, sphere) or ships (tetrahedron)."""
+    """A model the project generates (knot, sphere; crate: a textured cube) or ships
+    (tetrahedron)."""
     from wgpu_tex.scene import procedural
+    if name == "crate":
+        return procedural.crate_mesh()
     if name == "knot":
         pos, tri = procedural.torus_knot_mesh()
     elif name == "sphere":
@@ -80,9 +84,10 @@ def _array_mesh(pair) -> Mesh:
     return Mesh(verts, faces, name="arrays")
 
 
-def _mesh(model) -> Mesh | None:
-    """``model`` (see :data:`MODEL_KINDS`) as a validated Mesh; BadInputError naming what
-    was given and what is accepted."""
+def _mesh(model, load=None) -> Mesh | None:
+    """``model`` (see :data:`MODEL_KINDS`) as a validated Mesh (a path read by ``load``,
+    default :func:`wgpu_tex.io.load_mesh`); BadInputError naming what was given and what
+    is accepted."""
     from wgpu_tex.io.meshes import mesh_from_trimesh, validate_mesh
     if model is None:
         return None
@@ -91,6 +96,8 @@ def _mesh(model) -> Mesh | None:
     if isinstance(model, str) and model.startswith("builtin:"):
         return builtin_mesh(model.split(":", 1)[1])
     if isinstance(model, (str, os.PathLike)):
+        if load is not None:
+            return load(model)
         from wgpu_tex.io import load_mesh
         return load_mesh(model)
     if type(model).__module__.split(".")[0] == "trimesh":
@@ -100,6 +107,21 @@ def _mesh(model) -> Mesh | None:
         return validate_mesh(_array_mesh(model), "model (vertices, faces)")
     raise BadInputError(f"model: got {type(model).__module__}.{type(model).__qualname__}; "
                         "accepted: " + "; ".join(MODEL_KINDS))
+
+
+def _note_own_material(tech, model) -> None:
+    """One warning when a technique that does not draw a model's own material is given a
+    model file that has one, naming the technique that would."""
+    from wgpu_tex import techniques
+    if tech.draws_model_material or not isinstance(model, (str, os.PathLike)) \
+            or str(model).startswith("builtin:"):
+        return
+    from wgpu_tex.io.models import own_texture_note
+    note = own_texture_note(model)
+    if note:
+        users = [t.name for t in techniques.registry().values() if t.draws_model_material]
+        hint = f"; render it with {' or '.join(users)} to show it" if users else ""
+        warnings.warn(f"{note}: {tech.name} does not draw it{hint}", stacklevel=4)
 
 
 def _texture(tech, texture, volume_size=None, seed=None) -> Texture | None:
@@ -127,22 +149,42 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
                 wrap: str | None = None, filter: str | None = None,
                 border_color: Sequence[float] | None = None, offset: Vec3 = (0.0, 0.0, 0.0),
                 **options: Any) -> SceneObject:
-    """One scene object for ``technique`` (carve, mirror, torus, or any registered).
+    """One scene object for ``technique`` (carve, mirror, torus, uv, or any registered).
 
     ``model``: a path (every mesh format trimesh reads; glTF/GLB and other scenes are
     flattened with their node transforms), a ``trimesh.Trimesh`` or ``trimesh.Scene``, a
     ``(vertices, faces)`` pair of arrays, a Mesh, "builtin:NAME", or None for the
     technique's built-in model (techniques with a compute stage generate their geometry
-    and take none). ``texture``: a path (a raw volume for 3D textures), an array (uint8,
-    uint16 or float in [0, 1]; grey, RGB or RGBA), a PIL image or a Texture; None for
-    the technique's built-in default; ``wrap``/``filter``/``border_color`` set its
-    sampling. ``options``: the technique's own (mirror ``lookup``; torus ``radii``,
-    ``segments``, ``tiles``); options a technique does not take are ignored."""
+    and refuse a model). ``texture``: a path (a raw volume for 3D textures), an array
+    (uint8, uint16 or float in [0, 1]; grey, RGB or RGBA), a PIL image or a Texture; None
+    for the technique's built-in default (uv: the model's own); ``wrap``/``filter``/
+    ``border_color`` set its sampling. ``options``: the technique's own (mirror
+    ``lookup``; torus ``radii``, ``segments``, ``tiles``; see ``wgpu-tex render --help``);
+    options a technique does not take are ignored. A model with several materials drawn
+    by uv is several objects: see :func:`make_objects` (this returns the first)."""
+    return make_objects(technique, model, texture, volume_size=volume_size, rotate=rotate,
+                        wrap=wrap, filter=filter, border_color=border_color, offset=offset,
+                        **options)[0]
+
+
+def make_objects(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
+                 volume_size: Sequence[int] | None = None, rotate: Vec3 = (0.0, 0.0, 0.0),
+                 wrap: str | None = None, filter: str | None = None,
+                 border_color: Sequence[float] | None = None, offset: Vec3 = (0.0, 0.0, 0.0),
+                 **options: Any) -> list[SceneObject]:
+    """The scene objects that draw ``model`` with ``technique``: one, or one per part of
+    a model whose parts the technique draws apart (uv: one per material), sharing the
+    model's frame. Arguments as :func:`make_object`."""
     from wgpu_tex import techniques
     tech = techniques.get(technique)
     mesh = None
     if tech.compute is None:
-        mesh = _mesh(model) or builtin_mesh(tech.default_model or "knot")
+        _note_own_material(tech, model)
+        mesh = _mesh(model, tech.load_model) or builtin_mesh(tech.default_model or "knot")
+    elif model is not None:
+        raise BadInputError(f"the {tech.name} technique generates its own geometry and takes "
+                            f"no model (got {model!r}); draw a model with "
+                            f"{', '.join(t for t, x in techniques.registry().items() if x.compute is None)}")
     if mesh is not None and mesh.analytic and tech.accepts("surface"):
         if options.get("surface") is None:   # shade the shape it approximates
             options = {**options, "surface": mesh.analytic}
@@ -155,20 +197,26 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
         if texture is not None:
             raise BadInputError(f"give either texture= or {slot.option}=, not both")
         texture = named
+    if texture is None and volume_size is not None and slot.sized_default:
+        texture = slot.sized_default
     tex = _texture(tech, texture, volume_size, options.pop("seed", None))
-    if tex is not None or wrap or filter or border_color:
-        if tex is None:
-            base = techniques.default_texture(tech.texture.default)
-            tex = base.copy()
-        if filter:
-            tex.set_filter(filter)
-        if wrap or border_color:
-            tex.set_wrap(wrap or tex.wrap, border_color)
-    params = tech.params_for(options, tex)
-    if tech.check_mesh and mesh is not None:
-        tech.check_mesh(params, mesh)
-    return SceneObject(technique, mesh=mesh, texture=tex, rotation=tuple(rotate),
-                       offset=tuple(offset), params=params)
+    parts = tech.split_model(mesh) if tech.split_model and mesh is not None else [(mesh, None, {})]
+    objects = []
+    for part_mesh, part_tex, part_options in parts:
+        t = tex if tex is not None else part_tex
+        if t is None and (wrap or filter or border_color):
+            t = techniques.default_texture(tech.texture.default).copy()
+        if t is not None and (wrap or filter or border_color):
+            if filter:
+                t.set_filter(filter)
+            if wrap or border_color:
+                t.set_wrap(wrap or t.wrap, border_color)
+        params = tech.params_for({**options, **part_options}, t)
+        if tech.check_mesh and part_mesh is not None:
+            tech.check_mesh(params, part_mesh)
+        objects.append(SceneObject(technique, mesh=part_mesh, texture=t, rotation=tuple(rotate),
+                                   offset=tuple(offset), params=params))
+    return objects
 
 
 def _light(light) -> Light:
@@ -216,7 +264,7 @@ class RenderResult(dict):
         """Notebooks show the colour output inline (when it was requested)."""
         if "color" not in self:
             return None
-        from wgpu_tex.display import png_bytes
+        from wgpu_tex.io.encode import png_bytes
         return png_bytes(self["color"])
 
 

@@ -229,9 +229,16 @@ def split_settings(settings: dict) -> tuple[dict, int, int | None]:
 
 # What verify= lets a budget render beyond the fitted scenes: the truth of that scene is
 # measured, so the table only has to order the candidates (the knobs must still apply:
-# the mirror's knobs replace its model with the built-in sphere, so its model stays fixed)
-VERIFIED_MODELS = ("carve",)
-VERIFIED_OPTIONS = {"torus": ("radii", "tiles"), "mirror": ("lookup",)}
+# a technique whose knobs replace its model, as the mirror's built-in sphere, keeps its
+# model fixed). Each technique declares it: Technique.budget_models, .budget_options.
+def verified_models() -> tuple:
+    from wgpu_tex import techniques
+    return tuple(t.name for t in techniques.registry().values() if t.budget_models)
+
+
+def verified_options(technique: str) -> tuple:
+    from wgpu_tex import techniques
+    return tuple(techniques.get(technique).budget_options)
 
 
 def fitted_scene(technique: str, model, texture, options: dict, scene_kw: dict,
@@ -248,8 +255,8 @@ def fitted_scene(technique: str, model, texture, options: dict, scene_kw: dict,
     notes = []
     measured = "the error is measured on this scene (verify), the table only orders the candidates"
     if model is not None and not (isinstance(model, str) and model == builtin):
-        if not (verify and technique in VERIFIED_MODELS):
-            hint = " or add --verify (verify=True)" if technique in VERIFIED_MODELS else ""
+        if not (verify and technique in verified_models()):
+            hint = " or add --verify (verify=True)" if technique in verified_models() else ""
             raise BadInputError(f"max error: the error model was measured on {technique}'s built-in "
                                 f"scene ({builtin or 'the generated torus'}), not on model {model!r}; "
                                 f"render without the budget, measure it (bench/error_model.py){hint}")
@@ -262,7 +269,7 @@ def fitted_scene(technique: str, model, texture, options: dict, scene_kw: dict,
         notes.append(f"fitted with the built-in texture, rendering another: {measured}")
     for k in ("radii", "tiles", "segments", "cuts", "lookup", "evaluate", "surface"):
         if options.get(k) is not None:
-            if verify and k in VERIFIED_OPTIONS.get(technique, ()):
+            if verify and k in verified_options(technique):
                 notes.append(f"fitted at the default {k}, rendering {k}={options[k]!r}: {measured}")
                 continue
             raise BadInputError(f"max error: the error model was measured at {technique}'s default "

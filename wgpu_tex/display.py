@@ -3,49 +3,17 @@
 rendercanvas' jupyter backend). Nothing here is imported by the command line."""
 from __future__ import annotations
 
-import io
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
-import numpy as np
 
 from wgpu_tex.errors import BadInputError
+from wgpu_tex.io.encode import as_uint8_image, png_bytes  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
     from wgpu_tex.api import ModelLike, Size, TextureLike
     from wgpu_tex.gpu.renderer import Renderer
 
 VIEW_BACKENDS = ("glfw", "qt", "jupyter")
-
-
-def as_uint8_image(img: Any) -> np.ndarray:
-    """``img`` (an array: grey (H, W), RGB or RGBA; uint8, uint16, or floats in [0, 1],
-    clipped; or a result of ``render(outputs=...)``, whose colour is taken) as uint8."""
-    if isinstance(img, Mapping):
-        if "color" not in img:
-            raise BadInputError(f"show: this result has no colour output ({', '.join(img)})")
-        img = img["color"]
-    arr = np.asarray(img)
-    if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (1, 3, 4)):
-        raise BadInputError(f"show: expected an (H, W), (H, W, 3) or (H, W, 4) image, got "
-                            f"shape {arr.shape}")
-    if arr.dtype == np.uint8:
-        return arr
-    if arr.dtype == np.uint16:
-        return (arr >> 8).astype(np.uint8)
-    if arr.dtype.kind in "fb":
-        with np.errstate(invalid="ignore"):
-            return np.round(np.clip(np.nan_to_num(arr.astype(np.float64)), 0.0, 1.0)
-                            * 255).astype(np.uint8)
-    raise BadInputError(f"show: unsupported image dtype {arr.dtype}")
-
-
-def png_bytes(img: Any) -> bytes:
-    """``img`` (see :func:`as_uint8_image`) encoded as PNG, row 0 at the top."""
-    from PIL import Image
-    arr = as_uint8_image(img)
-    buf = io.BytesIO()
-    Image.fromarray(arr[..., 0] if arr.ndim == 3 and arr.shape[2] == 1 else arr).save(buf, "PNG")
-    return buf.getvalue()
 
 
 class InlineImage:
@@ -93,7 +61,7 @@ def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike
     rot = tuple(rotate)
     factories = {t: (lambda t=t: make_object(t, model, texture if t == technique else None,
                                              rotate=rot, **options))
-                 for t in ("carve", "mirror", "torus")}
+                 for t in techniques.names()}
     state = ViewerState(technique=technique, rotation=rotation_matrix(*rot), zoom=zoom,
                         speed=speed, running=run, lookup=options.get("lookup") or "reflect",
                         light=bool(light), projection=projection)

@@ -49,9 +49,24 @@ from wgpu_tex.errors import BadInputError
 EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
-TEXTURE_OPTION = {"carve": "volume", "mirror": "envmap", "torus": "texture"}
-PATH_OPTIONS = ("--output", "--model", "--volume", "--envmap", "--texture", "--depth",
-                "--normals", "--coverage", "--float")   # a manifest cell names a file
+OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float")
+
+
+def texture_dests() -> tuple[str, ...]:
+    """The argument names of every technique's texture flag (--volume, --envmap, ...)."""
+    from wgpu_tex import techniques
+    return tuple(dict.fromkeys(t.texture.dest for t in techniques.registry().values()))
+
+
+def path_options() -> tuple[str, ...]:
+    """The flags whose manifest cell names a file: outputs, the model, every technique's
+    texture flag and its options that name files."""
+    from wgpu_tex import techniques
+    flags = list(OUTPUT_PATHS)
+    for t in techniques.registry().values():
+        flags.append(t.texture.flag)
+        flags += [o.cli_flag for o in t.cli_options if o.path and o.cli_flag]
+    return tuple(dict.fromkeys(flags))
 
 
 @dataclass
@@ -79,11 +94,11 @@ class Result:
 # -- rows -> argument lists -------------------------------------------------------------
 @functools.lru_cache(maxsize=1)
 def render_parser() -> argparse.ArgumentParser:
-    """The command line's own ``render`` subparser; its errors raise BadInputError."""
-    from wgpu_tex.apps.cli import build_parser   # late: cli imports this module
-    top = build_parser()
-    sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
-    parser = sub.choices["render"]
+    """The command line's ``render`` arguments (options.add_render_arguments); its errors
+    raise BadInputError."""
+    from wgpu_tex.apps.options import add_render_arguments
+    parser = argparse.ArgumentParser(prog="wgpu-tex render", add_help=True)
+    add_render_arguments(parser)
 
     def error(message):
         raise BadInputError(message)
@@ -185,7 +200,7 @@ def relative_to(row: dict, base) -> dict:
     ``builtin:`` name."""
     out, here = dict(row), str(base) in ("", ".")
     for column, value in row.items():
-        if (not isinstance(column, str) or _option(column) not in PATH_OPTIONS
+        if (not isinstance(column, str) or _option(column) not in path_options()
                 or not isinstance(value, str) or not value.strip()):
             continue
         path = os.path.expanduser(value.strip())
@@ -298,9 +313,10 @@ def _file_key(path: str):
 
 
 @functools.lru_cache(maxsize=64)
-def _mesh(spec: str, file_key=None):
+def _mesh(spec: str, file_key=None, technique=None):
+    from wgpu_tex import techniques
     from wgpu_tex.api import _mesh as load
-    return load(spec)
+    return load(spec, techniques.get(technique).load_model if technique else None)
 
 
 @functools.lru_cache(maxsize=16)
@@ -320,9 +336,10 @@ def shared_inputs(args) -> argparse.Namespace:
     args = argparse.Namespace(**vars(args))
     if tech.compute is None:
         spec = args.model or f"builtin:{tech.default_model or 'knot'}"
-        args.model = _mesh(spec, None if spec.startswith("builtin:") else _file_key(spec))
-    slot = TEXTURE_OPTION.get(args.technique)       # as object_from_args reads it
-    path = getattr(args, slot) if slot else None
+        args.model = _mesh(spec, None if spec.startswith("builtin:") else _file_key(spec),
+                           args.technique if tech.load_model else None)
+    slot = tech.texture.dest       # as objects_from_args reads it
+    path = getattr(args, slot, None)
     if isinstance(path, str):
         vs = tuple(args.volume_size) if args.volume_size else None
         border = tuple(args.border_color) if args.border_color else None
@@ -346,33 +363,35 @@ def _object_key(args) -> tuple:
     outputs (scene options too: conservative), and the files its paths name."""
     items = tuple((k, _hashable(v)) for k, v in sorted(vars(args).items())
                   if k not in NOT_OBJECT and k != "func")
-    files = tuple(_file_key(v) for k, v in items if k in ("model", *TEXTURE_OPTION.values())
+    files = tuple(_file_key(v) for k, v in items if k in ("model", *texture_dests())
                   and isinstance(v, str) and not v.startswith("builtin:"))
     return items + files
 
 
-def job_object(args):
-    """The scene object of ``args``: made once per object key (model and texture loaded
-    once, the warnings made then replayed for every job), then turned to this job's
-    rotation. Reusing the object keeps its GPU state (uniform buffer, generated
-    geometry) across jobs; the image is the one a new object gives."""
-    from wgpu_tex.apps.options import object_from_args
+def job_objects(args) -> list:
+    """The scene objects of ``args`` (one, or one per part of a model drawn in parts):
+    made once per object key (model and texture loaded once, the warnings made then
+    replayed for every job), then turned to this job's rotation. Reusing the objects
+    keeps their GPU state (uniform buffer, generated geometry) across jobs; the image is
+    the one new objects give."""
+    from wgpu_tex.apps.options import objects_from_args
     key = _object_key(args)
     hit = _objects.get(key)
     if hit is None:
         buf = io.StringIO()
         with contextlib.redirect_stderr(buf):
-            obj = object_from_args(shared_inputs(args), args.technique)
-        hit = _objects[key] = (obj, buf.getvalue())
+            objs = objects_from_args(shared_inputs(args), args.technique)
+        hit = _objects[key] = (objs, buf.getvalue())
         while len(_objects) > OBJECT_CACHE_SIZE:
             _objects.popitem(last=False)
     else:
         _objects.move_to_end(key)
-    obj, warned = hit
+    objs, warned = hit
     if warned:
         sys.stderr.write(warned)
-    obj.rotation = tuple(args.rotate)
-    return obj
+    for obj in objs:
+        obj.rotation = tuple(args.rotate)
+    return objs
 
 
 def submit_job(job: Job, write: bool = True):
@@ -395,7 +414,7 @@ def submit_job(job: Job, write: bool = True):
             raise BadInputError("extra outputs (--depth, --normals, --coverage, --float) are "
                                 "written where the job runs: use --workers-write")
         with _render_lock:
-            scene = scene_from_args(args, [job_object(args)])
+            scene = scene_from_args(args, job_objects(args))
             finish = outputs.render_submit(args, scene, default_renderer())
     res.seconds = time.perf_counter() - t0
     return res, args, finish
@@ -623,7 +642,8 @@ def _defaults(settings) -> dict:
 
 
 def collect_jobs(args) -> list[Job]:
-    from wgpu_tex.apps.options import TECHNIQUES
+    from wgpu_tex.apps.options import technique_names
+    TECHNIQUES = technique_names()
     techs = [i for i in args.items if i in TECHNIQUES]
     others = [i for i in args.items if i not in TECHNIQUES]
     defaults = _defaults(args.set)

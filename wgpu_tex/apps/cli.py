@@ -11,23 +11,22 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 
 from wgpu_tex.apps import batch, export, export_cut, outputs, turntable, window
-from wgpu_tex.apps.options import (TECHNIQUES, add_camera_light_outputs, add_common,
-                                   add_technique_options, check_output, in_range,
-                                   object_from_args,
-                                   positive_int, save, say, scene_from_args, seed_arg,
-                                   size_arg)
+from wgpu_tex.apps.options import (add_camera_light_outputs, add_common,
+                                   add_technique_options, check_output,
+                                   objects_from_args, positive_int, save, say,
+                                   scene_from_args, seed_arg, size_arg, technique_names,
+                                   technique_options, texture_arg, add_render_arguments)
 from wgpu_tex import techniques
-from wgpu_tex.bench import benchmark
+from wgpu_tex.harness import benchmark
 from wgpu_tex.errors import BadInputError, GPUError
 
 def cmd_render(args):
     from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output)
     outputs.check_paths(args)
-    scene = scene_from_args(args, [object_from_args(args, args.technique)])
+    scene = scene_from_args(args, objects_from_args(args, args.technique))
     if args.verify and args.max_error is None:
         raise BadInputError("--verify checks an error budget: give --max-error E too")
     if args.max_error is not None:
@@ -44,11 +43,10 @@ def _render_budget(args, scene, r):
         raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
                             "--coverage, --float or --transparent)")
     tech = args.technique
-    texture = {"carve": args.volume, "mirror": args.envmap, "torus": args.texture}[tech]
+    texture = texture_arg(args, tech)
     if texture is None and (args.wrap or args.filter or args.border_color):
         texture = "the built-in texture with --wrap/--filter"
-    opts = {"radii": args.radii, "segments": args.segments, "tiles": args.tiles,
-            "lookup": args.lookup, "cuts": getattr(args, "cut", None)}
+    opts = technique_options(args, tech)
     choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error, args.verify)
     if args.verify:
         say("measuring the candidate settings against the float64 truth of this scene ...")
@@ -70,8 +68,9 @@ def _render_and_save(args, scene, r):
 def _parse_item(item: str):
     """TECHNIQUE[:MODEL_OR_TEXTURE] -> (technique, path or None)."""
     tech, _, path = item.partition(":")
-    if tech not in TECHNIQUES:
-        raise BadInputError(f"scene item {item!r}: technique must be one of {', '.join(TECHNIQUES)}")
+    if tech not in technique_names():
+        raise BadInputError(f"scene item {item!r}: technique must be one of "
+                            f"{', '.join(technique_names())}")
     return tech, path or None
 
 
@@ -91,7 +90,7 @@ def cmd_scene(args):
 
 
 def cmd_demo(args):
-    from wgpu_tex.api import make_object, make_scene
+    from wgpu_tex.api import make_objects, make_scene
     from wgpu_tex.gpu.renderer import default_renderer
     out = Path(args.out)
     try:
@@ -99,14 +98,14 @@ def cmd_demo(args):
     except OSError as exc:
         raise BadInputError(f"cannot create the output folder: {os.strerror(exc.errno)}",
                             out) from None
-    for tech in TECHNIQUES:
+    for tech in technique_names():
         check_output(out / f"{tech}.png")
     r = default_renderer()
     say(f"adapter: {r.gpu.summary()}")
-    for tech in TECHNIQUES:
+    for tech, technique in techniques.registry().items():
         t0 = time.perf_counter()
-        obj = make_object(tech, rotate=(20.0, -30.0, 0.0) if tech != "mirror" else (0, 0, 0))
-        img = r.render(make_scene([obj], size=args.size))
+        objs = make_objects(tech, rotate=technique.demo_rotation)
+        img = r.render(make_scene(objs, size=args.size))
         save(out / f"{tech}.png", img)
         say(f"  {tech}: {time.perf_counter() - t0:.2f} s")
 
@@ -162,9 +161,9 @@ def _max_pixels(text: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="wgpu-tex",
-        description="Texture 3D models with WebGPU: carve (solid 3D texture), mirror "
-                    "(sphere-map reflection), torus (compute-generated, tileable texture). "
-                    "Set WGPU_TEX_ADAPTER to a part of an adapter's name to force it.")
+        description="Texture 3D models with WebGPU: "
+                    + "; ".join(f"{t.name} ({t.summary})" for t in techniques.registry().values())
+                    + ". Set WGPU_TEX_ADAPTER to a part of an adapter's name to force it.")
     from wgpu_tex import __version__
     p.add_argument("--version", action="version", version=f"wgpu-tex {__version__}")
     p.add_argument("--max-pixels", type=_max_pixels, metavar="N",
@@ -178,22 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
-    r.add_argument("technique", choices=TECHNIQUES,
-                   help="carve (solid 3D texture), mirror (sphere map) or torus (generated)")
-    r.add_argument("-o", "--output", required=True,
-                   help="output image (.png, .ppm, .jpg, .bmp, .tif)")
-    add_technique_options(r)
-    add_common(r)
-    r.add_argument("--max-error", type=in_range(0.0, 255.0, open_hi=False), default=None, metavar="E",
-                   help="render at the cheapest settings the measured error model predicts "
-                        "within E levels RMS (0..255) of the ground truth (built-in scenes; "
-                        "--explain prints the settings, predicted error and cost)")
-    r.add_argument("--verify", action="store_true",
-                   help="with --max-error: measure the candidate settings against the float64 "
-                        "truth of this scene (the whole reference up to 256x256 px, a random "
-                        "4000-pixel sample above; 0.2-5 s of CPU) and keep the cheapest "
-                        "measured within E instead of trusting the prediction's margin")
-    add_camera_light_outputs(r)
+    add_render_arguments(r)
     r.set_defaults(func=cmd_render)
 
     sc = sub.add_parser(

@@ -4,112 +4,15 @@ subcommand module imports ``cli``."""
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import warnings
 
+from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io.images import IMAGE_SUFFIXES   # the suffixes save_image writes
-
-TECHNIQUES = ("carve", "mirror", "torus")
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
-    return value
-
-
-def numbers(count: int, what: str):
-    """An argparse type: ``count`` finite comma-separated numbers (``what`` names them)."""
-    def parse(text: str):
-        parts = text.split(",")
-        if len(parts) != count:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return tuple(_finite(p) for p in parts)
-    parse.__name__ = f"{count} numbers"
-    return parse
-
-
-triple = numbers(3, "three comma-separated numbers")   # nan and inf refused
-pair = numbers(2, "two comma-separated numbers")
-
-
-MAX_ANGLE = 1e6   # degrees; beyond this float64 has no fraction of a degree left to spend
-
-
-def angles(text: str):
-    """--rotate: three finite angles in degrees, each within +-MAX_ANGLE."""
-    out = triple(text)
-    if any(abs(a) > MAX_ANGLE for a in out):
-        raise argparse.ArgumentTypeError(f"angles must be within +-{MAX_ANGLE:g} degrees, "
-                                         f"got {text!r}")
-    return out
-
-
-def colour(text: str):
-    """R,G,B with each value in [0, 1]."""
-    out = triple(text)
-    if not all(0.0 <= c <= 1.0 for c in out):
-        raise argparse.ArgumentTypeError(f"colour values must be in [0, 1], got {text!r}")
-    return out
-
-
-def in_range(lo: float, hi: float, open_lo: bool = True, open_hi: bool = True):
-    """An argparse type: a finite float in the interval (lo, hi) (ends open or closed)."""
-    def parse(text: str) -> float:
-        v = _finite(text)
-        if (v <= lo if open_lo else v < lo) or (v >= hi if open_hi else v > hi):
-            raise argparse.ArgumentTypeError(
-                f"must be in {'(' if open_lo else '['}{lo:g}, {hi:g}{')' if open_hi else ']'}, "
-                f"got {text!r}")
-        return v
-    parse.__name__ = "number"
-    return parse
-
-
-def _whole(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-
-
-def positive_int(text: str) -> int:
-    v = _whole(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {text!r}")
-    return v
-
-
-def seed_arg(text: str) -> int:
-    """A random seed: a whole number in [0, 2**63)."""
-    v = _whole(text)
-    if not 0 <= v < 2 ** 63:
-        raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text!r}")
-    return v
-
-
-fov_degrees = in_range(0.0, 180.0)
-zoom_factor = in_range(1e-3, 1e3, open_lo=False, open_hi=False)
-
-
-def size_arg(text: str):
-    try:
-        if "x" in text:
-            w, h = text.lower().split("x")
-            size = (int(w), int(h))
-        else:
-            size = (int(text), int(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size is W or WxH in pixels, got {text!r}") from None
-    if min(size) < 1:
-        raise argparse.ArgumentTypeError(f"size must be at least 1 pixel, got {text!r}")
-    return size
+from wgpu_tex.parsing import (MAX_ANGLE, angles, colour, fov_degrees, in_range,  # noqa: F401
+                              numbers, pair, positive_int, seed_arg, size_arg, triple,
+                              zoom_factor)
 
 
 def grey_or_rgb(text: str):
@@ -215,63 +118,90 @@ def add_common(p: argparse.ArgumentParser, size=(512, 512)):
     g.add_argument("--explain", action="store_true", help="print the compiled render plan")
 
 
+def technique_names() -> tuple[str, ...]:
+    """The registered techniques (built-in, installed plugins, registered), in order."""
+    return techniques.names()
+
+
+def _who(users) -> str:
+    return ", ".join(users)
+
+
+def flag_table() -> dict:
+    """Every technique flag: {flag: (argparse keywords, {technique: help})}, in the
+    registry's order (texture slots' flags and options' flags alike)."""
+    table: dict = {}
+    for tech in techniques.registry().values():
+        slot = tech.texture
+        if slot.flag:
+            kw = {"metavar": slot.metavar or "FILE", "dest": slot.dest}
+            table.setdefault(slot.flag, (kw, {}))[1][tech.name] = slot.help or "texture file"
+        for opt in tech.cli_options:
+            if opt.cli_flag is None:
+                continue
+            kw = {k: v for k, v in (("type", opt.type), ("choices", opt.choices),
+                                    ("nargs", opt.nargs), ("metavar", opt.metavar),
+                                    ("action", opt.action)) if v is not None}
+            kw["dest"] = opt.dest
+            table.setdefault(opt.cli_flag, (kw, {}))[1][tech.name] = opt.help
+    return table
+
+
+def _joined_help(helps: dict) -> str:
+    """'carve, torus: TEXT' when the techniques say the same, else each its own."""
+    texts = list(dict.fromkeys(helps.values()))
+    if len(texts) == 1:
+        return f"{_who(helps)}: {texts[0]}"
+    return "; ".join(f"{t}: {h}" for t, h in helps.items())
+
+
 def add_technique_options(p: argparse.ArgumentParser):
+    """--model and every technique's flags, read from the registry (a flag two techniques
+    declare is added once, its help naming both)."""
     g = p.add_argument_group("technique options")
+    defaults = ", ".join(f"{t.default_model} ({t.name})" for t in techniques.registry().values()
+                         if t.compute is None and t.default_model)
     g.add_argument("--model", help="mesh file (.t, or any mesh format trimesh reads: .obj .ply "
                                    ".stl .off .glb .gltf ...; scenes flattened with their node "
-                                   "transforms); default: a built-in torus knot (carve) or "
-                                   "sphere (mirror)")
-    g.add_argument("--volume", metavar="NAME|FILE",
-                   help="carve: 'marble' or 'wood', a procedural volume generated on the GPU, or "
-                        "a raw RGB volume file, x fastest ('./marble' for a file of that name; "
-                        "default: the 128^3 marble made on the CPU)")
-    g.add_argument("--volume-size", type=positive_int, nargs=3, metavar=("X", "Y", "Z"),
-                   help="carve: volume dimensions (default 128 128 128, or n^3 inferred from the "
-                        "file size); without --volume: the marble generated on the GPU at this size")
-    g.add_argument("--seed", type=seed_arg, default=None,
-                   help="carve: random seed of a procedural --volume, 0 or more (default 0)")
-    g.add_argument("--envmap", help="mirror: sphere-map image (default: the generated hills probe)")
-    g.add_argument("--lookup", choices=("normal", "reflect"), default=None,
-                   help="mirror: texture lookup, 'normal' (the course's, exact for a parallel view) "
-                        "or 'reflect' (reflected eye ray, exact under perspective; default)")
-    g.add_argument("--subpixels", type=int, choices=(1, 2, 3), default=None, metavar="K",
-                   help="mirror: reflection lookups at K x K points of each pixel, for curved "
-                        "meshes whose reflection turns within a pixel (1, 2 or 3; default 1; on "
-                        "lavapipe 2x2 supersampling is about as fast)")
-    g.add_argument("--taps", type=int, choices=range(0, 5), default=None, metavar="N",
-                   help="carve, torus: N trilinear taps along the pixel footprint's major axis "
-                        "(0: one hardware tap; default 0 for carve, 2 for the torus)")
-    g.add_argument("--texture", help="torus: tileable 2D texture (default: procedural brick)")
-    g.add_argument("--radii", default=None, metavar="R,r", help="torus: major and minor radius (default 1,0.4)")
-    g.add_argument("--segments", default=None, metavar="N,M",
-                   help="torus: segments around the tube and around the ring (default auto)")
-    g.add_argument("--tiles", default=None, metavar="U,V",
-                   help="torus: texture repeats around the tube and the ring (default: keeps the "
-                        "texture's aspect ratio)")
-    g.add_argument("--cut", type=numbers(4, "four comma-separated numbers NX,NY,NZ,D"),
-                   action="append", default=None, metavar="NX,NY,NZ,D",
-                   help="carve: remove the part where n.p > d (model frame) and cap the opening "
-                        "with the cross-section; repeatable, up to 4 (default: no cut)")
+                                   f"transforms); default: a built-in model, {defaults}")
+    for flag, (kw, helps) in flag_table().items():
+        g.add_argument(flag, default=None, help=_joined_help(helps), **kw)
 
 
-# The technique options each technique reads (options for another are warned about).
-USED_BY = {"volume_size": ("carve",), "seed": ("carve",), "radii": ("torus",), "segments": ("torus",),
-           "tiles": ("torus",), "lookup": ("mirror",), "cut": ("carve",),
-           "subpixels": ("mirror",), "taps": ("carve", "torus")}
+def used_by() -> dict:
+    """{option dest: the techniques that read it}: the options for another technique are
+    warned about."""
+    out: dict = {}
+    for tech in techniques.registry().values():
+        for opt in tech.cli_options:
+            if opt.dest:
+                out.setdefault(opt.dest, []).append(tech.name)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def technique_options(args, technique: str) -> dict:
+    """The options of ``technique`` given on the command line, as make_object keywords."""
+    tech = techniques.get(technique)
+    return {o.name: getattr(args, o.dest) for o in tech.cli_options
+            if o.dest and getattr(args, o.dest, None) is not None}
+
+
+def texture_arg(args, technique: str):
+    """The texture the command line gives ``technique`` (its slot's flag), or None."""
+    return getattr(args, techniques.get(technique).texture.dest, None)
 
 
 def warn_unused(args, technique) -> list[str]:
     """One warning line on stderr for each option given that has no effect for
     ``technique`` (or without the option it modifies); returns the lines."""
     notes = []
-    for name, users in USED_BY.items():
+    for name, users in used_by().items():
         if getattr(args, name, None) is not None and technique not in users:
             flag = "--" + name.replace("_", "-")
             notes.append(f"{flag} has no effect with {technique} (only {', '.join(users)})")
-    if getattr(args, "seed", None) is not None and technique == "carve" \
-            and not _procedural(args):
-        notes.append("--seed has no effect without a procedural volume (--volume marble|wood "
-                     "or --volume-size)")
+    tech = techniques.get(technique)
+    if tech.option_notes:
+        notes += tech.option_notes(technique_options(args, technique), texture_arg(args, technique))
     if getattr(args, "border_color", None) is not None and getattr(args, "wrap", None) != "border":
         notes.append("--border-color has no effect without --wrap border")
     for note in notes:
@@ -279,35 +209,25 @@ def warn_unused(args, technique) -> list[str]:
     return notes
 
 
-def _procedural(args) -> bool:
-    """Whether carve's volume is generated on the GPU: a procedural --volume name, or a
-    --volume-size without a --volume (the marble at that size)."""
-    from wgpu_tex import techniques
-    volume = getattr(args, "volume", None)
-    if volume is None:
-        return getattr(args, "volume_size", None) is not None
-    return volume in techniques.get("carve").texture.procedural
+def objects_from_args(args, technique) -> list:
+    """The scene objects the command line describes for ``technique`` (several for a
+    model whose parts are drawn apart), its warnings printed as the CLI's lines."""
+    from wgpu_tex.api import make_objects
+    warn_unused(args, technique)
+    with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
+        warnings.simplefilter("always", UserWarning)
+        objs = make_objects(technique, args.model, texture_arg(args, technique),
+                            rotate=args.rotate, wrap=args.wrap, filter=args.filter,
+                            border_color=args.border_color,
+                            **technique_options(args, technique))
+    for w in caught:
+        print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
+    return objs
 
 
 def object_from_args(args, technique):
-    from wgpu_tex.api import make_object
-    warn_unused(args, technique)
-    volume = args.volume
-    if technique == "carve" and volume is None and args.volume_size is not None:
-        volume = "marble"
-    texture = {"carve": volume, "mirror": args.envmap, "torus": args.texture}[technique]
-    with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
-        warnings.simplefilter("always", UserWarning)
-        obj = make_object(technique, args.model, texture, volume_size=args.volume_size,
-                          rotate=args.rotate, wrap=args.wrap, filter=args.filter,
-                          border_color=args.border_color, lookup=args.lookup, radii=args.radii,
-                          segments=args.segments, tiles=args.tiles,
-                          cuts=getattr(args, "cut", None), seed=getattr(args, "seed", None),
-                          **{k: getattr(args, k) for k in ("taps", "subpixels")
-                             if getattr(args, k, None) is not None})
-    for w in caught:
-        print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
-    return obj
+    """The first of :func:`objects_from_args` (one object, for the viewer's switching)."""
+    return objects_from_args(args, technique)[0]
 
 
 def scene_from_args(args, objects):
@@ -338,3 +258,23 @@ def save(path, img):
     from wgpu_tex.io import save_image
     save_image(path, img)
     say(f"wrote {path} ({img.shape[1]}x{img.shape[0]})")
+
+
+def add_render_arguments(r: argparse.ArgumentParser) -> None:
+    """The ``render`` subcommand's arguments (the command line's, and a batch row's)."""
+    r.add_argument("technique", choices=technique_names(),
+                   help="; ".join(f"{t.name}: {t.summary}" for t in techniques.registry().values()))
+    r.add_argument("-o", "--output", required=True,
+                   help="output image (.png, .ppm, .jpg, .bmp, .tif)")
+    add_technique_options(r)
+    add_common(r)
+    r.add_argument("--max-error", type=in_range(0.0, 255.0, open_hi=False), default=None, metavar="E",
+                   help="render at the cheapest settings the measured error model predicts "
+                        "within E levels RMS (0..255) of the ground truth (built-in scenes; "
+                        "--explain prints the settings, predicted error and cost)")
+    r.add_argument("--verify", action="store_true",
+                   help="with --max-error: measure the candidate settings against the float64 "
+                        "truth of this scene (the whole reference up to 256x256 px, a random "
+                        "4000-pixel sample above; 0.2-5 s of CPU) and keep the cheapest "
+                        "measured within E instead of trusting the prediction's margin")
+    add_camera_light_outputs(r)

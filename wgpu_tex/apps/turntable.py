@@ -91,10 +91,10 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
 
 
 def cmd_turntable(args):
-    from wgpu_tex.apps.options import object_from_args as _object, scene_from_args as _scene
+    from wgpu_tex.apps.options import objects_from_args as _objects, scene_from_args as _scene
     from wgpu_tex.gpu.renderer import default_renderer
     check_output(args.output, args.seconds)
-    scene = _scene(args, [_object(args, args.technique)])
+    scene = _scene(args, _objects(args, args.technique))
     r = default_renderer()
     images = render_turntable(scene, r, args.frames, progress=not args.quiet)
     if args.explain:
@@ -105,11 +105,12 @@ def cmd_turntable(args):
 
 
 def add_commands(sub, add_common, add_technique_options):
-    from wgpu_tex.apps.options import TECHNIQUES
+    from wgpu_tex.apps.options import technique_names
+    TECHNIQUES = technique_names()
     t = sub.add_parser("turntable", help="render a rotation about the y axis to a GIF or MP4",
                        description="Render TECHNIQUE turning once about the vertical axis, headless, "
                                    "to an animated GIF or (with imageio-ffmpeg) an MP4.")
-    t.add_argument("technique", choices=TECHNIQUES, help="the technique to turn: carve, mirror or torus")
+    t.add_argument("technique", choices=TECHNIQUES, help="the technique to turn: " + ", ".join(TECHNIQUES))
     t.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
     from wgpu_tex.apps.options import in_range, positive_int
     t.add_argument("--frames", type=positive_int, default=36, help="frames in one turn (default 36)")

@@ -13,7 +13,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-TECHNIQUE_KEYS = {"1": "mirror", "e": "mirror", "2": "carve", "t": "carve", "3": "torus", "d": "torus"}
+
+
+def technique_keys() -> dict:
+    """{key: technique}: the keys each registered technique declares (Technique.keys)."""
+    from wgpu_tex import techniques
+    out: dict = {}
+    for tech in techniques.registry().values():
+        for key in tech.keys:
+            out.setdefault(key, tech.name)
+    return out
+
+
 WRAP_CYCLE = ("clamp", "repeat", "mirror", "border")
 SPEED_STEP = 1.3        # f / s: animate about 30% faster / slower
 ZOOM_STEP = 1.25        # + / -
@@ -28,9 +39,6 @@ CUT_TURN_KEYS = {"ArrowLeft": ((0, 1, 0), -1), "ArrowRight": ((0, 1, 0), 1),
 
 # (keys, what they do), in the order the help lists them.
 KEY_HELP = (
-    ("1 / e", "environment mapping (mirror)"),
-    ("2 / t", "3D texture (carve)"),
-    ("3 / d", "doughnut (torus)"),
     ("drag", "trackball rotation"),
     ("wheel, + / -", "zoom in / out"),
     ("space", "run / stop the animation (stationary at start)"),
@@ -51,9 +59,17 @@ KEY_HELP = (
 )
 
 
+def technique_key_help() -> tuple:
+    """(keys, label) of each registered technique that has keys, by its first key."""
+    from wgpu_tex import techniques
+    rows = [(t.keys, t.label or t.name) for t in techniques.registry().values() if t.keys]
+    return tuple((" / ".join(keys), label) for keys, label in sorted(rows))
+
+
 def key_help() -> str:
-    width = max(len(k) for k, _ in KEY_HELP)
-    return "\n".join(f"  {k:<{width}}  {what}" for k, what in KEY_HELP)
+    rows = technique_key_help() + KEY_HELP
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"  {k:<{width}}  {what}" for k, what in rows)
 
 
 # -- rotation maths ------------------------------------------------------------------
@@ -183,8 +199,9 @@ class ViewerState:
             return None
         k = key.lower()
         shift = "Shift" in modifiers
-        if k in TECHNIQUE_KEYS and not (shift and k.isdigit()):
-            self.technique = TECHNIQUE_KEYS[k]
+        keys = technique_keys()
+        if k in keys and not (shift and k.isdigit()):
+            self.technique = keys[k]
             return "technique"
         if k in ("+", "="):  # glfw reports '+' as Shift with '='
             return self.zoom_by(ZOOM_STEP)
@@ -326,9 +343,11 @@ class ViewerState:
         scene.projection = self.projection
         scene.light.enabled = self.light
         obj.rotation = euler_xyz_degrees(self.rotation)
-        if obj.technique == "mirror":
+        from wgpu_tex import techniques
+        tech = techniques.get(obj.technique)
+        if tech.accepts("lookup"):
             obj.params["lookup"] = self.lookup
-        if obj.technique == "carve":
+        if tech.accepts("cuts"):
             if self.cut_box is None and obj.mesh is not None:
                 from wgpu_tex.scene.geometry import bounding_box
                 self.cut_box = bounding_box(obj.mesh)

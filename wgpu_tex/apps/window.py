@@ -26,11 +26,19 @@ from wgpu_tex.gpu.surface import SURFACE_FORMATS  # noqa: F401 (re-exported for 
 SCREENSHOT_ENV = "WGPU_TEX_SCREENSHOT_DIR"
 # Non-sRGB first: values written are the values shown, as in the offscreen PNGs.
 QT_LIBS = ("PySide6", "PyQt6", "PySide2", "PyQt5")
-COURSE_FILES = {"input.t": "model", "envmap.ppm": "envmap", "tilable.ppm": "texture",
-                "marble.rgb": "volume"}
-COURSE_FALLBACK = {"model": "the built-in torus knot (carve) and sphere (mirror)",
-                   "envmap": "the generated hills probe", "texture": "the procedural brick",
-                   "volume": "the procedural marble (128^3)"}
+
+
+def course_files() -> dict:
+    """{course file name: what replaces it when missing}, from the techniques' declared
+    course files (``Technique.course_files``: role "model" or "texture")."""
+    from wgpu_tex import techniques
+    out: dict = {}
+    for tech in techniques.registry().values():
+        for role, name in tech.course_files.items():
+            what = (f"{tech.name}'s built-in model ({tech.default_model})" if role == "model"
+                    else f"{tech.name}'s built-in texture ({tech.texture.default})")
+            out.setdefault(name, []).append(what)
+    return {name: " and ".join(whats) for name, whats in out.items()}
 
 
 def _own_texture(obj):
@@ -155,14 +163,22 @@ class Viewer:
         self.canvas.request_draw()
 
     def note_open_mesh(self):
-        """Once per model: say that an open mesh's cut cannot be capped correctly."""
-        from wgpu_tex.techniques.carve import open_mesh_note
-        obj = self.object("carve")
-        if self.state.cut_on and obj.mesh is not None and id(obj) not in self.noted:
-            self.noted.add(id(obj))
-            note = open_mesh_note(obj.mesh)
-            if note:
-                self.out(f"warning: {note}")
+        """Once per model: the technique's warnings about cutting it (an open mesh's cut
+        cannot be capped correctly), from its ``check_mesh``."""
+        import warnings
+        from wgpu_tex import techniques
+        tech = techniques.get(self.state.technique)
+        obj = self.object(tech.name)
+        if not (self.state.cut_on and tech.accepts("cuts") and tech.check_mesh
+                and obj.mesh is not None and id(obj) not in self.noted):
+            return
+        self.noted.add(id(obj))
+        cuts = self.state.cuts or [(1.0, 0.0, 0.0, 0.0)]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tech.check_mesh({**obj.params, "cuts": tuple(cuts)}, obj.mesh)
+        for w in caught:
+            self.out(f"warning: {w.message}")
 
     def on_pointer(self, ev):
         t, x, y = ev["event_type"], ev.get("x", 0.0), ev.get("y", 0.0)
@@ -275,10 +291,15 @@ def _view_scene(args):
 
 
 def cmd_view(args):
-    from wgpu_tex.apps.options import TECHNIQUES, object_from_args as _object
-    factories = {t: (lambda t=t: _object(args, t)) for t in TECHNIQUES}
+    from wgpu_tex.apps.options import object_from_args as _object, technique_names
+    factories = {t: (lambda t=t: _object(args, t)) for t in technique_names()}
     Viewer(_view_scene(args), factories, _state_for(args, args.technique),
            backend=args.backend, out=_printer, explain=args.explain).run()
+
+
+def _course_techniques() -> list:
+    from wgpu_tex import techniques
+    return [t.name for t in techniques.registry().values() if t.course_files]
 
 
 def course_inputs(folder, out=_printer) -> dict:
@@ -288,26 +309,27 @@ def course_inputs(folder, out=_printer) -> dict:
     if not folder.is_dir():
         raise BadInputError(f"course folder {folder} does not exist")
     found = {}
-    for name, role in COURSE_FILES.items():
+    for name, fallback in course_files().items():
         path = folder / name
         if path.is_file():
-            found[role] = str(path)
+            found[name] = str(path)
             out(f"course: {name}: {path}")
         else:
-            found[role] = None
-            out(f"course: {name} not found in {folder}; using {COURSE_FALLBACK[role]}")
+            found[name] = None
+            out(f"course: {name} not found in {folder}; using {fallback}")
     return found
 
 
 def cmd_course(args):
+    from wgpu_tex import techniques
     from wgpu_tex.api import make_object
     files = course_inputs(args.folder)
     rot = tuple(args.rotate)
-    factories = {
-        "carve": lambda: make_object("carve", files["model"], files["volume"], rotate=rot),
-        "mirror": lambda: make_object("mirror", files["model"], files["envmap"], rotate=rot),
-        "torus": lambda: make_object("torus", None, files["texture"], rotate=rot),
-    }
+
+    def factory(tech):
+        given = {role: files.get(name) for role, name in tech.course_files.items()}
+        return lambda: make_object(tech.name, given.get("model"), given.get("texture"), rotate=rot)
+    factories = {t.name: factory(t) for t in techniques.registry().values() if t.course_files}
     Viewer(_view_scene(args), factories, _state_for(args, args.technique),
            backend=args.backend, out=_printer, explain=args.explain).run()
 
@@ -321,8 +343,9 @@ def _viewer_options(p):
 
 
 def add_commands(sub, add_common, add_technique_options):
-    from wgpu_tex.apps.options import TECHNIQUES
+    from wgpu_tex.apps.options import technique_names
     from wgpu_tex.apps.viewer_state import key_help
+    TECHNIQUES = technique_names()
     keys = "keys:\n" + key_help()
     v = sub.add_parser("view", help="open a window with a trackball and the technique menu",
                        description="Show a technique in a window. Drag to rotate, wheel to zoom.",
@@ -340,7 +363,8 @@ def add_commands(sub, add_common, add_technique_options):
                                    "(built-in resources replace missing ones) and open the viewer.",
                        epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("folder", nargs="?", default=".", help="folder with the course files (default . , the current folder)")
-    c.add_argument("--technique", choices=TECHNIQUES, default="carve",
+    c.add_argument("--technique", choices=[t for t in TECHNIQUES if t in _course_techniques()],
+                   default="carve",
                    help="technique shown first (default carve)")
     _viewer_options(c)
     add_common(c)

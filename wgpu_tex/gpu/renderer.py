@@ -407,6 +407,8 @@ class Renderer:
                     "index": self.buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
             if prep.uvs is not None:
                 bufs["uv"] = self.buffer(prep.uvs, V)
+            if prep.colors is not None:
+                bufs["color"] = self.buffer(prep.colors, V)
             up = self._meshes[mesh] = MeshBuffers(
                 bufs, prep.triangles.size, np.array([*prep.box_offset, prep.box_scale], np.float32),
                 (prep.lo, prep.hi))

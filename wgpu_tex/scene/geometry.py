@@ -250,6 +250,7 @@ class PreparedMesh:
     box_scale: float
     uvs: np.ndarray | None      # float32 (V, 2) or None
     name: str = "mesh"
+    colors: np.ndarray | None = None   # float32 (V, 4) or None
     unit: float = 1.0           # model units per uploaded unit (a power of two)
 
 
@@ -279,7 +280,7 @@ def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
         triangles=np.ascontiguousarray(tris, dtype=np.uint32),
         box_offset=((centre_s - nm.lo_s) * inv_ext).astype(np.float32),
         box_scale=inv_ext * nm.unit_s,
-        uvs=mesh.uvs, name=mesh.name, unit=nm.unit)
+        uvs=mesh.uvs, name=mesh.name, unit=nm.unit, colors=mesh.colors)
 
 
 @dataclass

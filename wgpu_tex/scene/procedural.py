@@ -590,3 +590,51 @@ def icosphere(subdivisions: int = 2):
                             np.stack([c, m[2], m[1]], 1), np.stack([m[0], m[1], m[2]], 1)])
         v = np.concatenate([v, mid])
     return v, f
+
+
+def crate_image(size: int = 256, seed: int = 0) -> np.ndarray:
+    """A wooden crate's side, uint8 (size, size, 4), row 0 = top: horizontal planks with
+    grain, a dark frame and a diagonal brace from the bottom-left to the top-right, so
+    that a flipped or mirrored texture shows."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:size, 0:size] / float(size)
+    plank = np.floor(y * 5).astype(int)
+    shade = 0.85 + 0.15 * rng.random(5)[plank]
+    grain = 0.9 + 0.1 * np.sin(40.0 * x + 6.0 * np.sin(7.0 * y + plank) + plank * 1.7)
+    seam = np.abs(y * 5 - np.round(y * 5)) < 0.03
+    wood = np.array([0.92, 0.70, 0.44])
+    rgb = wood * (shade * grain)[..., None]
+    rgb[seam] *= 0.55
+    border = 0.09
+    frame = (x < border) | (x > 1 - border) | (y < border) | (y > 1 - border)
+    brace = np.abs((1.0 - y) - x) < border * 0.75       # bottom-left to top-right
+    dark = np.array([0.58, 0.40, 0.22]) * grain[..., None]
+    rgb = np.where((frame | brace)[..., None], dark, rgb)
+    out = np.empty((size, size, 4), np.uint8)
+    out[..., :3] = np.clip(np.round(rgb * 255), 0, 255)
+    out[..., 3] = 255
+    return out
+
+
+def crate_mesh():
+    """The uv technique's built-in model: a unit cube, each face (4 vertices of its own)
+    mapped to the whole crate image upright (uv v up: v = 1 at the face's top edge; the
+    top and bottom faces have their image's top toward -z), with one material."""
+    from wgpu_tex.scene.material import Material, MeshPart
+    from wgpu_tex.scene.mesh import Mesh
+    faces = [  # (normal, right, up) of each face, seen from outside
+        ((0, 0, 1), (1, 0, 0), (0, 1, 0)), ((0, 0, -1), (-1, 0, 0), (0, 1, 0)),
+        ((1, 0, 0), (0, 0, -1), (0, 1, 0)), ((-1, 0, 0), (0, 0, 1), (0, 1, 0)),
+        ((0, 1, 0), (1, 0, 0), (0, 0, -1)), ((0, -1, 0), (1, 0, 0), (0, 0, 1))]
+    pos, nor, uv, tri = [], [], [], []
+    for n, r, u in faces:
+        n, r, u = (np.asarray(v, float) for v in (n, r, u))
+        base = len(pos)
+        for a, b in ((0, 0), (1, 0), (1, 1), (0, 1)):
+            pos.append(0.5 * n + (a - 0.5) * r + (b - 0.5) * u)
+            nor.append(n)
+            uv.append((a, b))
+        tri += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    material = Material(name="crate", image=crate_image(), image_name="crate (procedural)")
+    return Mesh(np.array(pos), np.array(tri), normals=np.array(nor), uvs=np.array(uv),
+                parts=(MeshPart(0, len(tri), material),), name="crate")

@@ -9,15 +9,23 @@ the mesh it is given, the built-in model it draws when given none, and, for gene
 geometry, a :class:`ComputeStage` (shader, storage outputs, and the hook
 that sizes the dispatch from the parameters, the device limits and the view).
 
+The layers above the engine read the rest of the declaration: the options it takes
+(:class:`Option`: keyword, command-line flag, type, choices, help), its texture slot's
+flag, its label and keys in the viewer, its ground-truth hooks (``truth_shape``,
+``truth_shade``: :mod:`wgpu_tex.truth.reference` calls them) and what its error budget
+may be verified on (``budget_models``, ``budget_options``). The command line, the batch
+columns, the viewer's menu, ``display.view``, ``--verify``/``--max-error`` and the truth
+renderer are generated from the registry.
+
 The engine (``wgpu_tex.graph``, ``wgpu_tex.gpu``) reads only these fields and never names
-a technique: adding one means one module here (or anywhere: :func:`register`) and one
-WGSL file. Nothing here calls wgpu.
+a technique: adding one means one module here (or anywhere: :func:`register`, or a
+package's ``wgpu_tex.techniques`` entry point) and one WGSL file. Nothing here calls wgpu.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Callable
+from typing import Any, Callable
 
 from wgpu_tex.errors import BadInputError
 
@@ -27,7 +35,41 @@ TAP_CHOICES = {n: n for n in range(0, 5)}   # 0: one hardware tap; n: n along th
 
 # Vertex attributes a technique may take: WGSL vertex format and bytes per vertex.
 ATTRIBUTE_FORMATS = {"position": ("float32x3", 12), "normal": ("float32x3", 12),
-                     "uv": ("float32x2", 8)}
+                     "uv": ("float32x2", 8), "color": ("float32x4", 16)}
+
+
+ENTRY_POINT_GROUP = "wgpu_tex.techniques"
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option a technique takes: ``name`` is its :func:`wgpu_tex.make_object` keyword,
+    ``flag`` its command-line flag (default ``--name`` with dashes; None: the API only);
+    ``type``, ``choices``, ``nargs``, ``metavar``, ``action`` as argparse takes them;
+    ``help`` says what it does (without the technique's name: the command line adds it);
+    ``path``: its value names a file (a batch manifest's cell is relative to the
+    manifest's folder)."""
+
+    name: str
+    help: str
+    flag: str | None = ""
+    type: Callable | None = None
+    choices: Any = None
+    nargs: Any = None
+    metavar: Any = None
+    action: str | None = None
+    path: bool = False
+
+    @property
+    def cli_flag(self) -> str | None:
+        if self.flag is None:
+            return None
+        return self.flag or "--" + self.name.replace("_", "-")
+
+    @property
+    def dest(self) -> str | None:
+        flag = self.cli_flag
+        return flag[2:].replace("-", "_") if flag else None
 
 
 @dataclass(frozen=True)
@@ -36,13 +78,24 @@ class TextureSlot:
     ``default`` names the built-in texture used when an object brings none, and
     ``make_default`` builds it (once per process). ``procedural`` names the textures an
     object may ask for by name (``make_object(..., texture=NAME)`` or the ``option``
-    keyword), each ``make(size, seed)`` (size None: its default)."""
+    keyword), each ``make(size, seed)`` (size None: its default); ``sized_default``: the
+    procedural one made when a size is given without a texture. ``flag`` is the
+    command-line flag that gives the texture (a file, or a procedural name), ``help``
+    what it takes."""
 
     dimension: str                      # "2d" or "3d"
     default: str
     make_default: Callable[[], object]
     procedural: dict = field(default_factory=dict, compare=False, hash=False)
     option: str | None = None
+    flag: str = "--texture"
+    help: str = ""
+    metavar: str | None = None
+    sized_default: str | None = None
+
+    @property
+    def dest(self) -> str:
+        return self.flag[2:].replace("-", "_")
 
 
 @dataclass(frozen=True)
@@ -112,6 +165,36 @@ class Technique:
     # shades them as its cap); None: never. Closed surfaces are otherwise drawn with their
     # back faces culled (wgpu_tex.scene.view: ObjectView.cull_back_faces)
     shows_back_faces: Callable[[dict], bool] | None = None
+    # -- what the layers above the engine read --
+    # the command line's options (and the keywords make_object documents), in help order
+    cli_options: tuple = ()
+    # the viewer: its menu label and the keys that switch to it (digits first)
+    label: str = ""
+    keys: tuple = ()
+    # the demo's rotation of the built-in model, degrees
+    demo_rotation: tuple = (20.0, -30.0, 0.0)
+    # the course folder's files this technique reads: {"model" | "texture": file name}
+    course_files: dict = field(default_factory=dict, compare=False, hash=False)
+    # notes on the given options (the command line prints them as warnings):
+    # option_notes(given options, texture argument) -> list of lines
+    option_notes: Callable[[dict, object], list] | None = None
+    # whether the technique draws the material a model file carries (uv); the others
+    # say so in a line when they are given such a model
+    draws_model_material: bool = False
+    # one object per part of a model (a model's materials): (mesh) -> list of meshes;
+    # None: the model is drawn as one object
+    split_model: Callable | None = None
+    # how a model file is read (path -> Mesh); None: wgpu_tex.io.load_mesh
+    load_model: Callable | None = None
+    # the ground truth (wgpu_tex.truth.reference): truth_shape(obj) -> the shape to trace
+    # (None: the object's mesh); truth_shade(hits, shape, cam, light, texture, params, obj)
+    # -> colour (..., 3) in [0, 1]. None: no ground truth for this technique
+    truth_shape: Callable | None = None
+    truth_shade: Callable | None = None
+    # the error budget with verify: which options it may be measured at beyond the
+    # table's, and whether another model may be (wgpu_tex.budget)
+    budget_options: tuple = ()
+    budget_models: bool = False
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def constants_for(self, params: dict) -> dict:
@@ -177,16 +260,47 @@ def unregister(name: str) -> None:
     default_texture.cache_clear()
 
 
+BUILTIN_MODULES = ("carve", "mirror", "torus", "uv")
+
+
+def _entry_point_techniques() -> list[Technique]:
+    """The techniques installed packages declare in the ``wgpu_tex.techniques``
+    entry-point group: each entry names a Technique or a module with ``TECHNIQUE``. One
+    that fails to load is skipped with a warning naming it."""
+    import warnings
+    from importlib.metadata import entry_points
+    out = []
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        try:
+            obj = ep.load()
+            tech = getattr(obj, "TECHNIQUE", obj)
+            if not isinstance(tech, Technique):
+                raise TypeError(f"{ep.value} is a {type(tech).__name__}, not a Technique")
+        except Exception as exc:   # a broken plugin must not stop the built-ins
+            warnings.warn(f"technique plugin {ep.name!r} ({ep.value}) not loaded: {exc}",
+                          stacklevel=3)
+            continue
+        out.append(tech)
+    return out
+
+
 def registry() -> dict[str, Technique]:
-    """The techniques by name: the built-in ones, then any registered."""
+    """The techniques by name: the built-in ones, those of installed packages (entry
+    points), then any registered."""
     global _registry, _builtins_loaded
     if not _builtins_loaded:
         _builtins_loaded = True
-        from wgpu_tex.techniques import carve, mirror, torus
-        builtin = (carve.TECHNIQUE, mirror.TECHNIQUE, torus.TECHNIQUE)
-        _registry = {**{t.name: t for t in builtin}, **_registry}
+        import importlib
+        found = [importlib.import_module(f"{__name__}.{m}").TECHNIQUE for m in BUILTIN_MODULES]
+        found += _entry_point_techniques()
+        _registry = {**{t.name: t for t in found}, **_registry}
         default_texture.cache_clear()
     return dict(_registry)
+
+
+def names() -> tuple[str, ...]:
+    """The registered techniques' names, in registry order."""
+    return tuple(registry())
 
 
 def get(name: str) -> Technique:

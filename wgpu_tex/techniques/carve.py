@@ -41,7 +41,8 @@ import warnings
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, Technique, TextureSlot
+from wgpu_tex.parsing import numbers, positive_int, seed_arg
+from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, Option, Technique, TextureSlot
 
 MAX_CUTS = 4   # Object.params holds four vec4f
 
@@ -149,13 +150,51 @@ def check_mesh(params: dict, mesh) -> None:
             warnings.warn(note, stacklevel=3)
 
 
+def option_notes(given: dict, texture) -> list:
+    """--seed only seeds a procedural volume."""
+    procedural = (given.get("volume_size") is not None if texture is None
+                  else isinstance(texture, str) and texture in TECHNIQUE.texture.procedural)
+    if given.get("seed") is not None and not procedural:
+        return ["--seed has no effect without a procedural volume (--volume marble|wood "
+                "or --volume-size)"]
+    return []
+
+
+def truth_shade(hits, shape, cam, light, texture, params, obj=None):
+    """Solid texturing: tc is the hit point in the uniformly scaled bounding box."""
+    from wgpu_tex.truth.sampling import sample_texture
+    from wgpu_tex.truth.shading import phong
+    lo, hi = shape.bbox()
+    tc = (hits.p_obj - lo) / np.max(hi - lo)
+    return np.clip(phong(sample_texture(texture, tc), hits.n, hits.p, cam, light), 0, 1)
+
+
+OPTIONS = (
+    Option("volume_size", "volume dimensions (default 128 128 128, or n^3 inferred from "
+           "the file size); without --volume: the marble generated on the GPU at this size",
+           type=positive_int, nargs=3, metavar=("X", "Y", "Z")),
+    Option("seed", "random seed of a procedural --volume, 0 or more (default 0)",
+           type=seed_arg),
+    Option("taps", "N trilinear taps along the pixel footprint's major axis (0: one "
+           "hardware tap; default 0)", type=int, choices=range(0, 5), metavar="N"),
+    Option("cuts", "remove the part where n.p > d (model frame) and cap the opening with "
+           "the cross-section; repeatable, up to 4 (default: no cut)", flag="--cut",
+           type=numbers(4, "four comma-separated numbers NX,NY,NZ,D"), action="append",
+           metavar="NX,NY,NZ,D"),
+)
+
+
 TECHNIQUE = Technique(
     name="carve",
     shader="carve.wgsl",
     attributes=("position", "normal"),
     texture=TextureSlot("3d", "marble", marble,
                         procedural={name: solid(name) for name in ("marble", "wood")},
-                        option="volume"),
+                        option="volume", flag="--volume", metavar="NAME|FILE",
+                        sized_default="marble",
+                        help="'marble' or 'wood', a procedural volume generated on the GPU, "
+                             "or a raw RGB volume file, x fastest ('./marble' for a file of "
+                             "that name; default: the 128^3 marble made on the CPU)"),
     lit=True,
     default_model="knot",
     overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -0.75), ("taps", "TAPS", TAP_CHOICES, 0)),
@@ -170,4 +209,11 @@ TECHNIQUE = Technique(
     shows_back_faces=lambda params: bool(params.get("cuts")),
     check_mesh=check_mesh,
     summary="3D (solid) texture: the model looks carved from a block of marble",
+    cli_options=OPTIONS,
+    label="3D texture (carve)",
+    keys=("2", "t"),
+    course_files={"model": "input.t", "texture": "marble.rgb"},
+    option_notes=option_notes,
+    truth_shade=truth_shade,
+    budget_models=True,
 )

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wgpu_tex.techniques import LOD_BIASES, Technique, TextureSlot
+from wgpu_tex.techniques import LOD_BIASES, Option, Technique, TextureSlot
 from wgpu_tex.truth.sampling import sample_bilinear, sphere_map_tc  # noqa: F401 (re-exported)
 
 
@@ -71,11 +71,36 @@ def mesh_bias(params: dict) -> dict:
     return {}
 
 
+def truth_shade(hits, shape, cam, light, texture, params, obj=None):
+    """The sphere map at the normal (``lookup="normal"``) or the reflected eye ray."""
+    from wgpu_tex.truth.sampling import sample_texture
+    if cam.projection == "perspective":
+        u = hits.p - cam.eye
+        u = u / np.linalg.norm(u, axis=-1, keepdims=True)
+    else:
+        u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
+    st = sphere_map_tc(hits.n, u, params.get("lookup", "reflect"), texels=min(texture.size[:2]))
+    uv = np.stack([st[..., 0], 1.0 - st[..., 1]], -1)    # image row 0 = top = t 1
+    return np.clip(sample_texture(texture, uv), 0, 1)
+
+
+OPTIONS = (
+    Option("lookup", "texture lookup, 'normal' (the course's, exact for a parallel view) "
+           "or 'reflect' (reflected eye ray, exact under perspective; default)",
+           choices=("normal", "reflect")),
+    Option("subpixels", "reflection lookups at K x K points of each pixel, for curved "
+           "meshes whose reflection turns within a pixel (1, 2 or 3; default 1; on "
+           "lavapipe 2x2 supersampling is about as fast)", type=int, choices=(1, 2, 3),
+           metavar="K"),
+)
+
+
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
     attributes=("position", "normal"),
-    texture=TextureSlot("2d", "hills", hills),
+    texture=TextureSlot("2d", "hills", hills, flag="--envmap",
+                        help="sphere-map image (default: the generated hills probe)"),
     lit=False,
     default_model="sphere",
     overrides=(("lookup", "LOOKUP", {"normal": 0, "reflect": 1}, "reflect"),
@@ -87,4 +112,11 @@ TECHNIQUE = Technique(
     constants=mesh_bias,
     box_params=True,
     summary="sphere-map environment reflection, no cube map",
+    cli_options=OPTIONS,
+    label="environment mapping (mirror)",
+    keys=("1", "e"),
+    demo_rotation=(0.0, 0.0, 0.0),
+    course_files={"model": "input.t", "texture": "envmap.ppm"},
+    truth_shade=truth_shade,
+    budget_options=("lookup",),
 )

@@ -48,7 +48,8 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.camera import pixels_per_unit  # noqa: F401 (the view step's, re-exported)
-from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, ComputeStage, Technique, TextureSlot
+from wgpu_tex.techniques import (LOD_BIASES, TAP_CHOICES, ComputeStage, Option, Technique,
+                                 TextureSlot)
 
 WORKGROUP_SIZE = 64                # = @workgroup_size in wgsl/torus_gen.wgsl
 DEFAULT_RADII = (1.0, 0.4)
@@ -399,11 +400,39 @@ def closed(params: dict) -> bool:
     return r < R
 
 
+def truth_shape(obj):
+    """The analytic torus of the object's radii."""
+    from wgpu_tex.truth.reference import Torus
+    return Torus(*radii(obj.params))
+
+
+def truth_shade(hits, shape, cam, light, texture, params, obj=None):
+    """The texture at the hit's exact (psi, phi), times the tiles, lit by Phong."""
+    from wgpu_tex.truth.sampling import sample_texture
+    from wgpu_tex.truth.shading import phong
+    psi, phi = shape.angles(hits.p_obj)
+    tu, tv = tiles(params)
+    uv = np.stack([tu * psi / (2 * np.pi), tv * phi / (2 * np.pi)], -1)
+    return np.clip(phong(sample_texture(texture, uv), hits.n, hits.p, cam, light), 0, 1)
+
+
+OPTIONS = (
+    Option("radii", "major and minor radius (default 1,0.4)", metavar="R,r"),
+    Option("segments", "segments around the tube and around the ring (default auto)",
+           metavar="N,M"),
+    Option("tiles", "texture repeats around the tube and the ring (default: keeps the "
+           "texture's aspect ratio)", metavar="U,V"),
+    Option("taps", "N trilinear taps along the pixel footprint's major axis (0: one "
+           "hardware tap; default 2)", type=int, choices=range(0, 5), metavar="N"),
+)
+
+
 TECHNIQUE = Technique(
     name="torus",
     shader="torus.wgsl",
     attributes=("position", "normal", "uv"),
-    texture=TextureSlot("2d", "brick", brick),
+    texture=TextureSlot("2d", "brick", brick, flag="--texture",
+                        help="tileable 2D texture (default: procedural brick)"),
     lit=True,
     compute=ComputeStage(shader="torus_gen.wgsl", outputs=("position", "normal", "uv", "index"),
                          plan=lambda params, limits, ppu: compute_plan(params, limits, ppu),
@@ -418,4 +447,11 @@ TECHNIQUE = Technique(
     options=("radii", "segments", "tiles", "segment_error_px"),
     make_params=make_params,
     summary="compute-generated torus with a seamless tileable texture",
+    cli_options=OPTIONS,
+    label="doughnut (torus)",
+    keys=("3", "d"),
+    course_files={"texture": "tilable.ppm"},
+    truth_shape=truth_shape,
+    truth_shade=truth_shade,
+    budget_options=("radii", "tiles"),
 )

@@ -51,7 +51,7 @@ def torus_detail(scene, size: int = 128, grid: int = 48, k: int = 4) -> float:
     U, V = torus_technique.tiles(obj.params)
     tex = obj.texture or default_texture(torus_technique.TECHNIQUE.texture.default)
     shape = reference.Torus(R, r)
-    cam = reference.camera_for(scene, shape, "torus", obj.offset)
+    cam = reference.camera_for(scene, shape, obj.technique, obj.offset)
     w, h = scene.size
     s = size / math.sqrt(w * h)
     px = (2.0 / (w * s), 2.0 / (h * s))          # one pixel at the effective size, in NDC

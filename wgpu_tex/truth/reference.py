@@ -29,9 +29,9 @@ from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.camera import Camera, rotation_matrix
 from wgpu_tex.techniques import default_texture
-from wgpu_tex.techniques import torus as torus_technique
 from wgpu_tex.truth.sampling import sample_2d, sample_3d, sample_texture  # noqa: F401 (re-exported)
-from wgpu_tex.truth.sampling import sphere_map_tc
+from wgpu_tex.truth.sampling import sphere_map_tc  # noqa: F401 (re-exported)
+from wgpu_tex.truth.shading import phong  # noqa: F401 (re-exported)
 
 
 # -- analytic shapes -----------------------------------------------------------------------
@@ -101,8 +101,8 @@ class Box:
 class Torus:
     """P(psi, phi) = ((R + r cos psi) cos phi, (R + r cos psi) sin phi, r sin psi)."""
 
-    R: float = torus_technique.DEFAULT_RADII[0]
-    r: float = torus_technique.DEFAULT_RADII[1]
+    R: float = 1.0      # the torus technique's default radii
+    r: float = 0.4
 
     def bbox(self):
         e = self.R + self.r
@@ -527,47 +527,14 @@ def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.
     return Hits(hit, t, o, d, p_obj @ R.T + off, p_obj, n_obj @ R.T, n_obj)
 
 
-def phong(base, n, p, cam: Camera, light) -> np.ndarray:
-    """``phong()`` of common.wgsl: two-sided Phong of a directional light modulating base."""
-    if not light.enabled:
-        return base
-    if cam.projection == "perspective":
-        v = cam.eye - p
-        v = v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
-    else:
-        v = np.broadcast_to(cam.view()[2, :3], p.shape)   # -view_dir (view_dir = -V[2])
-    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
-    n = np.where(np.einsum("...i,...i", n, v)[..., None] < 0, -n, n)
-    lvec = light.unit_direction()
-    ndl = n @ lvec
-    r = -lvec + 2.0 * ndl[..., None] * n                       # reflect(-l, n)
-    spec = np.where(ndl > 0, np.maximum(np.einsum("...i,...i", r, v), 0.0) ** light.shininess, 0.0)
-    return (base * (light.rgb("ambient") + light.rgb("diffuse") * np.maximum(ndl, 0.0)[..., None])
-            + light.rgb("specular") * spec[..., None])
-
-
-def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None) -> np.ndarray:
-    """Colour (..., 3) in [0, 1] of each hit, as the technique's shader computes it."""
-    params = params or {}
-    if technique == "carve":
-        lo, hi = shape.bbox()
-        tc = (hits.p_obj - lo) / np.max(hi - lo)
-        return np.clip(phong(sample_texture(texture, tc), hits.n, hits.p, cam, light), 0, 1)
-    if technique == "mirror":
-        if cam.projection == "perspective":
-            u = hits.p - cam.eye
-            u = u / np.linalg.norm(u, axis=-1, keepdims=True)
-        else:
-            u = np.broadcast_to(-cam.view()[2, :3], hits.p.shape)
-        st = sphere_map_tc(hits.n, u, params.get("lookup", "reflect"), texels=min(texture.size[:2]))
-        uv = np.stack([st[..., 0], 1.0 - st[..., 1]], -1)    # image row 0 = top = t 1
-        return np.clip(sample_texture(texture, uv), 0, 1)
-    if technique == "torus":
-        psi, phi = shape.angles(hits.p_obj)
-        tu, tv = torus_technique.tiles(params)
-        uv = np.stack([tu * psi / (2 * np.pi), tv * phi / (2 * np.pi)], -1)
-        return np.clip(phong(sample_texture(texture, uv), hits.n, hits.p, cam, light), 0, 1)
-    raise BadInputError(f"the reference has no technique {technique!r}")
+def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None,
+          obj=None) -> np.ndarray:
+    """Colour (..., 3) in [0, 1] of each hit, as the technique's shader computes it (its
+    ``truth_shade`` hook)."""
+    tech = techniques.get(technique)
+    if tech.truth_shade is None:
+        raise BadInputError(f"the reference has no ground truth for the {technique} technique")
+    return tech.truth_shade(hits, shape, cam, light, texture, params or {}, obj)
 
 
 @dataclass
@@ -607,8 +574,8 @@ def resolve(scene, shape=None, texture=None):
     obj = scene.objects[0]
     tech = techniques.get(obj.technique)
     if shape is None:
-        if obj.technique == "torus":
-            shape = Torus(*torus_technique.radii(obj.params))
+        if tech.truth_shape is not None:
+            shape = tech.truth_shape(obj)
         elif obj.mesh is not None and getattr(obj.mesh, "analytic", None) == "sphere":
             shape = Sphere(1.0)   # the built-in sphere: the shape its icosphere approximates
         elif obj.mesh is not None:
@@ -627,7 +594,7 @@ def shade_samples(scene, obj, shape, tex, cam, ndc) -> tuple[np.ndarray, Hits]:
     col = np.broadcast_to(bg, (*hits.hit.shape, 3)).copy()
     if hits.hit.any():
         sub = Hits(*(getattr(hits, f.name)[hits.hit] for f in fields(Hits)))
-        col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params)
+        col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params, obj)
     return col, hits
 
 
