@@ -113,9 +113,10 @@ def truth_shade(hits, shape, cam, light, texture, params, obj=None):
     if m.cutoff is not None:
         raise BadInputError("the uv ground truth does not trace through alpha cut-outs "
                             f"(material {m.name!r} is {m.alpha_mode})")
-    tri, bary = shape.barycentrics(hits.p_obj, hits.face)
-    mesh = obj.mesh
-    corners = mesh.triangles[tri]                                    # (N, 3)
+    if hits.face is None:
+        raise BadInputError("the uv ground truth needs the triangle mesh hit (a MeshShape)")
+    mesh, bary = obj.mesh, hits.bary
+    corners = shape.triangles[hits.face]          # the uploaded triangles' corner order
     uv = np.einsum("nk,nkj->nj", bary, mesh.uvs[corners].astype(np.float64))
     col = np.einsum("nk,nkj->nj", bary, mesh.colors[corners].astype(np.float64))
     img = np.stack([uv[:, 0], 1.0 - uv[:, 1], np.ones(len(uv))], -1)

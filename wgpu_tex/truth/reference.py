@@ -309,9 +309,11 @@ class MeshShape:
     def normal(self, p):
         raise BadInputError("a mesh's normal depends on the triangle hit: use surface()")
 
-    def surface(self, o, d):
+    def surface(self, o, d, barycentric: bool = False):
         """(t, n): the nearest t > 0 along unit rays o + t d (inf: missed) and the
-        interpolated, unnormalised vertex normal there (0 where missed)."""
+        interpolated, unnormalised vertex normal there (0 where missed); with
+        ``barycentric``, also the triangle hit (-1: missed) and the hit's barycentrics
+        (..., 3), for the corners of ``self.triangles`` (the uploaded order)."""
         o = np.asarray(o, dtype=np.float64)
         d = np.broadcast_to(np.asarray(d, dtype=np.float64), o.shape)
         shape = o.shape[:-1]
@@ -337,7 +339,13 @@ class MeshShape:
             nv = self.normals[self.triangles[best[hit, 0].astype(np.int64)]]
             b1, b2 = best[hit, 1:2], best[hit, 2:3]
             n[hit] = (1.0 - b1 - b2) * nv[:, 0] + b1 * nv[:, 1] + b2 * nv[:, 2]
-        return t.reshape(shape), n.reshape(shape + (3,))
+        if not barycentric:
+            return t.reshape(shape), n.reshape(shape + (3,))
+        face = np.where(hit, best[:, 0], -1).astype(np.int64)
+        bary = np.column_stack([1.0 - best[:, 1] - best[:, 2], best[:, 1], best[:, 2]])
+        bary[~hit] = 0.0
+        return (t.reshape(shape), n.reshape(shape + (3,)), face.reshape(shape),
+                bary.reshape(shape + (3,)))
 
     def _candidates(self, o, d):
         """(triangle, ray) index pairs that may hit, from trimesh in ray space (the
@@ -506,6 +514,8 @@ class Hits:
     p_obj: np.ndarray
     n: np.ndarray
     n_obj: np.ndarray
+    face: np.ndarray | None = None     # a mesh's triangle hit (-1: missed), else None
+    bary: np.ndarray | None = None     # the hit's barycentrics on that triangle (..., 3)
 
 
 def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.0, 0.0, 0.0)) -> Hits:
@@ -515,8 +525,9 @@ def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.
     off = np.asarray(offset, dtype=np.float64)
     o, d = cam.ray(ndc_x, ndc_y)
     o_obj, d_obj = (o - off) @ R, d @ R          # R^T applied to row vectors
+    face = bary = None
     if hasattr(shape, "surface"):                # a mesh: the normal of the triangle hit
-        t, n_obj = shape.surface(o_obj, d_obj)
+        t, n_obj, face, bary = shape.surface(o_obj, d_obj, barycentric=True)
     else:
         t = shape.intersect(o_obj, d_obj)
     hit = np.isfinite(t)
@@ -524,7 +535,7 @@ def trace(shape, cam: Camera, ndc_x, ndc_y, rotation=(0.0, 0.0, 0.0), offset=(0.
     p_obj = o_obj + tt * d_obj
     if not hasattr(shape, "surface"):
         n_obj = np.where(hit[..., None], shape.normal(np.where(hit[..., None], p_obj, 1.0)), 0.0)
-    return Hits(hit, t, o, d, p_obj @ R.T + off, p_obj, n_obj @ R.T, n_obj)
+    return Hits(hit, t, o, d, p_obj @ R.T + off, p_obj, n_obj @ R.T, n_obj, face, bary)
 
 
 def shade(technique: str, hits: Hits, shape, cam: Camera, light, texture, params=None,
@@ -593,7 +604,8 @@ def shade_samples(scene, obj, shape, tex, cam, ndc) -> tuple[np.ndarray, Hits]:
     bg = np.asarray(scene.background, dtype=np.float64)
     col = np.broadcast_to(bg, (*hits.hit.shape, 3)).copy()
     if hits.hit.any():
-        sub = Hits(*(getattr(hits, f.name)[hits.hit] for f in fields(Hits)))
+        sub = Hits(*(None if getattr(hits, f.name) is None else getattr(hits, f.name)[hits.hit]
+                     for f in fields(Hits)))
         col[hits.hit] = shade(obj.technique, sub, shape, cam, scene.light, tex, obj.params, obj)
     return col, hits
 
