@@ -132,7 +132,7 @@ def processes(views: int, size: int, model: str | None, cwd: Path, log=print) ->
 def _floor_for(floor_mod, r, job_obj, size: int):
     """The floor drawing what the renderer uploaded for ``job_obj`` (its last render)."""
     from wgpu_tex import techniques
-    from wgpu_tex.bench.benchmark import _bias, _levels
+    from wgpu_tex.harness.benchmark import _bias, _levels
     from wgpu_tex.scene import geometry
     st = r.object_state(job_obj)
     if job_obj.mesh is not None:
@@ -167,7 +167,7 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
     jobs between the rounds (ratio: to the floor-then-PNG of that round)."""
     from wgpu_tex.apps import batch as B
     from wgpu_tex.apps.options import scene_from_args
-    from wgpu_tex.bench import floor as floor_mod
+    from wgpu_tex.harness import floor as floor_mod
     from wgpu_tex.gpu.renderer import default_renderer
     from wgpu_tex.io import save_image
     r = default_renderer()

@@ -1,7 +1,7 @@
 """Cold start of a one-shot render, next to the floor script, and per-frame skipping.
 
 1. Whole-process wall time of ``python -m wgpu_tex render TECHNIQUE -o x.png`` and of the
-   minimal floor script ``python wgpu_tex/bench/floor.py --technique TECHNIQUE --png y.png``
+   minimal floor script ``python wgpu_tex/harness/floor.py --technique TECHNIQUE --png y.png``
    (request adapter and device, build one pipeline, render one frame, write a PNG), run
    alternately ``--runs`` times each with warm caches; medians and their ratio.
 2. The same with cold caches: every run gets a fresh, empty ``XDG_CACHE_HOME``, so the
@@ -65,7 +65,7 @@ def _timed(cmd, env) -> float:
 def commands(tech: str, out: Path):
     py = sys.executable
     return ([py, "-m", "wgpu_tex", "render", tech, "-o", str(out / f"ours_{tech}.png")],
-            [py, str(REPO / "wgpu_tex" / "bench" / "floor.py"), "--technique", tech, "--png",
+            [py, str(REPO / "wgpu_tex" / "harness" / "floor.py"), "--technique", tech, "--png",
              str(out / f"floor_{tech}.png")])
 
 
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     p.add_argument("--json", default=None, help="write the results here")
     a = p.parse_args(argv)
     sys.path.insert(0, str(REPO))
-    from wgpu_tex.bench import benchmark
+    from wgpu_tex.harness import benchmark
     from wgpu_tex.gpu.device import get_gpu
     result = {"meta": benchmark.meta(get_gpu()), "runs": a.runs, "cold_runs": a.cold_runs,
               "cold_start": cold_start(a.techniques, a.runs, a.cold_runs), "rotation": []}

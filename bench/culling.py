@@ -1,5 +1,5 @@
 """Back-face culling of closed surfaces, per frame: this renderer with and without it,
-and the moderngl port (wgpu_tex/bench/gl_peer.py) with and without the same culling,
+and the moderngl port (wgpu_tex/harness/gl_peer.py) with and without the same culling,
 interleaved frame by frame in one process (the order rotating each round), on the torus
 of the peers benchmark and the built-in knot (carve) and sphere (mirror), 1024 px, msaa 1
 and 4. Prints and writes the medians of wall and process CPU time per frame as ratios to
@@ -21,9 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 def main(argv=None) -> int:
     from wgpu_tex import make_object, make_scene
-    from wgpu_tex.bench.benchmark import meta
-    from wgpu_tex.bench.gl_peer import ModernGLPeer, scene_inputs
-    from wgpu_tex.bench.peers import _scene_for
+    from wgpu_tex.harness.benchmark import meta
+    from wgpu_tex.harness.gl_peer import ModernGLPeer, scene_inputs
+    from wgpu_tex.harness.peers import _scene_for
     from wgpu_tex.gpu import renderer as rmod
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.io.atomic import write_text

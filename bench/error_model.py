@@ -24,7 +24,7 @@ own truth. Writes ``bench/error_model_validation.json`` and prints a markdown ta
     PYTHONPATH=. .venv/bin/python bench/error_model.py --simulate # margin rules, no rendering (~5 s)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --validate --verify   # the verified budget
 
-Validate the verified budget (``--validate --verify``, :mod:`wgpu_tex.verified`): the
+Validate the verified budget (``--validate --verify``, :mod:`wgpu_tex.budget.verified`): the
 held-back views at ``VERIFY_SIZES`` (above 256 px the check samples pixels), each choice
 and the front point below it measured on the whole 4x4 truth; also the check's time and
 the GPU time predicted for the verified choice against the prediction-only choice's.
@@ -339,7 +339,7 @@ VERIFY_SIZES = {"carve": (128, 384), "mirror": (128, 384), "torus": (128, 192, 3
 def validate_verified(renderer, refs: References, table: dict, techs) -> list[dict]:
     """``verified.render_verified`` on the held-back views: its choice and the front point
     below it, each measured on the whole 4x4 truth; and the prediction-only choice's cost."""
-    from wgpu_tex import verified
+    from wgpu_tex.budget import verified
     out = []
     for tech in techs:
         held = HELD_BACK + HELD_BACK_EXTRA.get(tech, ())
@@ -427,7 +427,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--validate", action="store_true", help="validate the shipped table instead")
     ap.add_argument("--verify", action="store_true",
-                    help="with --validate: validate the verified budget (wgpu_tex.verified) "
+                    help="with --validate: validate the verified budget (wgpu_tex.budget.verified) "
                          "instead; writes bench/error_model_verified.json")
     ap.add_argument("--only", default="carve,mirror,torus")
     ap.add_argument("--samples", type=int, default=4)
@@ -447,7 +447,7 @@ def main(argv=None) -> int:
         write_text(REPO / "bench" / "error_model_simulation.json",
                    json.dumps({"table": str(budget.TABLE.name), "budgets": BUDGETS, "rules": rows}, indent=1))
         return 0
-    from wgpu_tex.bench.benchmark import meta as bench_meta
+    from wgpu_tex.harness.benchmark import meta as bench_meta
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.gpu.renderer import Renderer
     if args.refit:

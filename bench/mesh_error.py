@@ -173,7 +173,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=4)
     ap.add_argument("--out", default=str(REPO / "bench" / "mesh_error.json"))
     args = ap.parse_args(argv)
-    from wgpu_tex.bench.benchmark import meta as bench_meta
+    from wgpu_tex.harness.benchmark import meta as bench_meta
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.gpu.renderer import Renderer
     gpu = get_gpu()

@@ -4,7 +4,7 @@ and 4, drawn by this renderer interleaved frame by frame with moderngl (a port o
 techniques' shaders), pyrender, PyVista/VTK and Open3D (those installed: ``pip install
 -e .[peers]``), their one-shot cold starts and peak memory; writes bench/peers.json,
 bench/peers.md and the contact sheet bench/peers.png. The harness is
-wgpu_tex.bench.peers (also ``wgpu-tex bench --peers``), so the options are the same:
+wgpu_tex.harness.peers (also ``wgpu-tex bench --peers``), so the options are the same:
 
     PYTHONPATH=. .venv/bin/python bench/peers.py [--quick] [--frames N] [--peer moderngl]
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from wgpu_tex.bench import benchmark  # noqa: E402
+from wgpu_tex.harness import benchmark  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -19,7 +19,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from wgpu_tex.bench import benchmark
+from wgpu_tex.harness import benchmark
 from wgpu_tex.gpu import renderer  # noqa: E402
 
 _BINDINGS = """

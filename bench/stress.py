@@ -1,4 +1,4 @@
-"""Stress report: every case of ``wgpu_tex.bench.stress`` (the ones tests/test_stress.py asserts)
+"""Stress report: every case of ``bench/stress_cases.py`` (the ones tests/test_stress.py asserts)
 with its worst error against float64, printed as a table and written to
 ``bench/stress_report.md``; ``--large`` adds tori at the device's buffer limits.
 
@@ -12,7 +12,9 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, HERE)            # stress_cases.py, beside this script
 
 
 def largest_torus_grids(limits) -> list[tuple[str, int, int]]:
@@ -40,7 +42,7 @@ def largest_torus_grids(limits) -> list[tuple[str, int, int]]:
 
 
 def main(argv=None) -> int:
-    from wgpu_tex.bench import stress
+    import stress_cases as stress
     from wgpu_tex.gpu.renderer import Renderer
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

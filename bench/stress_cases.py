@@ -4,7 +4,8 @@
 output was finite and every texture sample stayed inside the texture's domain.
 
 ``tests/test_stress.py`` asserts the bounds (and drives the parametric functions with
-hypothesis); ``bench/stress.py`` prints the same cases as a table. Textures are built without
+hypothesis); ``bench/stress.py`` prints the same cases as a table. No ``wgpu-tex`` command
+runs them, so they live here beside the benchmark scripts, not in the wheel. Textures are built without
 mipmaps (the float64 references sample level 0). GPU images are read back
 from an ``rgba32float`` target (``Renderer.render(scene, FLOAT_FORMAT)``): the shaders'
 unclamped output, so a NaN or Inf is seen as such, not hidden by the 8-bit conversion.

@@ -645,7 +645,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated techniques to run")
     args = ap.parse_args(argv)
     from tqdm import tqdm
-    from wgpu_tex.bench.benchmark import meta as bench_meta
+    from wgpu_tex.harness.benchmark import meta as bench_meta
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.gpu.renderer import Renderer
     gpu = get_gpu()

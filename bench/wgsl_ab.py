@@ -1,7 +1,7 @@
 """Before/after for a shader change, interleaved frame by frame in one process: this
 checkout's renderer, the same renderer compiling the WGSL of another folder (``--before``:
 e.g. ``git show main:wgsl/torus.wgsl > /tmp/before/torus.wgsl``, every file of wgsl/), and
-the moderngl port (wgpu_tex/bench/gl_peer.py), on the peers benchmark's scenes. Prints per
+the moderngl port (wgpu_tex/harness/gl_peer.py), on the peers benchmark's scenes. Prints per
 case the medians and the per-round ratios moderngl/after, moderngl/before, after/before,
 and the largest pixel difference between before and after; the same ratios of the
 process's CPU time per frame (every thread: llvmpipe's rasterizer threads run in the
@@ -20,9 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
 def main(argv=None) -> int:
-    from wgpu_tex.bench.benchmark import default_model
-    from wgpu_tex.bench.gl_peer import ModernGLPeer, scene_inputs
-    from wgpu_tex.bench.peers import _scene_for
+    from wgpu_tex.harness.benchmark import default_model
+    from wgpu_tex.harness.gl_peer import ModernGLPeer, scene_inputs
+    from wgpu_tex.harness.peers import _scene_for
     from wgpu_tex.gpu import renderer as rmod, shaders
     from wgpu_tex.gpu.device import get_gpu
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])

@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from wgpu_tex import api
-from wgpu_tex.bench import benchmark
+from wgpu_tex.harness import benchmark
 from wgpu_tex.apps import window  # noqa: E402
 from wgpu_tex.apps.viewer_state import ViewerState  # noqa: E402
 

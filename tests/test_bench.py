@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wgpu_tex.bench import benchmark
+from wgpu_tex.harness import benchmark
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -176,7 +176,7 @@ def test_plan_is_compiled_once_per_scene_structure(gpu):
 @pytest.mark.gpu
 def test_floor_script_writes_the_png(tmp_path):
     out = tmp_path / "f.png"
-    subprocess.run([sys.executable, str(REPO / "wgpu_tex" / "bench" / "floor.py"), "--technique", "torus",
+    subprocess.run([sys.executable, str(REPO / "wgpu_tex" / "harness" / "floor.py"), "--technique", "torus",
                     "--size", "48", "--msaa", "1", "--png", str(out)], check=True, cwd=REPO)
     import imageio.v3 as iio
     img = iio.imread(out)

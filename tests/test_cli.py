@@ -81,7 +81,7 @@ if hasattr(os, "getuid"):
     del os.getuid
 os.environ.pop("XDG_RUNTIME_DIR", None)
 from wgpu_tex.apps import cli
-from wgpu_tex.bench import benchmark
+from wgpu_tex.harness import benchmark
 assert benchmark.peak_rss_mb() >= 0.0
 sys.exit(cli.main(["render", "carve", "--size", "8", "--msaa", "1", "-o", sys.argv[1]]))
 """

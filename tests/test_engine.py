@@ -83,7 +83,7 @@ def test_engine_folders_name_no_technique_and_hold_every_wgpu_import():
     wgpu_imports = []
     for path in PACKAGE.rglob("*.py"):
         rel = path.relative_to(PACKAGE)
-        if rel.parts[0] in ENGINE or rel == Path("bench/floor.py"):
+        if rel.parts[0] in ENGINE or rel == Path("harness/floor.py"):
             continue
         if re.search(r"^\s*(import wgpu\b|from wgpu\b)", path.read_text(), re.M):
             wgpu_imports.append(str(rel))

@@ -53,6 +53,7 @@ def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
         assert f"wgpu_tex/wgsl/{shader.name}" in names
     assert "wgpu_tex/py.typed" in names          # type hints are part of the API
     assert "wgpu_tex/data/error_model.json" in names   # the budget mode's measured table
+    assert not any(n.startswith("wgpu_tex/bench/") for n in names)   # renamed wgpu_tex/harness
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
                     str(target), str(wheel)], check=True, timeout=300)
@@ -65,6 +66,48 @@ def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
                          capture_output=True, text=True, timeout=300).stdout
     assert out.startswith("ok " + str(target))
+
+
+def _harness_imports(path: Path) -> set:
+    """The ``wgpu_tex.harness`` modules one file imports (at any depth of its code)."""
+    import ast
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module == "wgpu_tex.harness":
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("wgpu_tex.harness."):
+            found.add(node.module.split(".")[2])
+        elif isinstance(node, ast.Import):
+            found |= {a.name.split(".")[2] for a in node.names
+                      if a.name.startswith("wgpu_tex.harness.")}
+    return found
+
+
+def test_every_harness_module_is_run_by_a_shipped_command():
+    """The wheel ships only what a shipped command runs: every module of wgpu_tex/harness is
+    imported, directly or through another harness module, from the ``wgpu-tex`` command line
+    (wgpu_tex/apps/cli.py); what only bench/ scripts and the tests use lives in bench/."""
+    harness = ROOT / "wgpu_tex" / "harness"
+    modules = {p.stem for p in harness.glob("*.py") if p.stem != "__init__"}
+    reached, todo = set(), _harness_imports(ROOT / "wgpu_tex" / "apps" / "cli.py")
+    while todo:
+        name = todo.pop()
+        if name not in reached and name in modules:
+            reached.add(name)
+            todo |= _harness_imports(harness / f"{name}.py")
+    assert reached == modules, f"no shipped command runs {sorted(modules - reached)}"
+    assert not (ROOT / "wgpu_tex" / "bench").exists()          # renamed wgpu_tex/harness
+    assert (ROOT / "bench" / "stress_cases.py").is_file()
+
+
+def test_wheel_leaves_out_the_bench_only_modules(wheel):
+    """The wheel holds the harnesses ``wgpu-tex bench`` runs and none of bench/ (the
+    scripts, their reports and the stress cases only the tests and bench/stress.py use)."""
+    names = zipfile.ZipFile(wheel).namelist()
+    for module in ("__init__", "benchmark", "common", "floor", "gl_peer", "peers"):
+        assert f"wgpu_tex/harness/{module}.py" in names
+    assert not any(n.startswith(("wgpu_tex/bench/", "bench/")) for n in names)
+    assert not any(n.endswith("stress_cases.py") or n.endswith("/stress.py") for n in names)
 
 
 def _requirement_names(requirements) -> set:

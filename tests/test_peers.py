@@ -28,7 +28,7 @@ def _close(a: np.ndarray, b: np.ndarray):
 def test_moderngl_port_draws_the_renderers_frame(renderer, technique):
     need_module("moderngl")
     from wgpu_tex.api import make_object, make_scene
-    from wgpu_tex.bench.gl_peer import ModernGLPeer, scene_inputs
+    from wgpu_tex.harness.gl_peer import ModernGLPeer, scene_inputs
     obj = make_object(technique, segments=(32, 64)) if technique == "torus" else make_object(technique)
     obj.rotation = (20.0, 30.0, 0.0)
     scene = make_scene([obj], size=64, msaa=1)

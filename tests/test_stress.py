@@ -1,4 +1,4 @@
-"""Numerical stress: every case of wgpu_tex.bench.stress within its bound (no NaN/Inf, no sample
+"""Numerical stress: every case of bench/stress_cases.py within its bound (no NaN/Inf, no sample
 outside the texture's domain, error against float64 bounded), hypothesis over the
 parametric ones, and GPU faults: a lost device and leaks over many frames.
 
@@ -17,15 +17,30 @@ import math
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wgpu_tex.bench import stress
 from wgpu_tex.api import make_object, make_scene
 from wgpu_tex.scene.geometry import unit_normals
+
+
+def _stress_cases():
+    """bench/stress_cases.py (the cases; a benchmark script's module, not in the wheel),
+    imported by path: bench/ is not a package."""
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "bench" / "stress_cases.py"
+    spec = importlib.util.spec_from_file_location("stress_cases", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod                     # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+stress = _stress_cases()
 
 CASES = stress.cases()
 CPU_CASES = [c for c in CASES if not c.gpu]

@@ -1,4 +1,4 @@
-"""The verified error budget (``verify=True``, wgpu_tex.verified) and the truth at a sample
+"""The verified error budget (``verify=True``, wgpu_tex.budget.verified) and the truth at a sample
 of pixels it measures with (wgpu_tex.truth.sampled): the sample is the full reference
 where it is taken, its estimate agrees with the full RMS within its standard error, and
 the verified choice is within E on the full truth while the front point below it is not."""
@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from wgpu_tex import budget, make_object, make_scene, render, verified
+from wgpu_tex import budget, make_object, make_scene, render
+from wgpu_tex.budget import verified
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.truth import sampled
 from wgpu_tex.truth.metrics import compare, erode

@@ -304,7 +304,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     ``Renderer.render_outputs``). ``max_error``: the cheapest settings the error model
     predicts within that many levels RMS (:mod:`wgpu_tex.budget`); with ``verify=True``
     the candidates are measured against the float64 truth of this scene and the cheapest
-    measured within it is returned (:mod:`wgpu_tex.verified`: a CPU cost of 0.2-5 s).
+    measured within it is returned (:mod:`wgpu_tex.budget.verified`: a CPU cost of 0.2-5 s).
     Other options: see :func:`make_object`."""
     from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT, default_renderer
     floating = np.dtype(dtype) == np.float32
@@ -314,15 +314,19 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
         msaa = 1 if floating else 4
     if floating and msaa != 1:
         raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
-    obj = make_object(technique, model, texture, **object_options)
+    objs = make_objects(technique, model, texture, **object_options)
+    obj = objs[0]
     if verify and max_error is None:
         raise BadInputError("verify=True checks an error budget: give max_error= too")
     if max_error is not None:
+        if len(objs) > 1:
+            raise BadInputError(f"max_error: the error budget renders one object; this model "
+                                f"is {len(objs)} parts (one per material)")
         return _render_budget(technique, model, texture, object_options, obj, max_error,
                               renderer, verify=verify, size=size, projection=projection, fovy=fovy, zoom=zoom,
                               light=light, background=background, msaa=msaa, camera=camera,
                               plain=outputs is None and not floating and not transparent)
-    scene = make_scene([obj], size=size, projection=projection, fovy=fovy, zoom=zoom,
+    scene = make_scene(objs, size=size, projection=projection, fovy=fovy, zoom=zoom,
                        light=light, background=background, msaa=msaa, camera=camera)
     wanted = ("color",) if outputs is None else tuple(outputs)
     if transparent and "coverage" not in wanted:
@@ -342,7 +346,8 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
                    verify=False, **scene_kw) -> np.ndarray:
     """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
     when they say so; with ``verify``, measured on the truth first."""
-    from wgpu_tex import budget, verified
+    from wgpu_tex import budget
+    from wgpu_tex.budget import verified
     from wgpu_tex.gpu.renderer import default_renderer
     if not plain:
         raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "

@@ -38,7 +38,8 @@ def cmd_render(args):
 def _render_budget(args, scene, r):
     """--max-error: the error model's cheapest settings within E (wgpu_tex.budget); with
     --explain, the settings, predicted error and cost."""
-    from wgpu_tex import budget, verified
+    from wgpu_tex import budget
+    from wgpu_tex.budget import verified
     if outputs.requested(args) != ("color",) or args.float_image:
         raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
                             "--coverage, --float or --transparent)")

@@ -290,11 +290,17 @@ def _view_scene(args):
                       light=not args.no_light, background=args.background, msaa=args.msaa)
 
 
-def cmd_view(args):
+def viewer_for(args, renderer=None) -> "Viewer":
+    """The viewer ``wgpu-tex view`` opens for ``args`` (not yet shown): every registered
+    technique made on first use from the same options."""
     from wgpu_tex.apps.options import object_from_args as _object, technique_names
     factories = {t: (lambda t=t: _object(args, t)) for t in technique_names()}
-    Viewer(_view_scene(args), factories, _state_for(args, args.technique),
-           backend=args.backend, out=_printer, explain=args.explain).run()
+    return Viewer(_view_scene(args), factories, _state_for(args, args.technique),
+                  renderer=renderer, backend=args.backend, out=_printer, explain=args.explain)
+
+
+def cmd_view(args):
+    viewer_for(args).run()
 
 
 def _course_techniques() -> list:

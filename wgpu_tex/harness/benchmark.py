@@ -2,7 +2,7 @@
 
 Owns: the workloads (each technique at several image sizes and triangle counts), the
 contenders timed side by side in one process (this renderer; the floor of
-``wgpu_tex/bench/floor.py``, a minimal wgpu-py program drawing the same triangles with the same
+``wgpu_tex/harness/floor.py``, a minimal wgpu-py program drawing the same triangles with the same
 texture; pygfx with the same mesh and texture), the interleaved timing loop (one frame of
 each contender per round, so the load of a shared machine falls on all of them alike),
 the result JSON, the printed table, the target checks and the plot; and the 100-frame
@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -27,18 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-MODEL_ENV = "WGPU_TEX_BENCH_MODEL"
+from wgpu_tex.harness.common import MODEL_ENV, default_model, meta, pygfx_available  # noqa: F401
 
-
-def default_model() -> str | None:
-    """The benchmark's default mesh: ``$WGPU_TEX_BENCH_MODEL``, else the course's bunny
-    beside a source checkout (``../shared/data/models/bunny.t``), else None (the built-in
-    torus knot). Looked up when a benchmark runs, not at import."""
-    if os.environ.get(MODEL_ENV):
-        return os.environ[MODEL_ENV]
-    checkout = Path(__file__).resolve().parents[2]
-    bunny = checkout.parent / "shared" / "data" / "models" / "bunny.t"
-    return str(bunny) if bunny.is_file() else None
 TECHNIQUES = ("carve", "mirror", "torus")
 SIZES = (256, 512, 1024, 2048)
 TRIANGLES = (1_000, 10_000, 100_000, 1_000_000, 2_000_000)
@@ -48,8 +37,8 @@ TARGETS = {"vs_floor_max": 1.25, "vs_pygfx_min": 8.0, "growth_slope_max": 1.0}
 
 # ----------------------------------------------------------------------------- helpers
 def load_floor():
-    """The floor program (``wgpu_tex.bench.floor``)."""
-    from wgpu_tex.bench import floor
+    """The floor program (``wgpu_tex.harness.floor``)."""
+    from wgpu_tex.harness import floor
     return floor
 
 
@@ -260,15 +249,6 @@ class Pygfx:
         return None
 
 
-def pygfx_available() -> bool:
-    try:
-        import pygfx  # noqa: F401
-        import rendercanvas.offscreen  # noqa: F401
-        return True
-    except Exception:
-        return False
-
-
 # ----------------------------------------------------------------------------- timing
 @dataclass
 class Settings:
@@ -379,23 +359,6 @@ def run_case(gpu, floor_mod, wl: Workload, size: int, st: Settings, kind: str) -
     return out
 
 
-def meta(gpu) -> dict:
-    from wgpu_tex.gpu.device import versions
-    m = {"adapter": gpu.name, "backend": gpu.backend, "adapter_type": gpu.adapter_type,
-         "driver": gpu.description, **versions(),
-         "python": platform.python_version(), "platform": platform.platform(),
-         "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-         "timestamps": "timestamp-query" in gpu.device.features}
-    if pygfx_available():
-        import pygfx
-        m["pygfx"] = pygfx.__version__
-    try:
-        m["load_average"] = os.getloadavg()
-    except OSError:
-        pass
-    return m
-
-
 def run(st: Settings, log=print) -> dict:
     """The whole sweep: per technique, image sizes on the real model (torus: a 65,536
     triangle grid), then triangle counts at ``sweep_size``."""
@@ -404,7 +367,7 @@ def run(st: Settings, log=print) -> dict:
     floor_mod = load_floor() if st.floor else None
     model = st.model if st.model is not None else default_model()
     result = {"meta": meta(gpu), "settings": {k: v for k, v in vars(st).items()}, "cases": []}
-    result["meta"]["floor"] = "wgpu_tex/bench/floor.py" if floor_mod else "not run"
+    result["meta"]["floor"] = "wgpu_tex/harness/floor.py" if floor_mod else "not run"
     t_start = time.perf_counter()
     for tech in st.techniques:
         wl = make_workload(tech, 65_536, None if tech == "torus" else model)
@@ -624,7 +587,7 @@ def cmd_bench(args):
         for out, suffixes in ((args.json, (".json",)), (args.plot, (".png",)), (args.markdown, (".md",))):
             if out:
                 check_output_path(out, suffixes, "peers benchmark output")
-        from wgpu_tex.bench import peers
+        from wgpu_tex.harness import peers
         return peers.cmd_peers(args)
     for out, suffixes in ((args.json, (".json",)), (args.plot, (".png", ".svg", ".pdf")),
                           (args.markdown, (".md",))):

@@ -17,7 +17,7 @@ mesh and texture data the one-shot ``wgpu-tex render TECHNIQUE`` uses).
 benchmark harness interleaves its frames with the renderer's). As a script it renders one
 frame and writes a PNG, for the cold-start comparison::
 
-    python wgpu_tex/bench/floor.py --png x.png [--technique carve|mirror|torus] [--size 512] [--msaa 4]
+    python wgpu_tex/harness/floor.py --png x.png [--technique carve|mirror|torus] [--size 512] [--msaa 4]
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 Owns: the other Python renderers drawing the renderer's scene (pyrender, PyVista/VTK and,
 when installed, Open3D: the torus's mesh, its texture's level 0 and a directional light
 from the same direction, seen by the same camera; the moderngl program is
-``wgpu_tex.bench.gl_peer``, a port of the techniques' shaders, so it also draws the
+``wgpu_tex.harness.gl_peer``, a port of the techniques' shaders, so it also draws the
 carve and mirror scenes), the per-frame timing interleaved frame by frame with the
 renderer in one process (each round one frame of every contender, the order rotating from
 round to round; a peer's figure is the median over rounds of its time divided by ours in
@@ -186,7 +186,7 @@ class Open3DPeer:
 
 def make_peer(name: str, inp, gl_ctx=None):
     if name == "moderngl":
-        from wgpu_tex.bench.gl_peer import ModernGLPeer
+        from wgpu_tex.harness.gl_peer import ModernGLPeer
         return ModernGLPeer(inp, gl_ctx)
     return {"pyrender": PyrenderPeer, "pyvista": PyVistaPeer, "open3d": Open3DPeer}[name](inp)
 
@@ -269,7 +269,7 @@ def frame_difference(a: np.ndarray, b: np.ndarray) -> dict:
 def run_case(renderer, technique: str, size: int, msaa: int, st: Settings, skipped: dict,
              gl_ctx=None, log=print) -> dict:
     """One scene: ours and every available peer interleaved for ``st.rounds`` rounds."""
-    from wgpu_tex.bench.gl_peer import scene_inputs
+    from wgpu_tex.harness.gl_peer import scene_inputs
     obj, scene = _scene_for(technique, size, msaa, st.model)
     ours = OursContender(renderer, scene)
     inp = scene_inputs(scene)
@@ -316,7 +316,7 @@ def _oneshot_cmd(peer: str, technique: str, size: int, msaa: int, png: Path) -> 
     if peer == "wgpu_tex":
         return [py, "-m", "wgpu_tex", "render", technique, "--size", str(size), "--msaa",
                 str(msaa), "-o", str(png)]
-    return [py, "-m", "wgpu_tex.bench.peers", "--one-shot", peer, "--technique", technique,
+    return [py, "-m", "wgpu_tex.harness.peers", "--one-shot", peer, "--technique", technique,
             "--size", str(size), "--msaa", str(msaa), "--png", str(png)]
 
 
@@ -408,7 +408,7 @@ def cold_start(peers, technique: str, size: int, msaa: int, runs: int, log=print
 
 def one_shot(peer: str, technique: str, size: int, msaa: int, png) -> None:
     """Set up ``peer``, draw one frame of the case, write the PNG (the cold-start unit)."""
-    from wgpu_tex.bench.gl_peer import scene_inputs
+    from wgpu_tex.harness.gl_peer import scene_inputs
     from wgpu_tex.io import save_image
     _, scene = _scene_for(technique, size, msaa, None)
     img = make_peer(peer, scene_inputs(scene)).frame()
@@ -467,7 +467,7 @@ def markdown(result: dict) -> str:
 
 
 def run(st: Settings, log=print) -> dict:
-    from wgpu_tex.bench.benchmark import default_model, meta
+    from wgpu_tex.harness.common import default_model, meta
     from wgpu_tex.gpu.device import get_gpu
     from wgpu_tex.gpu.renderer import Renderer
     if st.model is None:
@@ -485,7 +485,7 @@ def run(st: Settings, log=print) -> dict:
     gl_ctx = None
     gl = {}
     if "moderngl" not in skipped:
-        from wgpu_tex.bench.gl_peer import create_context
+        from wgpu_tex.harness.gl_peer import create_context
         info = create_context().info
         gl = {"gl_renderer": info.get("GL_RENDERER"), "gl_version": info.get("GL_VERSION")}
     result = {"meta": {**meta(gpu), **gl, "versions": versions(st.peers)}, "notes": NOTES,

@@ -2,8 +2,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from wgpu_tex.scene.material import MeshPart
 
 
 @dataclass(eq=False)
@@ -22,7 +26,7 @@ class Mesh:
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
     colors: np.ndarray | None = None
-    parts: tuple = ()
+    parts: tuple[MeshPart, ...] = ()
     frame: np.ndarray | None = None
     name: str = field(default="mesh")
     # the analytic shape a generated mesh approximates ("sphere": the unit sphere about the

@@ -11,7 +11,7 @@ The sample is exact where it is taken: each drawn pixel's colour is
 same way, summed in the same order), and it counts as interior exactly when
 ``compare`` would count it (every sub-sample of every pixel within ``band`` of it hits;
 off-image neighbours count as covered). Pixels are drawn with replacement, with given
-probabilities (uniform by default; :mod:`wgpu_tex.verified` weights them towards where
+probabilities (uniform by default; :mod:`wgpu_tex.budget.verified` weights them towards where
 the error is likely to be); those whose centre ray misses are dropped before the
 (9 x 16 ray) interior test, since they cannot be interior. The mean squared error over
 the interior is the ratio estimator sum(d / p) / sum(1 / p) over the interior draws
@@ -22,7 +22,7 @@ Measured on the torus (llvmpipe's host, 2 cores): the whole 4x4 reference takes 
 128 px and 1.3 s at 256 (so images up to 256 x 256 get the whole one, exact), a 4000-pixel
 sample about 1.5 s at 384-512 px (the whole one: 3-5 s). At 384 px, 12 seeds, three
 settings (full RMS 1.11 / 1.96 / 1.20): uniform draws scatter by 0.08 / 0.12 / 0.08
-levels, draws weighted by :func:`wgpu_tex.verified.proxy_weights` by 0.035 / 0.076 /
+levels, draws weighted by :func:`wgpu_tex.budget.verified.proxy_weights` by 0.035 / 0.076 /
 0.023, and the standard errors they report are 0.035 / 0.055 / 0.016.
 """
 from __future__ import annotations

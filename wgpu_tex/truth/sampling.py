@@ -1,5 +1,5 @@
 """CPU float64 texture sampling: the conventions the GPU samples with, in one place, shared
-by the ground truth (:mod:`wgpu_tex.truth.reference`, :mod:`wgpu_tex.bench.stress`), the mirror
+by the ground truth (:mod:`wgpu_tex.truth.reference`, :mod:`bench/stress_cases.py`), the mirror
 technique's CPU lookup, the resource builders and the tests.
 
 It owns:

@@ -101,7 +101,8 @@ def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 400
     from wgpu_tex.truth.sampled import FULL_BELOW, pixel_truth
     e = choice.max_error
     feature = choice.feature["value"] if choice.feature else None
-    preds = front(budget.predictions(choice.technique, choice.size, table, feature))
+    preds = front(budget.predictions(choice.technique, choice.size, table or choice.table,
+                                     feature))
     i = next((j for j, p in enumerate(preds) if p["central"] <= e), len(preds) - 1)
     images: dict[int, np.ndarray] = {}
 

@@ -29,9 +29,10 @@ cheapest qualifying one (by predicted time) wins; none qualifying is a
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 
-TABLE = Path(__file__).resolve().parent / "data" / "error_model.json"
+TABLE = Path(__file__).resolve().parents[1] / "data" / "error_model.json"
 # Object parameters a row's settings may hold (the others are render options: ssaa, mesh)
 PARAM_KNOBS = ("lod_bias", "taps", "segment_error_px", "surface")
 
@@ -60,7 +61,8 @@ class Choice:
     adapter: str
     notes: tuple = ()
     feature: dict | None = None     # the view feature used: name, value, fitted range
-    measured: dict | None = None    # verify=: the error measured on the truth (wgpu_tex.verified)
+    measured: dict | None = None    # verify=: the error measured on the truth (wgpu_tex.budget.verified)
+    table: dict | None = field(default=None, repr=False, compare=False)   # None: the shipped one
 
     def explain(self) -> str:
         knobs = ", ".join(f"{k}={v}" for k, v in self.settings.items())
@@ -320,17 +322,49 @@ def plan(technique: str, model, texture, options: dict, scene, max_error: float,
     """The :class:`Choice` for rendering ``scene`` (its one object made from ``model``,
     ``texture`` and ``options``) within ``max_error``: :func:`fitted_scene` says what is
     refused and what is only noted (``verify``: the choice will be measured on the scene,
-    :mod:`wgpu_tex.verified`)."""
+    :mod:`wgpu_tex.budget.verified`)."""
     from wgpu_tex.scene import Light
+    if len(scene.objects) != 1:
+        raise BadInputError(f"max error: the error budget renders one object; this scene has "
+                            f"{len(scene.objects)} (a model drawn in parts, one per material)")
     kw = {"projection": scene.projection, "fovy": scene.fovy, "zoom": scene.zoom,
           "camera": scene.camera, "light": "default" if scene.light == Light() else "custom"}
-    notes = fitted_scene(technique, model, texture, options, kw, verify=verify)
+    data, notes = load_table(), []
+    if technique not in data["tables"]:
+        data = with_supersampling_table(data, technique, verify)
+        notes.append(f"no measured table for {technique}: supersampling 1x1, 2x2, 3x3 tried "
+                     "in order of cost, each measured on the truth of this scene")
+    notes += fitted_scene(technique, model, texture, options, kw, data, verify=verify)
     if scene.msaa != 4:
         notes.append(f"fitted at MSAA 4, rendering at MSAA {scene.msaa}: the interior errors "
                      "are the same, the times are MSAA 4's")
-    spec = load_table()["tables"][technique].get("feature")
+    spec = data["tables"][technique].get("feature")
     feature = view_feature(scene, spec) if spec else None
-    return choose(technique, scene.size, max_error, notes=tuple(notes), feature=feature)
+    choice = choose(technique, scene.size, max_error, data, notes=tuple(notes), feature=feature)
+    return choice if data is load_table() else dataclasses.replace(choice, table=data)
+
+
+SUPERSAMPLING = (1, 2, 3)
+
+
+def with_supersampling_table(data: dict, technique: str, verify: bool) -> dict:
+    """``data`` with a table for a technique that has none measured: its defaults at k x k
+    supersampling, ordered by cost (k^2) with no predicted error -- only ``verify``, which
+    measures each candidate on the truth of the scene, can choose among them."""
+    from wgpu_tex import techniques
+    tech = techniques.get(technique)
+    if not verify:
+        raise BadInputError(f"max error: the error model has no table for {technique!r}; add "
+                            "--verify (verify=True) to measure the settings on the truth of "
+                            "this scene")
+    if tech.truth_shade is None:
+        raise BadInputError(f"max error: {technique} has no ground truth (truth_shade) to "
+                            "measure its error against")
+    n = len(data["sizes"])
+    # the errors only order the candidates (each k more accurate than the one before)
+    rows = [{"settings": {"ssaa": k}, "default": k == 1, "rms": [1e-3 / k] * n,
+             "object_rms": [0.0] * n, "gpu_ms": [float(k * k)] * n} for k in SUPERSAMPLING]
+    return {**data, "tables": {**data["tables"], technique: {"rows": rows, "model": None}}}
 
 
 def render(renderer, scene, choice: Choice | dict) -> np.ndarray:
