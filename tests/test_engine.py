@@ -90,6 +90,24 @@ def test_engine_folders_name_no_technique_and_hold_every_wgpu_import():
     assert wgpu_imports == []
 
 
+def test_no_layer_above_the_engine_compares_a_technique_name():
+    """Outside techniques/ (and the benchmark harness, whose floor and peer programs are
+    hand-written per technique) no code compares with a technique's name: the layers
+    read the registry."""
+    from wgpu_tex import techniques
+    names = "|".join(techniques.names())
+    compare = re.compile(rf"""(==|!=|\bin\b)\s*["']({names})["']|["']({names})["']\s*(==|!=)""")
+    found = []
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(PACKAGE)
+        if rel.parts[0] in ("techniques", "harness"):
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if compare.search(line) and "wrap" not in line:   # "mirror" is also a wrap mode
+                found.append(f"{rel}:{n}: {line.strip()}")
+    assert found == []
+
+
 @pytest.mark.gpu
 def test_a_technique_registered_from_a_test_file_renders(renderer, uv_checker):
     obj = make_object("uv_checker", quad(), tiles=4)

@@ -1,8 +1,10 @@
 """The Python API: build a scene for one technique from paths/arrays and render it."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
 
 import numpy as np
@@ -236,18 +238,52 @@ def _camera(camera) -> CameraSpec | None:
                         f"{type(camera).__name__}")
 
 
-def make_scene(objects: Sequence[SceneObject], *, size: Size = 512,
-               projection: str = "perspective", fovy: float = 40.0, zoom: float = 1.0,
-               light: bool | Light | Mapping[str, Any] = True,
-               background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int = 4,
-               camera: CameraSpec | Mapping[str, Any] | None = None) -> Scene:
-    """A scene of ``objects``. ``light``: True/False (the default light on or off), a
-    :class:`Light` or a dict of its fields; ``camera``: None (the course's camera: on +z,
-    framing everything), a :class:`CameraSpec` or a dict of its fields."""
-    if isinstance(size, (int, np.integer)):
-        size = (int(size), int(size))
-    return Scene(list(objects), size=tuple(size), projection=projection, fovy=fovy, zoom=zoom,
-                 background=background, light=_light(light), msaa=msaa, camera=_camera(camera))
+@dataclass(frozen=True)
+class SceneSettings:
+    """Everything a scene is besides its objects, written once: :func:`make_scene`,
+    :func:`render`, :func:`wgpu_tex.view`, the command line and the viewer take these
+    keywords. ``size``: pixels, one number or (W, H); ``projection``: "perspective" or
+    "ortho"; ``fovy``: vertical field of view, degrees; ``zoom``: > 1 is closer;
+    ``light``: True/False (the default light on or off), a :class:`Light` or a dict of
+    its fields; ``background``: RGB in [0, 1]; ``msaa``: 1 or 4 samples per pixel;
+    ``camera``: None (the course's camera: on +z, framing everything), a
+    :class:`CameraSpec` or a dict of its fields."""
+
+    size: Size = 512
+    projection: str = "perspective"
+    fovy: float = 40.0
+    zoom: float = 1.0
+    light: bool | Light | Mapping[str, Any] = True
+    background: tuple[float, ...] = (0.1, 0.1, 0.12)
+    msaa: int = 4
+    camera: CameraSpec | Mapping[str, Any] | None = None
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    @classmethod
+    def pick(cls, options: dict) -> "SceneSettings":
+        """The settings among ``options`` (removed from it); the rest stay."""
+        return cls(**{k: options.pop(k) for k in cls.names() if k in options})
+
+    def scene(self, objects: Sequence[SceneObject]) -> Scene:
+        size = self.size
+        if isinstance(size, (int, np.integer)):
+            size = (int(size), int(size))
+        return Scene(list(objects), size=tuple(size), projection=self.projection,
+                     fovy=self.fovy, zoom=self.zoom, background=self.background,
+                     light=_light(self.light), msaa=self.msaa, camera=_camera(self.camera))
+
+
+def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
+    """A scene of ``objects`` with the :class:`SceneSettings` given as keywords (size,
+    projection, fovy, zoom, light, background, msaa, camera)."""
+    unknown = set(settings) - set(SceneSettings.names())
+    if unknown:
+        raise BadInputError(f"make_scene: unknown setting {', '.join(sorted(unknown))}; "
+                            f"the settings are {', '.join(SceneSettings.names())}")
+    return SceneSettings(**settings).scene(objects)
 
 
 class RenderResult(dict):
@@ -283,15 +319,15 @@ def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
 
 
 def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
-           size: Size = 512, projection: str = "perspective", fovy: float = 40.0,
-           zoom: float = 1.0, light: bool | Light | Mapping[str, Any] = True,
-           background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int | None = None,
-           camera: CameraSpec | Mapping[str, Any] | None = None,
            outputs: Sequence[str] | None = None, dtype: DTypeLike = np.uint8,
            transparent: bool = False, renderer: Renderer | None = None,
            max_error: float | None = None, verify: bool = False,
-           **object_options: Any) -> np.ndarray | RenderResult:
-    """Render one object with ``technique``; returns uint8 (H, W, 4), row 0 = top.
+           **options: Any) -> np.ndarray | RenderResult:
+    """Render ``model`` with ``technique``; returns uint8 (H, W, 4), row 0 = top.
+
+    ``options``: the scene's :class:`SceneSettings` (size, projection, fovy, zoom, light,
+    background, msaa -- default 4, or 1 for a float32 image -- and camera) and the
+    object's options (see :func:`make_object`: rotate, wrap, filter, the technique's own).
 
     ``model``: a path (.t or any mesh format trimesh reads), a trimesh Trimesh or Scene,
     a ``(vertices, faces)`` pair, a Mesh, or None for the built-in one. ``texture``: a
@@ -310,9 +346,11 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     floating = np.dtype(dtype) == np.float32
     if not floating and np.dtype(dtype) != np.uint8:
         raise BadInputError(f"dtype must be uint8 or float32, not {np.dtype(dtype)}")
-    if msaa is None:
-        msaa = 1 if floating else 4
-    if floating and msaa != 1:
+    object_options = dict(options)
+    if object_options.get("msaa") is None:
+        object_options["msaa"] = 1 if floating else 4
+    settings = SceneSettings.pick(object_options)
+    if floating and settings.msaa != 1:
         raise BadInputError("a float32 render has msaa 1 (WebGPU cannot multisample rgba32float)")
     objs = make_objects(technique, model, texture, **object_options)
     obj = objs[0]
@@ -323,11 +361,9 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
             raise BadInputError(f"max_error: the error budget renders one object; this model "
                                 f"is {len(objs)} parts (one per material)")
         return _render_budget(technique, model, texture, object_options, obj, max_error,
-                              renderer, verify=verify, size=size, projection=projection, fovy=fovy, zoom=zoom,
-                              light=light, background=background, msaa=msaa, camera=camera,
+                              renderer, settings, verify=verify,
                               plain=outputs is None and not floating and not transparent)
-    scene = make_scene(objs, size=size, projection=projection, fovy=fovy, zoom=zoom,
-                       light=light, background=background, msaa=msaa, camera=camera)
+    scene = settings.scene(objs)
     wanted = ("color",) if outputs is None else tuple(outputs)
     if transparent and "coverage" not in wanted:
         wanted += ("coverage",)
@@ -342,8 +378,8 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     return RenderResult({k: got[k] for k in outputs})
 
 
-def _render_budget(technique, model, texture, options, obj, max_error, renderer, *, plain,
-                   verify=False, **scene_kw) -> np.ndarray:
+def _render_budget(technique, model, texture, options, obj, max_error, renderer,
+                   settings: SceneSettings, *, plain, verify=False) -> np.ndarray:
     """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
     when they say so; with ``verify``, measured on the truth first."""
     from wgpu_tex import budget
@@ -352,7 +388,7 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
     if not plain:
         raise BadInputError("max_error renders the uint8 colour image only (no outputs=, "
                             "float32 or transparent)")
-    scene = make_scene([obj], **scene_kw)
+    scene = settings.scene([obj])
     choice = budget.plan(technique, model, texture, options, scene, max_error, verify)
     return verified.render_budget(renderer or default_renderer(), scene, choice, verify)[0]
 

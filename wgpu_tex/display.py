@@ -39,17 +39,18 @@ def show(img: Any) -> InlineImage:
 
 
 def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike = None, *,
-         backend: str = "glfw", size: Size = 512, projection: str = "perspective",
-         fovy: float = 40.0, zoom: float = 1.0, light: bool = True,
-         background: tuple[float, ...] = (0.1, 0.1, 0.12), msaa: int = 4,
-         rotate: Sequence[float] = (0.0, 0.0, 0.0), speed: float = 45.0, run: bool = False,
-         renderer: Renderer | None = None, **options: Any):
+         backend: str = "glfw", rotate: Sequence[float] = (0.0, 0.0, 0.0),
+         speed: float = 45.0, run: bool = False, renderer: Renderer | None = None,
+         **options: Any):
     """The viewer of ``wgpu-tex view``, from Python. ``backend="glfw"`` or ``"qt"``
     opens a window and returns when it is closed; ``backend="jupyter"`` returns the
     canvas, an ipywidget that shows the viewer as a cell's output (needs the
-    ``notebook`` extra: jupyter_rfb). ``model``/``options`` go to every technique the
-    keys switch to, ``texture`` to ``technique`` only; see :func:`wgpu_tex.make_object`."""
-    from wgpu_tex.api import make_object, make_scene
+    ``notebook`` extra: jupyter_rfb). ``options``: the scene's
+    :class:`~wgpu_tex.api.SceneSettings` (size, projection, fovy, zoom, light,
+    background, msaa, camera) and the objects' options, which go to every technique the
+    keys switch to (``model`` to those that draw models), ``texture`` to ``technique``
+    only; see :func:`wgpu_tex.make_object`."""
+    from wgpu_tex.api import SceneSettings, make_objects
     from wgpu_tex.apps.viewer_state import ViewerState
     from wgpu_tex.apps.window import Viewer
     from wgpu_tex.scene.camera import rotation_matrix
@@ -59,14 +60,18 @@ def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike
                             f"not {backend!r}")
     techniques.get(technique)            # an unknown name fails here, naming the choices
     rot = tuple(rotate)
-    factories = {t: (lambda t=t: make_object(t, model, texture if t == technique else None,
-                                             rotate=rot, **options))
-                 for t in techniques.names()}
-    state = ViewerState(technique=technique, rotation=rotation_matrix(*rot), zoom=zoom,
+    options = dict(options)
+    settings = SceneSettings.pick(options)
+
+    def factory(t):
+        drawn = model if techniques.get(t).compute is None else None
+        return lambda: make_objects(t, drawn, texture if t == technique else None,
+                                    rotate=rot, **options)
+    factories = {t: factory(t) for t in techniques.names()}
+    scene = settings.scene([])
+    state = ViewerState(technique=technique, rotation=rotation_matrix(*rot), zoom=settings.zoom,
                         speed=speed, running=run, lookup=options.get("lookup") or "reflect",
-                        light=bool(light), projection=projection)
-    scene = make_scene([], size=size, projection=projection, fovy=fovy, zoom=zoom,
-                       light=light, background=background, msaa=msaa)
+                        light=scene.light.enabled, projection=settings.projection)
     viewer = Viewer(scene, factories, state, renderer=renderer, backend=backend)
     if backend != "jupyter":
         viewer.run()

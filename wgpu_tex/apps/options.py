@@ -209,14 +209,19 @@ def warn_unused(args, technique) -> list[str]:
     return notes
 
 
-def objects_from_args(args, technique) -> list:
+def objects_from_args(args, technique, model_if_drawn: bool = False) -> list:
     """The scene objects the command line describes for ``technique`` (several for a
-    model whose parts are drawn apart), its warnings printed as the CLI's lines."""
+    model whose parts are drawn apart), its warnings printed as the CLI's lines.
+    ``model_if_drawn``: a technique that makes its own geometry is given no model (the
+    viewer's other techniques) instead of refusing it."""
     from wgpu_tex.api import make_objects
     warn_unused(args, technique)
+    model = args.model
+    if model_if_drawn and techniques.get(technique).compute is not None:
+        model = None
     with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
         warnings.simplefilter("always", UserWarning)
-        objs = make_objects(technique, args.model, texture_arg(args, technique),
+        objs = make_objects(technique, model, texture_arg(args, technique),
                             rotate=args.rotate, wrap=args.wrap, filter=args.filter,
                             border_color=args.border_color,
                             **technique_options(args, technique))
@@ -230,11 +235,17 @@ def object_from_args(args, technique):
     return objects_from_args(args, technique)[0]
 
 
+def settings_from_args(args):
+    """The :class:`~wgpu_tex.api.SceneSettings` the scene options describe."""
+    from wgpu_tex.api import SceneSettings
+    return SceneSettings(size=args.size, projection=args.projection, fovy=args.fov,
+                         zoom=args.zoom, light=light_from_args(args),
+                         background=args.background, msaa=args.msaa,
+                         camera=camera_from_args(args))
+
+
 def scene_from_args(args, objects):
-    from wgpu_tex.api import make_scene
-    return make_scene(objects, size=args.size, projection=args.projection, fovy=args.fov,
-                      zoom=args.zoom, light=light_from_args(args), background=args.background,
-                      msaa=args.msaa, camera=camera_from_args(args))
+    return settings_from_args(args).scene(objects)
 
 
 def check_output(path, suffixes=IMAGE_SUFFIXES, what: str = "output image"):

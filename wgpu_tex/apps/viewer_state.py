@@ -336,12 +336,17 @@ class ViewerState:
                 f"{nz:.3g}), d {d:.4g}")
 
     # into a scene
-    def apply(self, scene, obj) -> None:
-        """Write the state into ``scene`` (drawing only ``obj``) and ``obj``."""
-        scene.objects = [obj]
+    def apply(self, scene, obj, parts=None) -> None:
+        """Write the state into ``scene`` (drawing only ``obj``, or the ``parts`` of one
+        model: ``obj`` and the objects drawn with it) and into each object drawn."""
+        scene.objects = list(parts) if parts else [obj]
         scene.zoom = self.zoom
         scene.projection = self.projection
         scene.light.enabled = self.light
+        for part in scene.objects:
+            self._apply_object(part)
+
+    def _apply_object(self, obj) -> None:
         obj.rotation = euler_xyz_degrees(self.rotation)
         from wgpu_tex import techniques
         tech = techniques.get(obj.technique)

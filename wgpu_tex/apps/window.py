@@ -91,7 +91,8 @@ class Viewer:
         from wgpu_tex.gpu.renderer import Renderer
         self.scene = scene
         self.factories = factories
-        self.objects: dict = {}
+        self.objects: dict = {}     # technique -> its (first) object
+        self.parts: dict = {}       # technique -> every object drawn (a model's parts)
         self.state = state
         self.renderer = renderer or Renderer()
         self.backend = backend
@@ -111,7 +112,9 @@ class Viewer:
 
     def object(self, technique: str):
         if technique not in self.objects:
-            self.objects[technique] = _own_texture(self.factories[technique]())
+            made = self.factories[technique]()
+            parts = [_own_texture(o) for o in (made if isinstance(made, list) else [made])]
+            self.parts[technique], self.objects[technique] = parts, parts[0]
         return self.objects[technique]
 
     # -- setup --------------------------------------------------------------------
@@ -220,7 +223,8 @@ class Viewer:
         w, h = self.canvas.get_physical_size()
         scene = self.scene
         scene.size = (w, h)
-        self.state.apply(scene, self.object(self.state.technique))
+        obj = self.object(self.state.technique)
+        self.state.apply(scene, obj, self.parts[self.state.technique])
         tex, view = self.surface.current_view()
         r = self.renderer
         plan = r.render_to(scene, view, self.format)
@@ -285,16 +289,16 @@ def _state_for(args, technique: str):
 
 
 def _view_scene(args):
-    from wgpu_tex.api import make_scene
-    return make_scene([], size=args.size, projection=args.projection, fovy=args.fov, zoom=args.zoom,
-                      light=not args.no_light, background=args.background, msaa=args.msaa)
+    from wgpu_tex.apps.options import scene_from_args
+    return scene_from_args(args, [])
 
 
 def viewer_for(args, renderer=None) -> "Viewer":
     """The viewer ``wgpu-tex view`` opens for ``args`` (not yet shown): every registered
     technique made on first use from the same options."""
-    from wgpu_tex.apps.options import object_from_args as _object, technique_names
-    factories = {t: (lambda t=t: _object(args, t)) for t in technique_names()}
+    from wgpu_tex.apps.options import objects_from_args, technique_names
+    factories = {t: (lambda t=t: objects_from_args(args, t, model_if_drawn=True))
+                 for t in technique_names()}
     return Viewer(_view_scene(args), factories, _state_for(args, args.technique),
                   renderer=renderer, backend=args.backend, out=_printer, explain=args.explain)
 

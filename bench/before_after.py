@@ -1,0 +1,93 @@
+"""Frame time of the techniques before and after a change, as ratios measured in one run.
+
+Each tree (a checkout of the code before and one after) runs in its own process (two
+versions of the package cannot share one), alternately, ROUNDS times: per round and
+technique the median wall time of FRAMES frames (render and readback, after warm-up) of
+the built-in scene at SIZE px. The report is the after / before ratio of the medians over
+the rounds, per technique, with the adapter's name. Usage:
+
+    python bench/before_after.py BEFORE_TREE [AFTER_TREE] [--out bench/before_after.md]
+
+(AFTER_TREE defaults to this checkout; e.g. ``git worktree add /tmp/before HEAD~3``.)
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(HERE))
+
+CHILD = r'''
+import json, sys, time
+from wgpu_tex.api import make_object, make_scene
+from wgpu_tex.gpu.renderer import Renderer
+techs, size, frames = sys.argv[1].split(","), int(sys.argv[2]), int(sys.argv[3])
+r = Renderer()
+out = {"adapter": r.gpu.summary()}
+for t in techs:
+    rot = (0.0, 0.0, 0.0) if t == "mirror" else (20.0, -30.0, 0.0)
+    scene = make_scene([make_object(t, rotate=rot)], size=size)
+    for _ in range(3):
+        r.render(scene)
+    times = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        r.render(scene)
+        times.append(time.perf_counter() - t0)
+    times.sort()
+    out[t] = times[len(times) // 2] * 1e3
+print(json.dumps(out))
+'''
+
+
+def run_tree(tree: Path, techs, size, frames) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    res = subprocess.run([sys.executable, "-c", CHILD, ",".join(techs), str(size), str(frames)],
+                         capture_output=True, text=True, env=env, cwd=tree, timeout=900)
+    if res.returncode:
+        raise SystemExit(f"{tree}: {res.stderr.strip()}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("before", type=Path)
+    p.add_argument("after", type=Path, nargs="?", default=HERE)
+    p.add_argument("--techniques", default="carve,mirror,torus")
+    p.add_argument("--size", type=int, default=512)
+    p.add_argument("--frames", type=int, default=15)
+    p.add_argument("--rounds", type=int, default=4)
+    p.add_argument("--out", type=Path, default=HERE / "bench" / "before_after.md")
+    args = p.parse_args(argv)
+    techs = args.techniques.split(",")
+    runs: dict = {"before": [], "after": []}
+    for k in range(args.rounds):
+        order = ("before", "after") if k % 2 == 0 else ("after", "before")
+        for side in order:
+            runs[side].append(run_tree(getattr(args, side), techs, args.size, args.frames))
+            print(f"round {k + 1} {side}: " + ", ".join(f"{t} {runs[side][-1][t]:.2f} ms"
+                                                      for t in techs), flush=True)
+    adapter = runs["after"][0]["adapter"]
+    lines = [f"# Frame time before and after ({args.size} px, {args.rounds} rounds of "
+             f"{args.frames} frames, interleaved)", "",
+             f"Adapter: {adapter}. Before: `{args.before}`; after: `{args.after}`. Wall time "
+             "of render + readback, the median of each round, then the median over rounds.", "",
+             "| technique | before ms | after ms | after / before |", "|---|---|---|---|"]
+    for t in techs:
+        b = statistics.median(r[t] for r in runs["before"])
+        a = statistics.median(r[t] for r in runs["after"])
+        lines.append(f"| {t} | {b:.2f} | {a:.2f} | {a / b:.3f} |")
+    from wgpu_tex.io.atomic import write_text
+    write_text(args.out, "\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
