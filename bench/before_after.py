@@ -3,7 +3,8 @@
 Each tree (a checkout of the code before and one after) runs in its own process (two
 versions of the package cannot share one), alternately, ROUNDS times: per round and
 technique the median wall time of FRAMES frames (render and readback, after warm-up) of
-the built-in scene at SIZE px. The report is the after / before ratio of the medians over
+the built-in scene at SIZE px, the fastest of them, and the Python calls one frame makes
+(cProfile: free of the machine's noise). The report gives the after / before ratios over
 the rounds, per technique, with the adapter's name. Usage:
 
     python bench/before_after.py BEFORE_TREE [AFTER_TREE] [--out bench/before_after.md]
@@ -42,6 +43,14 @@ for t in techs:
         times.append(time.perf_counter() - t0)
     times.sort()
     out[t] = times[len(times) // 2] * 1e3
+    out[t + ":min"] = times[0] * 1e3
+    import cProfile, pstats                       # Python calls per frame: noise-free
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(5):
+        r.render(scene)
+    prof.disable()
+    out[t + ":calls"] = pstats.Stats(prof).total_calls / 5
 print(json.dumps(out))
 '''
 
@@ -77,12 +86,21 @@ def main(argv=None) -> int:
     lines = [f"# Frame time before and after ({args.size} px, {args.rounds} rounds of "
              f"{args.frames} frames, interleaved)", "",
              f"Adapter: {adapter}. Before: `{args.before}`; after: `{args.after}`. Wall time "
-             "of render + readback, the median of each round, then the median over rounds.", "",
-             "| technique | before ms | after ms | after / before |", "|---|---|---|---|"]
+             "of render + readback: each round's median (and fastest) frame, then the median "
+             "(and the fastest) over the rounds. The machine is shared: rounds of one side "
+             "spread by about +-10 %, so a ratio within that band is no change.", "",
+             "| technique | before ms (median) | after ms (median) | after / before | "
+             "before ms (fastest) | after ms (fastest) | after / before | "
+             "Python calls per frame, before | after |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for t in techs:
         b = statistics.median(r[t] for r in runs["before"])
         a = statistics.median(r[t] for r in runs["after"])
-        lines.append(f"| {t} | {b:.2f} | {a:.2f} | {a / b:.3f} |")
+        bmin = min(r[t + ":min"] for r in runs["before"])
+        amin = min(r[t + ":min"] for r in runs["after"])
+        calls = [runs[side][0][t + ":calls"] for side in ("before", "after")]
+        lines.append(f"| {t} | {b:.2f} | {a:.2f} | {a / b:.3f} | {bmin:.2f} | {amin:.2f} | "
+                     f"{amin / bmin:.3f} | {calls[0]:.0f} | {calls[1]:.0f} |")
     from wgpu_tex.io.atomic import write_text
     write_text(args.out, "\n".join(lines) + "\n")
     print("\n".join(lines))
