@@ -215,3 +215,59 @@ def test_uv_matches_its_float64_truth_on_the_crate():
         o.mesh.uvs[:, 1] = 1 - o.mesh.uvs[:, 1]
     bad = compare(default_renderer().render(flipped), ref.rgb, ref.coverage)
     assert bad["rms"] > 2 * res["rms"]
+
+
+def _expected_texels(scene, img, transform=np.eye(3)):
+    """Each pixel's texel at nearest filtering under ``transform`` (on (u, 1 - v, 1)),
+    and the pixels well inside the quad and away from texel edges."""
+    x, y = _plane_points(scene)
+    u, v = (x + 1) / 2, (y + 1) / 2
+    h, w = img.shape[:2]
+    tc = np.einsum("ij,...j->...i", transform[:2], np.stack([u, 1 - v, np.ones_like(u)], -1))
+    tu, tv = tc[..., 0] * w, tc[..., 1] * h
+    inside = (u > 0.02) & (u < 0.98) & (v > 0.02) & (v < 0.98)
+    clear = (np.abs(tu - np.round(tu)) > 0.05) & (np.abs(tv - np.round(tv)) > 0.05)
+    col, row = np.floor(tu).astype(int) % w, np.floor(tv).astype(int) % h
+    return img[row, col], inside & clear
+
+
+def test_ply_with_uv_and_its_texture_file_matches_the_obj(renderer, tmp_path):
+    """An ASCII PLY with per-vertex s, t and ``comment TextureFile``: the texel at every
+    pixel's uv, like the OBJ of the same quad."""
+    img = _texels(seed=3)
+    Image.fromarray(img).save(tmp_path / "tex.png")
+    verts = [(-1, -1, 0, 0, 0), (1, -1, 0, 1, 0), (1, 1, 0, 1, 1), (-1, 1, 0, 0, 1)]
+    (tmp_path / "quad.ply").write_text(
+        "ply\nformat ascii 1.0\ncomment TextureFile tex.png\nelement vertex 4\n"
+        "property float x\nproperty float y\nproperty float z\nproperty float s\n"
+        "property float t\nelement face 2\nproperty list uchar int vertex_indices\n"
+        "end_header\n" + "".join(" ".join(map(str, v)) + "\n" for v in verts)
+        + "3 0 1 2\n3 0 2 3\n")
+    got, scene = _render(renderer, make_objects("uv", tmp_path / "quad.ply", filter="nearest"))
+    want, keep = _expected_texels(scene, img)
+    assert keep.sum() > 1500
+    assert np.array_equal(got[keep], want[keep])
+
+
+def test_khr_texture_transform_moves_the_texture_as_the_spec_says(renderer, tmp_path):
+    """offset (0.25, 0.5), rotation 0, scale (2, 0.5) on glTF uv: the texel at
+    T (u, 1 - v, 1) with T = translate * scale, repeat wrap, nearest."""
+    img = _texels(seed=5)
+    Image.fromarray(img).save(tmp_path / "t.png")
+    uv = [[0, 1], [1, 1], [1, 0], [0, 0]]                   # glTF: v down
+    ext = {"KHR_texture_transform": {"offset": [0.25, 0.5], "scale": [2.0, 0.5]}}
+    path = _gltf(tmp_path, [(*QUAD, {"TEXCOORD_0": uv}, 0)],
+                 [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0,
+                                                                 "extensions": ext}}}])
+    doc = json.loads(path.read_text())
+    doc["images"], doc["textures"] = [{"uri": "t.png"}], [{"source": 0, "sampler": 0}]
+    doc["samplers"] = [{"magFilter": 9728, "minFilter": 9728}]
+    doc["extensionsUsed"] = ["KHR_texture_transform"]
+    path.write_text(json.dumps(doc))
+    got, scene = _render(renderer, make_objects("uv", path))
+    T = np.array([[2.0, 0, 0.25], [0, 0.5, 0.5], [0, 0, 1]])
+    want, keep = _expected_texels(scene, img, T)
+    assert keep.sum() > 1000
+    assert np.array_equal(got[keep], want[keep])
+    plain, _ = _expected_texels(scene, img)
+    assert not np.array_equal(want[keep], plain[keep])     # the transform shows
