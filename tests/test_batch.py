@@ -143,12 +143,18 @@ def test_shorthand_views_equal_rotated_renders(inputs, monkeypatch):
 
 
 def test_a_rerun_removes_what_a_killed_writer_left(tmp_path):
-    """A process killed inside io.atomic leaves a hidden temporary or folder probe next
-    to its output; the next batch writing to that folder removes them, and nothing else."""
+    """A process killed inside io.atomic leaves a hidden temporary or folder probe (its
+    marked name: .wgpu_tex-HOST-PID-TOKEN.tmp.png / .probe) next to its output; the next
+    batch writing to that folder removes those whose writer is gone, and nothing else."""
+    from wgpu_tex.io.atomic import host_tag
     out = tmp_path / "out"
     out.mkdir()
-    left = [out / ".torus_0.k2j4x9.tmp.png", out / ".torus_1.q8w1e0.probe"]
-    keep = [out / ".hidden_notes.txt", out / "notes.probe.txt"]
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])   # a pid no longer running
+    dead.wait()
+    mark = f".wgpu_tex-{host_tag()}-{dead.pid}-"
+    left = [out / f"{mark}{'a' * 16}.tmp.png", out / f"{mark}{'b' * 16}.probe"]
+    keep = [out / ".hidden_notes.txt", out / "notes.probe.txt",
+            out / ".torus_0.k2j4x9.tmp.png", out / ".torus_1.q8w1e0.probe"]
     for f in left + keep:
         f.write_bytes(b"partial")
     res = run_batch(tmp_path, "torus", "--views", "2", "-o", "out/{technique}_{view}.png",

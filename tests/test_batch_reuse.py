@@ -119,7 +119,7 @@ def test_relative_to_reads_only_file_columns():
 
 def test_manifest_paths_are_read_from_its_folder(vol, tmp_path_factory, monkeypatch):
     """Run from another folder: the row's volume and output are the manifest folder's, an
-    absolute output stays, and a --set path (the command line's) is the current folder's."""
+    absolute output stays (with --allow-outside), and a --set path (the command line's) is the current folder's."""
     elsewhere = tmp_path_factory.mktemp("cwd")
     rng = np.random.default_rng(8)
     save_volume(elsewhere / "vol.rgb", rng.integers(0, 256, (8, 8, 8, 3), dtype=np.uint8))
@@ -132,6 +132,10 @@ def test_manifest_paths_are_read_from_its_folder(vol, tmp_path_factory, monkeypa
             {"technique": "carve", "size": SIZE, "output": "out/c.png"}]
     write_csv(sub / "jobs.csv", rows)
     res = run_batch(elsewhere, str(sub / "jobs.csv"), "--set", "volume=vol.rgb")
+    assert res.returncode == 2 and "row 2 (line 3): column 'output'" in res.stderr
+    assert "--allow-outside" in res.stderr and not (sub / "out").exists()
+    res = run_batch(elsewhere, str(sub / "jobs.csv"), "--set", "volume=vol.rgb",
+                    "--allow-outside")        # the absolute output is outside the folder
     assert res.returncode == 0, res.stderr
     assert "3 rendered" in res.stdout
     assert sorted(p.name for p in (sub / "out").iterdir()) == ["a.png", "c.png"]

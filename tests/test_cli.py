@@ -170,3 +170,22 @@ def test_the_command_exits_with_mains_status(tmp_path):
     ok = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", "--help"],
                         capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0 and "usage:" in ok.stdout
+
+
+@pytest.mark.parametrize("exc, code, words", [(MemoryError(), 4, "out of memory"),
+                                              (RuntimeError("boom\nsecond line"), 70,
+                                               "internal error: RuntimeError: boom second line")])
+def test_every_exception_ends_in_one_line_and_its_own_status(monkeypatch, capsys, exc, code, words):
+    """Out of memory and our own defects end like bad input: one line on stderr, a
+    documented status, no traceback (it comes with -v)."""
+    from wgpu_tex.apps import cli
+
+    def fail(args):
+        raise exc
+    monkeypatch.setattr(cli, "cmd_info", fail)
+    assert cli.main(["info"]) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err and "Traceback" not in err, err
+    if code == 70:
+        with pytest.raises(RuntimeError):
+            cli.main(["-v", "info"])

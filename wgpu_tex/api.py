@@ -146,6 +146,56 @@ def _texture(tech, texture, volume_size=None, seed=None) -> Texture | None:
     return Texture3D(data, label="array") if dim == "3d" else Texture2D(data, label="array")
 
 
+#: make_objects' own keywords (besides model and texture)
+OBJECT_KEYWORDS = ("volume_size", "rotate", "wrap", "filter", "border_color", "offset")
+
+
+def known_options() -> tuple[str, ...]:
+    """Every keyword :func:`make_objects` / :func:`render` take through ``**options``:
+    the scene settings, the object's own keywords, and the options of every registered
+    technique (its ``options``, ``overrides``, command-line options, texture option,
+    ``seed``)."""
+    from wgpu_tex import techniques
+    names = dict.fromkeys((*SceneSettings.names(), *OBJECT_KEYWORDS, "seed"))
+    for tech in techniques.registry().values():
+        names.update(dict.fromkeys(tech.options))
+        names.update(dict.fromkeys(o[0] for o in tech.overrides))
+        names.update(dict.fromkeys(o.name for o in tech.cli_options))
+        if tech.texture.option:
+            names[tech.texture.option] = None
+    return tuple(names)
+
+
+def check_options(options, where: str, also: Sequence[str] = ()) -> None:
+    """Refuse a keyword no technique and no scene setting knows (a typo would otherwise
+    be ignored), naming it and the close matches. An option of another technique is
+    let through (ignored, as before)."""
+    import difflib
+    known = (*known_options(), *also)
+    for name in options:
+        if name in known:
+            continue
+        close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+        hint = (f"; did you mean {' or '.join(close)}?" if close else
+                f"; the keywords are {', '.join(sorted(known))}")
+        raise BadInputError(f"{where}: unknown keyword {name!r}{hint}")
+
+
+def _vector(value, name: str, bound: float = 1e150) -> tuple[float, float, float]:
+    """Three finite numbers (each within +-``bound``), refused naming ``name``."""
+    if isinstance(value, (str, bytes)):
+        raise BadInputError(f"{name} must be three numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError):
+        raise BadInputError(f"{name} must be three numbers, got {value!r}") from None
+    if not np.all(np.isfinite(arr)):
+        raise BadInputError(f"{name} must be finite (no NaN or infinity), got {value!r}")
+    if np.max(np.abs(arr)) > bound:
+        raise BadInputError(f"{name} must be within +-{bound:g}, got {value!r}")
+    return tuple(float(v) for v in arr)
+
+
 def make_object(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
                 volume_size: Sequence[int] | None = None, rotate: Vec3 = (0.0, 0.0, 0.0),
                 wrap: str | None = None, filter: str | None = None,
@@ -162,7 +212,8 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     for the technique's built-in default (uv: the model's own); ``wrap``/``filter``/
     ``border_color`` set its sampling. ``options``: the technique's own (mirror
     ``lookup``; torus ``radii``, ``segments``, ``tiles``; see ``wgpu-tex render --help``);
-    options a technique does not take are ignored. A model with several materials drawn
+    options of another technique are ignored, a keyword no technique knows is refused.
+    ``rotate`` (degrees, each within +-1e6) and ``offset`` must be finite. A model with several materials drawn
     by uv is several objects: see :func:`make_objects` (this returns the first)."""
     return make_objects(technique, model, texture, volume_size=volume_size, rotate=rotate,
                         wrap=wrap, filter=filter, border_color=border_color, offset=offset,
@@ -178,6 +229,10 @@ def make_objects(technique: str, model: ModelLike = None, texture: TextureLike =
     a model whose parts the technique draws apart (uv: one per material), sharing the
     model's frame. Arguments as :func:`make_object`."""
     from wgpu_tex import techniques
+    from wgpu_tex.parsing import MAX_ANGLE
+    check_options(options, "make_object")
+    rotate = _vector(rotate, "rotate", MAX_ANGLE)
+    offset = _vector(offset, "offset")
     tech = techniques.get(technique)
     mesh = None
     if tech.compute is None:
@@ -224,16 +279,25 @@ def make_objects(technique: str, model: ModelLike = None, texture: TextureLike =
 def _light(light) -> Light:
     if isinstance(light, Light):
         return light
-    if isinstance(light, dict):
-        return Light(**light)
-    return Light(enabled=bool(light))
+    if isinstance(light, Mapping):
+        try:
+            return Light(**light)
+        except TypeError as exc:
+            raise BadInputError(f"light: {exc}") from None
+    if isinstance(light, (bool, np.bool_)):
+        return Light(enabled=bool(light))
+    raise BadInputError(f"light must be True/False, a Light or a dict of its fields, not "
+                        f"{light!r}")
 
 
 def _camera(camera) -> CameraSpec | None:
     if camera is None or isinstance(camera, CameraSpec):
         return camera
-    if isinstance(camera, dict):
-        return CameraSpec(**camera)
+    if isinstance(camera, Mapping):
+        try:
+            return CameraSpec(**camera)
+        except TypeError as exc:
+            raise BadInputError(f"camera: {exc}") from None
     raise BadInputError(f"camera must be a CameraSpec, a dict of its fields or None, not "
                         f"{type(camera).__name__}")
 
@@ -258,6 +322,49 @@ class SceneSettings:
     msaa: int = 4
     camera: CameraSpec | Mapping[str, Any] | None = None
 
+    def __post_init__(self):
+        """Refuse a wrong type or value, naming the setting (a bool is not a number)."""
+        def number(name, lo, hi, open_lo=True, open_hi=True):
+            v = getattr(self, name)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                     np.floating)):
+                raise BadInputError(f"{name} must be a number, got {v!r}")
+            ok = np.isfinite(v) and (v > lo if open_lo else v >= lo) and \
+                (v < hi if open_hi else v <= hi)
+            if not ok:
+                raise BadInputError(f"{name} must be in {'(' if open_lo else '['}{lo:g}, "
+                                    f"{hi:g}{')' if open_hi else ']'}, got {v!r}")
+
+        def whole(v):
+            return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+        size = self.size
+        pair = isinstance(size, (tuple, list, np.ndarray)) and len(size) == 2
+        if not (whole(size) or (pair and all(whole(v) for v in size))):
+            raise BadInputError(f"size must be a whole number of pixels or (W, H), got "
+                                f"{size!r}")
+        if min((size,) if whole(size) else size) < 1:
+            raise BadInputError(f"size must be at least 1 pixel, got {size!r}")
+        if self.projection not in ("perspective", "ortho"):
+            raise BadInputError(f"projection must be 'perspective' or 'ortho', got "
+                                f"{self.projection!r}")
+        number("fovy", 0.0, 180.0)
+        number("zoom", 1e-3, 1e3, open_lo=False, open_hi=False)
+        if not isinstance(self.light, (bool, np.bool_, Light, Mapping)):
+            raise BadInputError(f"light must be True/False, a Light or a dict of its "
+                                f"fields, got {self.light!r}")
+        bg = self.background
+        if isinstance(bg, (str, bytes)) or not hasattr(bg, "__len__") or len(bg) != 3 or \
+                not all(isinstance(c, (int, float, np.integer, np.floating))
+                        and not isinstance(c, (bool, np.bool_)) and 0.0 <= c <= 1.0
+                        for c in bg):
+            raise BadInputError(f"background must be three numbers in [0, 1], got {bg!r}")
+        if not whole(self.msaa) or self.msaa not in (1, 4):
+            raise BadInputError(f"msaa must be 1 or 4, got {self.msaa!r}")
+        if not (self.camera is None or isinstance(self.camera, (CameraSpec, Mapping))):
+            raise BadInputError(f"camera must be a CameraSpec, a dict of its fields or None, "
+                                f"not {type(self.camera).__name__}")
+
     @classmethod
     def names(cls) -> tuple[str, ...]:
         return tuple(f.name for f in dataclasses.fields(cls))
@@ -268,10 +375,18 @@ class SceneSettings:
         return cls(**{k: options.pop(k) for k in cls.names() if k in options})
 
     def scene(self, objects: Sequence[SceneObject]) -> Scene:
+        if isinstance(objects, (SceneObject, str, bytes)) or not hasattr(objects, "__iter__"):
+            raise BadInputError(f"objects must be a list of SceneObject (from make_object), "
+                                f"got {type(objects).__name__}")
+        objects = list(objects)
+        for i, obj in enumerate(objects):
+            if not isinstance(obj, SceneObject):
+                raise BadInputError(f"objects[{i}] is {obj!r} ({type(obj).__name__}), not a "
+                                    "SceneObject: make one with make_object")
         size = self.size
         if isinstance(size, (int, np.integer)):
             size = (int(size), int(size))
-        return Scene(list(objects), size=tuple(size), projection=self.projection,
+        return Scene(objects, size=tuple(int(s) for s in size), projection=self.projection,
                      fovy=self.fovy, zoom=self.zoom, background=self.background,
                      light=_light(self.light), msaa=self.msaa, camera=_camera(self.camera))
 
@@ -346,6 +461,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     floating = np.dtype(dtype) == np.float32
     if not floating and np.dtype(dtype) != np.uint8:
         raise BadInputError(f"dtype must be uint8 or float32, not {np.dtype(dtype)}")
+    check_options(options, "render")
     object_options = dict(options)
     if object_options.get("msaa") is None:
         object_options["msaa"] = 1 if floating else 4

@@ -16,6 +16,16 @@ a local cluster; each worker keeps its own renderer, the images come back to the
 which writes them). Outputs are written atomically; a job whose output exists is skipped
 unless forced; a failing job is reported with its row and the others go on.
 
+Refused before any job runs, with one line (exit status 2): a manifest row whose output
+(or --depth/--normals/--coverage/--float) lies outside the manifest's folder (``..``, an
+absolute path, ``~``; checked on the path as written, symlinks not followed) unless
+``--allow-outside``; paths on the command line (-o, --set) are the user's and may go
+anywhere. An output template with a field other than ``{model} {technique} {view} {row}``
+or a format other than ``[[fill]align][0][width][d|s]`` with width at most
+:data:`MAX_WIDTH`; ``views`` outside 1..:data:`MAX_VIEWS`; ``--jobs`` outside
+1..:data:`MAX_JOBS`. A batch removes, next to its outputs, only io.atomic's own stale
+temporaries (:func:`remove_stale_temporaries`); a worker process dies with its driver.
+
 In one process the jobs share more than the renderer: each model and texture file is
 loaded once, each distinct scene object is made once and turned to each job's rotation
 (its GPU state stays), a mesh is uploaded once for all the objects drawing it (the
@@ -34,7 +44,10 @@ import io
 import json
 import os
 import platform
+import re
 import shlex
+import stat
+import string
 import sys
 import threading
 import time
@@ -43,13 +56,29 @@ from pathlib import Path
 
 from wgpu_tex.apps import outputs
 from wgpu_tex.io import save_image
-from wgpu_tex.io.atomic import TEMP_GLOBS
+from wgpu_tex.io.atomic import TEMP_GLOBS, host_tag, temp_owner
 from wgpu_tex.errors import BadInputError
 
 EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
 OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float")
+OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image")   # files written
+FIELDS = ("model", "technique", "view", "row")   # an output template's placeholders
+MAX_WIDTH = 32           # the widest format width a template field may ask for
+MAX_VIEWS = 100_000      # views per row (manifest column or --views)
+MAX_JOBS = 64            # --jobs: worker processes, each with its own device
+STALE_SECONDS = 15 * 60  # an own temporary this old is stale even if its pid is alive
+DASK_CONNECT_TIMEOUT = 10   # seconds to reach a dask scheduler at --address
+
+
+class Refusal(BadInputError):
+    """A limit or a path a batch refuses before any job runs (the whole batch, not a row)."""
+
+
+def _short(text, limit: int = 80) -> str:
+    text = repr(text)
+    return text if len(text) <= limit else text[:limit - 4] + "...'"
 
 
 def texture_dests() -> tuple[str, ...]:
@@ -77,6 +106,7 @@ class Job:
     argv: list[str]
     where: str = ""
     error: str | None = None     # a row that could not even be turned into arguments
+    args: argparse.Namespace | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -115,6 +145,74 @@ def parse_job(argv: list[str]) -> argparse.Namespace:
 
 def _option(column: str) -> str:
     return "--" + column.strip().lstrip("-").replace("_", "-")
+
+
+def _action_for(column):
+    """The render option a column's ``--foo-bar=...`` resolves to, as the parser resolves
+    it (a unique abbreviation included); None when it names none."""
+    if not isinstance(column, str):
+        return None
+    parser = render_parser()
+    actions, opt = parser._option_string_actions, _option(column)
+    if opt in actions:
+        return actions[opt]
+    if not parser.allow_abbrev:
+        return None
+    found = {id(a): a for s, a in actions.items() if s.startswith("--") and s.startswith(opt)}
+    return next(iter(found.values())) if len(found) == 1 else None
+
+
+_SPEC = re.compile(r"(?:(?P<fill>[^{}/\\\x00-\x1f])?(?P<align>[<>=^]))?(?P<zero>0)?"
+                   r"(?P<width>[0-9]+)?(?P<type>[ds])?\Z", re.S)
+
+
+def check_template(template: str, what: str = "output") -> None:
+    """Refuse an output template before any formatting: fields other than
+    :data:`FIELDS`, conversions (``!r``), nested or unbounded formats; a format spec is
+    ``[[fill]align][0][width][d|s]`` with width at most :data:`MAX_WIDTH`."""
+    def refuse(reason):
+        raise Refusal(f"{what} {_short(template)}: {reason}")
+    try:
+        parts = list(string.Formatter().parse(template))
+    except ValueError as exc:
+        refuse(f"{exc} (write {{{{ and }}}} for a literal brace)")
+    for _, name, spec, conversion in parts:
+        if name is None:
+            continue
+        if name not in FIELDS:
+            refuse(f"unknown field {{{_short(name, 40)[1:-1]}}} (fields: {', '.join(FIELDS)})")
+        if conversion:
+            refuse(f"{{{name}!{conversion}}}: no conversions allowed")
+        m = _SPEC.match(spec or "")
+        if not m:
+            refuse(f"format {_short(spec, 40)} not allowed: use [[fill]align][0][width][d], "
+                   f"width at most {MAX_WIDTH}")
+        width = m["width"]
+        if width and (len(width) > 3 or int(width) > MAX_WIDTH):
+            refuse(f"format width {width[:20]}{'...' if len(width) > 20 else ''} is over the "
+                   f"limit of {MAX_WIDTH}")
+
+
+def check_views(value, what: str = "views") -> int:
+    """``views`` as a number in 1..:data:`MAX_VIEWS`, else a refusal naming the limit."""
+    if isinstance(value, float) and value.is_integer():    # JSON 3.0
+        value = int(value)
+    text = str(value).strip()
+    try:
+        n = int(text) if len(text) <= 12 and not isinstance(value, bool) else None
+    except ValueError:
+        n = None
+    if n is None or not 1 <= n <= MAX_VIEWS:
+        raise Refusal(f"{what} must be a whole number from 1 to {MAX_VIEWS}, "
+                      f"got {_short(value, 40)}")
+    return n
+
+
+def check_jobs(n) -> int:
+    """``--jobs`` / ``workers`` in 1..:data:`MAX_JOBS`, else a refusal naming the limit."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_JOBS:
+        raise Refusal(f"--jobs must be from 1 to {MAX_JOBS}, got {n!r}")
+    return n
 
 
 def _values(column: str, value, action) -> list[str]:
@@ -168,9 +266,9 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
         raise BadInputError(f"more cells than columns: {row[None]!r} past the last column")
     row = dict(row)
     views = row.pop("views", None)
-    n = int(views) if views not in (None, "") else 0
-    if n < 0:
-        raise BadInputError(f"views must be a positive number, got {views!r}")
+    n = check_views(views) if views not in (None, "") else 0
+    if isinstance(row.get("output"), str):
+        check_template(row["output"])
     rots = [None]
     if n:
         base = row.get("rotate")
@@ -199,8 +297,10 @@ def relative_to(row: dict, base) -> dict:
     ``base`` (a manifest's folder) unless the path is absolute (``~`` expanded) or a
     ``builtin:`` name."""
     out, here = dict(row), str(base) in ("", ".")
+    flags = path_options()
     for column, value in row.items():
-        if (not isinstance(column, str) or _option(column) not in path_options()
+        action = _action_for(column)
+        if (action is None or not set(action.option_strings) & set(flags)
                 or not isinstance(value, str) or not value.strip()):
             continue
         path = os.path.expanduser(value.strip())
@@ -209,10 +309,70 @@ def relative_to(row: dict, base) -> dict:
     return out
 
 
-def _rows_to_jobs(rows, defaults: dict, base=None) -> list[Job]:
+def _inside(path: str, roots) -> bool:
+    """``path`` (relative: to the current folder) lies in one of ``roots``, judged on the
+    path as written (``..`` folded, symlinks not followed)."""
+    path = os.path.normpath(os.path.abspath(path))
+    for root in roots:
+        root = os.path.normpath(os.path.abspath(root))
+        with contextlib.suppress(ValueError):    # another drive
+            if os.path.commonpath([path, root]) == root:
+                return True
+    return False
+
+
+def _trusted_roots(defaults: dict) -> list[str]:
+    """The folders the command line's own output paths (--set) name: a row may write there
+    too. A template's folder is its text up to the first field."""
+    roots = []
+    for column, value in defaults.items():
+        action = _action_for(column)
+        if action is not None and action.dest in OUTPUT_DESTS and isinstance(value, str):
+            fixed = os.path.expanduser(value.strip()).split("{", 1)[0]
+            roots.append(os.path.dirname(fixed) or os.curdir)
+    return roots
+
+
+def check_inside(job: Job, cells: dict, roots, base) -> None:
+    """Refuse ``job`` if a file it writes lies outside ``roots``; the refusal names the row
+    and the cell. ``cells``: the row's own cells, column -> (as written, as used)."""
+    try:
+        args = job.args = parse_job(job.argv)
+    except BadInputError:
+        return                       # the row fails in plan(): it never renders
+    named = {}
+    for column, (written, used) in cells.items():
+        action = _action_for(column)
+        if action is not None and action.dest in OUTPUT_DESTS:
+            named[action.dest] = (column, written, used)
+    for dest in OUTPUT_DESTS:
+        path = getattr(args, dest, None)
+        if path is None or _inside(path, roots):
+            continue
+        column, written, used = named.get(dest, (None, path, None))
+        if column is not None and used == path:
+            cell = f"column {column!r} = {_short(written)}"
+        else:                        # a value that came in through another cell
+            cell = f"option {_flag(dest)} = {_short(path)}"
+        raise Refusal(f"{job.where}: {cell} is outside the manifest's folder "
+                      f"{_short(os.path.abspath(base))} (pass --allow-outside to write there)")
+
+
+def _flag(dest: str) -> str:
+    for action in render_parser()._actions:
+        if action.dest == dest and action.option_strings:
+            return action.option_strings[-1]
+    return dest
+
+
+def _rows_to_jobs(rows, defaults: dict, base=None, allow_outside: bool = False) -> list[Job]:
     """(row number, where, row dict or an error) -> jobs, views expanded; the rows' own
-    paths relative to ``base`` when given (``defaults``' stay as given)."""
+    paths relative to ``base`` when given (``defaults``' stay as given). With ``base``
+    and not ``allow_outside`` a file a row writes must lie in ``base`` (or a folder
+    ``defaults`` name). A limit (views, template) or a path outside raises
+    :class:`Refusal` naming the row: nothing runs."""
     jobs = []
+    roots = None if base is None or allow_outside else [base, *_trusted_roots(defaults)]
     for row_no, where, row in rows:
         if isinstance(row, str):
             jobs.append(Job(row_no, [], where, row))
@@ -223,7 +383,13 @@ def _rows_to_jobs(rows, defaults: dict, base=None) -> list[Job]:
                 given = relative_to(given, base)
             views = expand_views({**defaults, **given}, row_no)   # an empty cell: not given
             for i, r in enumerate(views):
-                jobs.append(Job(row_no, row_to_argv(r), where + (f" view {i}" if len(views) > 1 else "")))
+                job = Job(row_no, row_to_argv(r), where + (f" view {i}" if len(views) > 1 else ""))
+                if roots is not None:
+                    check_inside(job, {k: (row[k], r.get(k)) for k in given}, roots, base)
+                jobs.append(job)
+        except Refusal as exc:
+            text = str(exc)
+            raise Refusal(text if text.startswith(where) else f"{where}: {text}") from None
         except (BadInputError, ValueError, TypeError) as exc:
             jobs.append(Job(row_no, [], where, " ".join(str(exc).split())))
     return jobs
@@ -288,9 +454,9 @@ def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[in
     return rows
 
 
-def _as_jobs(jobs, base=None) -> list[Job]:
-    """Jobs from Job objects, rows (dicts: their paths relative to ``base`` if given) or
-    ``render`` argument lists."""
+def _as_jobs(jobs, base=None, allow_outside: bool = False) -> list[Job]:
+    """Jobs from Job objects, rows (dicts: their paths relative to ``base`` if given, and
+    then kept inside it unless ``allow_outside``) or ``render`` argument lists."""
     out, rows = [], []
     for k, j in enumerate(jobs, 1):
         if isinstance(j, Job):
@@ -299,7 +465,7 @@ def _as_jobs(jobs, base=None) -> list[Job]:
             rows.append((k, f"job {k}", j))
         else:
             out.append(Job(k, [str(a) for a in j], f"job {k}"))
-    return out + _rows_to_jobs(rows, {}, base)
+    return out + _rows_to_jobs(rows, {}, base, allow_outside)
 
 
 # -- running one job (in whichever process holds the renderer) ----------------------------
@@ -523,7 +689,7 @@ def _local(jobs, workers: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
+                               initializer=_worker_init, initargs=(os.getpid(),))
     try:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for fut in as_completed(futures):
@@ -532,10 +698,43 @@ def _local(jobs, workers: int):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _worker_init():
-    """Ctrl-C is the driver's: it stops handing out jobs, a worker finishes the one it has."""
+def _worker_init(parent: int | None = None):
+    """Ctrl-C is the driver's: it stops handing out jobs, a worker finishes the one it has.
+    A worker dies with its driver (``kill -9`` of the driver leaves none running)."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+PARENT_POLL_SECONDS = 0.5
+
+
+def die_with_parent(parent: int | None = None) -> None:
+    """Make this process end when its parent ``parent`` (default: the current one) does:
+    on Linux the kernel sends SIGKILL (prctl PR_SET_PDEATHSIG; note: it fires when the
+    parent *thread* that started this process ends, the thread that first iterates a
+    ``--jobs`` batch), and everywhere a daemon thread polls the parent pid every
+    :data:`PARENT_POLL_SECONDS` and exits when it changes (re-parented: the parent is
+    gone)."""
+    import signal
+    if parent is None:
+        parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):     # no libc, no prctl: the thread still watches
+            import ctypes
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:       # it died before the prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+                     name="batch-parent-watch").start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(1)
 
 
 def _collect(fut, job: Job) -> Result:
@@ -558,7 +757,12 @@ def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
                                processes=True, host="127.0.0.1", dashboard_address=None)
         address = cluster.scheduler_address
     try:
-        with Client(address) as client:
+        try:
+            client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise BadInputError(f"cannot reach the dask scheduler at {address!r} within "
+                                f"{DASK_CONNECT_TIMEOUT} s: {' '.join(str(exc).split())}") from None
+        with client:
             futures = {client.submit(run_job, job, workers_write, pure=False): job
                        for job in jobs}
             sent = (_collect(f, futures[f]) for f in as_completed(futures))
@@ -583,11 +787,11 @@ def _save_sent(res: Result) -> Result:
 def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
     """Jobs to run, and the results known before rendering: rows that do not parse, the
     same output twice, outputs that exist (skipped unless ``force``)."""
-    todo, known, owners = [], [], {}
+    todo, known, owners, folders = [], [], {}, set()
     for job in jobs:
         if job.error is None:
             try:
-                parsed = parse_job(job.argv)
+                parsed = job.args if job.args is not None else parse_job(job.argv)
                 output, extra = parsed.output, outputs.paths(parsed)
             except BadInputError as exc:
                 job.error = " ".join(str(exc).split())
@@ -600,29 +804,86 @@ def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
                                 f"output {output} is also written by {owners[key]}"))
             continue
         owners[key] = job.where
+        folders.update(Path(os.path.abspath(p)).parent for p in (key, *extra))
         if not force and all(os.path.exists(p) for p in (key, *extra)):
             known.append(Result(job.row, job.where, "skipped", output))
         else:
             todo.append(job)
-    for folder in {Path(k).parent for k in owners}:   # left by a run that was killed
-        for pattern in TEMP_GLOBS:                 # io.atomic's temporaries and probes
-            for stale in folder.glob(pattern):
-                stale.unlink(missing_ok=True)
+    for folder in folders:                         # left by a run that was killed
+        remove_stale_temporaries(folder)
     return todo, known
 
 
+def _pid_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    if os.name == "posix":
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return False
+        except OSError:             # EPERM: someone else's, alive
+            return True
+        return True
+    try:
+        import psutil
+    except ImportError:
+        return True                 # unknown: only the age makes it stale
+    return psutil.pid_exists(pid)
+
+
+def is_stale_temporary(path, now: float | None = None) -> bool:
+    """``path`` is one of io.atomic's own temporaries or probes (its exact name pattern,
+    a regular file) whose writer is gone: made on this host by a process no longer
+    running, or older than :data:`STALE_SECONDS` (another host's, or a reused pid)."""
+    path = Path(path)
+    owner = temp_owner(path.name)
+    if owner is None:
+        return False
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    if not stat.S_ISREG(st.st_mode):
+        return False
+    host, pid = owner
+    if host == host_tag() and not _pid_alive(pid):
+        return True
+    return (time.time() if now is None else now) - st.st_mtime > STALE_SECONDS
+
+
+def remove_stale_temporaries(folder) -> list[Path]:
+    """Remove from ``folder`` the stale temporaries io.atomic left (a killed writer) and
+    nothing else: no other name, no live writer's file. Returns what was removed."""
+    removed = []
+    for pattern in TEMP_GLOBS:
+        try:
+            found = list(Path(folder).glob(pattern))
+        except OSError:
+            continue
+        for path in found:
+            if is_stale_temporary(path):
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                    removed.append(path)
+    return removed
+
+
 def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | None = None,
-          force: bool = False, workers_write: bool = False, base=None):
+          force: bool = False, workers_write: bool = False, base=None,
+          allow_outside: bool = False):
     """Render ``jobs`` (rows as dicts, ``render`` argument lists, or :class:`Job`) and
     yield a :class:`Result` for each as it finishes: first the ones known without
     rendering (failed rows, skipped outputs), then the renders in completion order.
     ``workers_write`` (dask): each worker writes its outputs (a folder they all share)
     instead of sending the image back to be written here. ``base``: the folder the
     files named in dict rows are relative to (as a manifest's folder; default: the
-    current folder)."""
+    current folder) and must write inside unless ``allow_outside``. ``workers``: 1 to
+    :data:`MAX_JOBS`."""
     if executor not in EXECUTORS:
         raise BadInputError(f"executor must be one of {', '.join(EXECUTORS)}, not {executor!r}")
-    todo, known = plan(_as_jobs(jobs, base), force)
+    check_jobs(workers)
+    todo, known = plan(_as_jobs(jobs, base, allow_outside), force)
     yield from known
     if not todo:
         return
@@ -650,18 +911,20 @@ def collect_jobs(args) -> list[Job]:
     if others:
         if techs or len(others) > 1 or args.models:
             raise BadInputError("give one manifest file, or techniques with --models/--views")
-        return _rows_to_jobs(read_manifest(others[0]), defaults, Path(others[0]).parent)
+        return _rows_to_jobs(read_manifest(others[0]), defaults, Path(others[0]).parent,
+                             getattr(args, "allow_outside", False))
     if not techs:
         raise BadInputError(f"nothing to render: give a manifest or techniques ({', '.join(TECHNIQUES)})")
     if not args.output:
         raise BadInputError("the shorthand needs -o, e.g. 'out/{model}_{technique}_{view}.png'")
-    if args.views < 1:
-        raise BadInputError(f"--views must be at least 1, got {args.views}")
+    check_views(args.views, "--views")
+    check_template(args.output, "-o")
     return _rows_to_jobs(shorthand_rows(techs, args.models, args.views, args.output), defaults)
 
 
 def cmd_batch(args):
     from tqdm import tqdm
+    check_jobs(args.jobs)             # every refusal before any job runs
     jobs = collect_jobs(args)
     counts = {"ok": 0, "skipped": 0, "failed": 0}
     t0 = time.perf_counter()
@@ -699,19 +962,26 @@ def add_commands(sub, add_common, add_technique_options):
                     "when a job failed.")
     b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")
     b.add_argument("--models", nargs="+", metavar="GLOB", help="shorthand: mesh files (globs)")
-    b.add_argument("--views", type=int, default=1, help="shorthand: turns about y per model (default 1)")
-    b.add_argument("-o", "--output", help="shorthand: output name with {model} {technique} {view} {row}")
+    b.add_argument("--views", type=int, default=1,
+                   help=f"shorthand: turns about y per model, 1 to {MAX_VIEWS} (default 1)")
+    b.add_argument("-o", "--output",
+                   help="shorthand: output name with {model} {technique} {view} {row} "
+                        f"(formats like {{view:03d}}, width at most {MAX_WIDTH})")
     b.add_argument("--set", action="append", metavar="COLUMN=VALUE",
                    help="a column for every row, e.g. --set size=256 --set no_light=1 "
                         "(a row's own value wins); repeatable")
     b.add_argument("--force", action="store_true", help="render even when the output exists")
     b.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="worker processes, each with its own device (local), or local "
-                        "cluster workers (dask without --address); default 1")
+                        f"cluster workers (dask without --address); 1 to {MAX_JOBS}, default 1")
     b.add_argument("--executor", choices=EXECUTORS, default="local",
                    help="local (default) or dask (pip install 'wgpu-tex[cluster]')")
     b.add_argument("--address", metavar="tcp://HOST:PORT",
-                   help="dask: the scheduler to use (default: start a local cluster)")
+                   help="dask: the scheduler to use (default: start a local cluster); "
+                        f"given up after {DASK_CONNECT_TIMEOUT} s without an answer")
+    b.add_argument("--allow-outside", action="store_true",
+                   help="let a manifest's rows write outside the manifest's folder "
+                        "('..', absolute or '~' output paths); refused otherwise")
     b.add_argument("--workers-write", action="store_true",
                    help="dask: workers write the outputs into a folder they all share "
                         "(default: images are sent back and written here)")

@@ -101,6 +101,7 @@ def cmd_demo(args):
                             out) from None
     for tech in technique_names():
         check_output(out / f"{tech}.png")
+    outputs.check_render_size(args.size)
     r = default_renderer()
     say(f"adapter: {r.gpu.summary()}")
     for tech, technique in techniques.registry().items():
@@ -111,6 +112,9 @@ def cmd_demo(args):
         say(f"  {tech}: {time.perf_counter() - t0:.2f} s")
 
 
+MAKE_VOLUME_BYTES_PER_VOXEL = 16
+
+
 def cmd_make_volume(args):
     """The procedural volume generated on the GPU and read back (the CPU generator's
     within 1 level of 255)."""
@@ -119,7 +123,17 @@ def cmd_make_volume(args):
     from wgpu_tex.scene.solids import SolidTexture
     from wgpu_tex.io import limits
     check_output(args.output, None, "output volume")
-    limits.check_voxels(*(args.size or (128,) * 3))     # the host's copy of what comes back
+    size = tuple(args.size or (128,) * 3)
+    limits.check_voxels(*size)     # the host's copy of what comes back
+    side = limits.texture_limit("3d")
+    if max(size) > side:
+        raise BadInputError(f"--size {'x'.join(map(str, size))}: each side must be at most "
+                            f"{side} (the device's 3D texture limit)")
+    nx, ny, nz = size
+    # RGBA8 on the GPU, in the readback buffer, the host copy and the copy out of the
+    # mapping: 4 x 4 bytes a voxel (measured: 2.2 GB for 512^3)
+    limits.check_memory(nx * ny * nz * MAKE_VOLUME_BYTES_PER_VOXEL,
+                        f"make-volume --size {nx} {ny} {nz}")
     tex = SolidTexture(args.volume, tuple(args.size) if args.size else 128, seed=args.seed,
                        mipmaps=False)
     vol = default_renderer().read_texture(tex)[..., :3]
@@ -133,7 +147,9 @@ def cmd_make_probe(args):
     check_output(args.output)
     if args.from_equirect:
         from wgpu_tex.io import load_image
-        img = equirect_to_spheremap(load_image(args.from_equirect)[..., :3], args.size)
+        # a panorama is not a texture: no side limit, the pixel and memory limits still
+        img = equirect_to_spheremap(load_image(args.from_equirect, max_side=None)[..., :3],
+                                    args.size)
     else:
         img = hills_probe(args.size)
     save(args.output, img)
@@ -159,6 +175,17 @@ def _max_pixels(text: str) -> int:
     return int(text)
 
 
+def _max_memory(text: str) -> int:
+    """--max-memory: sets WGPU_TEX_MAX_MEMORY for this run (io.limits reads it)."""
+    from wgpu_tex.io.limits import parse_bytes
+    try:
+        value = parse_bytes(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    os.environ["WGPU_TEX_MAX_MEMORY"] = str(value)
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="wgpu-tex",
@@ -170,6 +197,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-pixels", type=_max_pixels, metavar="N",
                    help="largest input image in pixels (default 67108864 = 8192x8192; "
                         "also WGPU_TEX_MAX_PIXELS)")
+    p.add_argument("--max-memory", type=_max_memory, metavar="BYTES",
+                   help="host memory a command may allocate for its images and volumes "
+                        "(render targets, decoded images, volumes, turntable frames), in "
+                        "bytes or with K/M/G/T (default 1G; also WGPU_TEX_MAX_MEMORY)")
     p.add_argument("-v", "--verbose", action="count", default=0,
                    help="say more: -v the library's info messages, -vv wgpu's own debug log")
     p.add_argument("-q", "--quiet", action="store_true",
@@ -241,6 +272,13 @@ def _set_verbosity(verbose: int, quiet: bool) -> None:
         logging.getLogger("wgpu_tex").setLevel(level)
 
 
+# Exit statuses: 0 done; 1 a batch with failed jobs; 2 bad input or usage (one line naming
+# what and where); 3 GPU trouble; 4 out of memory; 70 an internal error (a defect: one
+# line, the traceback with -v); 130 interrupted; 141 the reader of stdout went away.
+EXIT_MEMORY = 4
+EXIT_INTERNAL = 70
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     try:
@@ -265,6 +303,22 @@ def main(argv=None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except MemoryError:
+        print("wgpu-tex: error: out of memory (a smaller --size, model or texture, or fewer "
+              "--jobs, needs less)", file=sys.stderr)
+        return EXIT_MEMORY
+    except Exception as exc:     # a defect of ours: one line, the traceback with -v
+        if args.verbose:
+            raise
+        where = exc.__traceback__
+        while where is not None and where.tb_next is not None:
+            where = where.tb_next
+        at = (f" at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno}"
+              if where is not None else "")
+        print(f"wgpu-tex: internal error: {type(exc).__name__}: "
+              f"{' '.join(str(exc).split())}{at} (rerun with -v for the traceback, and "
+              "please report it)", file=sys.stderr)
+        return EXIT_INTERNAL
     return 0
 
 

@@ -5,11 +5,23 @@
 image: depth as a 16-bit PNG whose 0..65534 span near..far (65535: nothing there), with
 ``FILE.json`` beside it giving near, far and that convention; normals as an 8-bit PNG of
 (n + 1) / 2; coverage as an 8-bit grey PNG. ``--float FILE.npy`` is the unclamped float32
-image. Every file is written to a temporary name in its folder and renamed into place.
+image.
+
+Before any rendering (:func:`check_paths`): each path can be written, no two outputs are
+the same file (resolved, compared as the filesystem compares names), ``--transparent``
+goes to a format with alpha, the size fits the device's texture limit and the memory
+the render will allocate (:func:`render_bytes`) fits ``io.limits.max_memory()``.
+
+A set of outputs is written all or nothing (:func:`save_all`): every file is first
+written to a temporary name in its folder, then, once all are complete, they are renamed
+into place; if any write fails, none is renamed and the temporaries are removed.
 """
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +29,7 @@ import numpy as np
 
 from wgpu_tex.apps.options import say
 from wgpu_tex.errors import BadInputError
-from wgpu_tex.io.atomic import atomic_path, write_text
+from wgpu_tex.io.atomic import atomic_path
 
 ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
                   "coverage": (".npy", ".png"), "float_image": (".npy",)}
@@ -27,8 +39,10 @@ OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage"}
 
 
 def check_paths(args):
-    """Refuse, before any rendering, an extra output that cannot be written: a suffix
-    that cannot hold it, or a path the one output check refuses (io.atomic)."""
+    """Refuse, before any rendering, outputs that cannot be written as asked: a suffix
+    that cannot hold one, a path the one output check refuses (io.atomic), two outputs
+    that are the same file, ``--transparent`` to a format without alpha, a size over the
+    texture limit or the memory budget (:func:`check_size`)."""
     from wgpu_tex.io.atomic import check_output_path
     for dest, suffixes in ARRAY_SUFFIXES.items():
         path = getattr(args, dest, None)
@@ -37,6 +51,131 @@ def check_paths(args):
         if Path(path).suffix.lower() not in suffixes:
             raise BadInputError(f"{FLAGS[dest]} must end in {' or '.join(suffixes)}", path)
         check_output_path(path, suffixes, FLAGS[dest])
+    check_distinct(args)
+    check_alpha(args)
+    check_size(args)
+
+
+def _named_outputs(args) -> list[tuple[str, str]]:
+    """(flag, path) of every file the flags name: the image, the extras, a depth PNG's
+    FILE.json sidecar."""
+    out = []
+    if getattr(args, "output", None):
+        out.append(("-o/--output", str(args.output)))
+    for dest in ARRAY_SUFFIXES:
+        path = getattr(args, dest, None)
+        if path:
+            out.append((FLAGS[dest], str(path)))
+            if dest == "depth" and Path(path).suffix.lower() == ".png":
+                out.append((f"{FLAGS[dest]}'s sidecar", str(path) + ".json"))
+    return out
+
+
+def _case_insensitive(folder: Path) -> bool:
+    """Whether the filesystem holding ``folder`` compares names without case (probed: a
+    temporary file's name, case swapped, found or not)."""
+    try:
+        fd, name = tempfile.mkstemp(dir=folder, prefix=".wgpu-tex-Case.", suffix=".probe")
+    except OSError:
+        return False
+    os.close(fd)
+    try:
+        probe = Path(name)
+        return os.path.exists(probe.parent / probe.name.swapcase())
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(name)
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name one file: both existing and the same inode, or
+    resolved to the same folder with names the filesystem takes as equal (case compared
+    as it compares)."""
+    a, b = Path(a), Path(b)
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    ra, rb = a.resolve(), b.resolve()
+    if ra == rb:
+        return True
+    if ra.name.lower() != rb.name.lower():
+        return False
+    try:
+        same_folder = os.path.samefile(ra.parent, rb.parent)
+    except OSError:
+        same_folder = ra.parent == rb.parent
+    return same_folder and _case_insensitive(ra.parent)
+
+
+def check_distinct(args) -> None:
+    """Refuse two outputs that are one file (the last written would be all that is
+    left), naming both flags."""
+    named = _named_outputs(args)
+    for i, (flag_a, path_a) in enumerate(named):
+        for flag_b, path_b in named[i + 1:]:
+            if same_file(path_a, path_b):
+                raise BadInputError(f"{flag_a} and {flag_b} name the same file: give each "
+                                    "output its own path", path_b)
+
+
+def check_alpha(args) -> None:
+    """--transparent needs an image format that keeps alpha."""
+    from wgpu_tex.io.images import ALPHA_SUFFIXES
+    output = getattr(args, "output", None)
+    if not getattr(args, "transparent", False) or output is None:
+        return
+    suffix = Path(output).suffix.lower()
+    if suffix not in ALPHA_SUFFIXES:
+        raise BadInputError(f"--transparent needs an image format with alpha "
+                            f"({', '.join(ALPHA_SUFFIXES)}; or --coverage FILE.npy for the "
+                            f"alpha alone): {suffix or 'no suffix'} has none", output)
+
+
+def render_bytes(size, msaa: int = 4, outputs=("color",), transparent: bool = False,
+                 float_image: bool = False) -> int:
+    """The host memory a render of ``size`` (W, H) allocates, estimated per pixel from
+    what it makes (measured at 2048^2 on lavapipe, whose GPU memory is host memory):
+    the colour target (x msaa), the depth target (x msaa), the resolved colour (msaa >
+    1), the readback buffer, the host image and its encoding; straight alpha's float64
+    arithmetic (``transparent``: half-float colour); the coverage image; the aux pass
+    (rgba32float target, depth, readback, host copy) with the depth and normals images
+    and their PNG conversion; the ``--float`` render (msaa 1, rgba32float)."""
+    w, h = (int(s) for s in size)
+    c = 8 if transparent else 4
+    per = c * msaa + 4 * msaa + (c if msaa > 1 else 0) + 3 * c
+    if transparent:
+        per += 150
+    if "coverage" in outputs:
+        per += 12
+    if "depth" in outputs or "normal" in outputs:
+        per += 52 + (20 if "depth" in outputs else 0) + (36 if "normal" in outputs else 0)
+    if float_image:
+        per += 52
+    return w * h * per
+
+
+def check_render_size(size, msaa: int = 4, outputs=("color",), transparent: bool = False,
+                      float_image: bool = False, flag: str = "--size") -> None:
+    """Refuse, before anything is allocated, a render of ``size`` over the device's 2D
+    texture limit or the memory budget (io.limits)."""
+    from wgpu_tex.io import limits
+    w, h = (int(s) for s in size)
+    limits.check_texture_size(w, h, flag, hint="no device can render larger")
+    limits.check_memory(render_bytes((w, h), msaa, outputs, transparent, float_image),
+                        f"{flag} {w}x{h} with msaa {msaa} ({', '.join(outputs)}"
+                        f"{', --float' if float_image else ''})")
+
+
+def check_size(args) -> None:
+    """:func:`check_render_size` for what the flags ask for."""
+    size = getattr(args, "size", None)
+    if size is None:
+        return
+    check_render_size(size, getattr(args, "msaa", 4) or 4, requested(args),
+                      bool(getattr(args, "transparent", False)),
+                      bool(getattr(args, "float_image", None)))
 
 
 def requested(args) -> tuple:
@@ -126,32 +265,88 @@ def paths(args) -> list:
 
 
 def save_all(args, rendered: Rendered, save_image=None):
-    """Save the image (``save_image(path, img)``; default the CLI's) and every extra
-    output the flags name."""
-    from wgpu_tex.apps.options import save
-    (save_image or save)(args.output, rendered.image)
-    write(args, rendered.got, rendered.float_image)
+    """Save the image and every extra output the flags name, all or nothing: each is
+    written to a temporary file first; once all are written they are renamed into place;
+    if any write fails none is renamed and the temporaries are removed. ``save_image``:
+    the caller's writer of the image (``save_image(path, img)``, called once every
+    temporary is written, before the renames); default (or ``io.save_image``): the
+    image is one of the temporaries."""
+    from wgpu_tex.io import images
+    from wgpu_tex.apps import options
+    standard = save_image is None or save_image in (images.save_image, options.save)
+    if standard:
+        images.check_image_suffix(args.output)
+    writes = []
+    if standard:
+        writes.append((args.output, lambda tmp: images.write_image(tmp, rendered.image,
+                                                                   args.output)))
+    writes += _extra_writes(args, rendered.got, rendered.float_image)
+    _write_all(writes, then=None if standard else
+               (lambda: save_image(args.output, rendered.image)))
+    if standard:
+        img = rendered.image
+        say(f"wrote {args.output} ({img.shape[1]}x{img.shape[0]})")
+    _say_extras(args, rendered.float_image)
 
 
-def write(args, got: dict, float_image=None):
-    """Write the extra outputs the flags name from ``got`` (the renderer's outputs)."""
+def _write_all(writes, then=None) -> None:
+    """Write each (path, write(tmp)) to a temporary next to its path; when every one
+    (and ``then()``) succeeded, rename them all into place; else remove them all."""
+    with contextlib.ExitStack() as stack:
+        for path, fn in writes:
+            tmp = stack.enter_context(atomic_path(path))
+            fn(tmp)
+        if then is not None:
+            then()
+    # leaving the stack without an error renames every temporary (io.atomic.atomic_path)
+
+
+def _extra_writes(args, got: dict, float_image=None) -> list:
+    """(path, write(tmp)) for every extra output the flags name, from ``got``."""
+    writes = []
     for dest, name in OUTPUT_OF.items():
         path = getattr(args, dest, None)
         if path is None:
             continue
         arr = got[name]
         if Path(path).suffix.lower() == ".npy":
-            save_array(path, arr)
+            writes.append((path, lambda tmp, arr=arr: _npy(tmp, arr)))
         elif name == "depth":
             q, meta = depth_png(arr)
-            _save_png(path, q)
-            sidecar = Path(str(path) + ".json")
-            write_text(sidecar, json.dumps(meta, indent=1))
+            writes.append((path, lambda tmp, q=q: _png(tmp, q)))
+            text = json.dumps(meta, indent=1).encode("utf-8")
+            writes.append((Path(str(path) + ".json"), lambda tmp, t=text: tmp.write_bytes(t)))
         elif name == "normal":
-            _save_png(path, np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8))
+            img = np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8)
+            writes.append((path, lambda tmp, img=img: _png(tmp, img)))
         else:
-            _save_png(path, np.round(np.clip(arr, 0, 1) * 255).astype(np.uint8))
-        say(f"wrote {path} ({name})")
+            img = np.round(np.clip(arr, 0, 1) * 255).astype(np.uint8)
+            writes.append((path, lambda tmp, img=img: _png(tmp, img)))
     if float_image is not None:
-        save_array(args.float_image, float_image)
+        writes.append((args.float_image, lambda tmp: _npy(tmp, float_image)))
+    return writes
+
+
+def _npy(tmp, arr) -> None:
+    np.save(tmp, arr, allow_pickle=False)
+
+
+def _png(tmp, img) -> None:
+    import imageio.v3 as iio
+    iio.imwrite(tmp, img, extension=".png")
+
+
+def _say_extras(args, float_image=None) -> None:
+    for dest, name in OUTPUT_OF.items():
+        path = getattr(args, dest, None)
+        if path is not None:
+            say(f"wrote {path} ({name})")
+    if float_image is not None:
         say(f"wrote {args.float_image} (float32 image)")
+
+
+def write(args, got: dict, float_image=None):
+    """Write the extra outputs the flags name from ``got`` (the renderer's outputs), all
+    or nothing."""
+    _write_all(_extra_writes(args, got, float_image))
+    _say_extras(args, float_image)

@@ -10,11 +10,40 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 
+MAX_FRAMES = 100_000
+
+
+def check_frames(frames: int) -> None:
+    """Refuse a frame count outside 1..MAX_FRAMES (before a rotation is computed)."""
+    if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) \
+            or not 1 <= frames <= MAX_FRAMES:
+        raise BadInputError(f"--frames must be a whole number in 1..{MAX_FRAMES}, got {frames!r}")
+
+
+def frames_bytes(frames: int, size, kind: str = "gif") -> int:
+    """The host memory the kept frames take: RGB uint8 each, and for a GIF their stacked
+    copy handed to the encoder."""
+    w, h = (int(s) for s in size)
+    return frames * w * h * 3 * (2 if kind == "gif" else 1)
+
+
+def check_memory(frames: int, size, msaa: int = 4, kind: str = "gif") -> None:
+    """Refuse, before rendering, a turntable whose frames (and one frame's render) would
+    take more than the memory budget, or whose size is over the texture limit."""
+    from wgpu_tex.apps.outputs import check_render_size, render_bytes
+    from wgpu_tex.io import limits
+    check_frames(frames)
+    check_render_size(size, msaa)
+    w, h = (int(s) for s in size)
+    limits.check_memory(frames_bytes(frames, size, kind) + render_bytes(size, msaa),
+                        f"a turntable of {frames} frames of {w}x{h} (--frames, --size)")
+
 
 def turntable_rotations(base_rotation, frames: int) -> list[tuple[float, float, float]]:
     """Euler angles (rx, ry, rz) for ``frames`` evenly spaced turns about the world y axis,
     applied after ``base_rotation`` (the last frame stops one step short of a full turn,
     so the loop does not repeat a frame)."""
+    check_frames(frames)
     from wgpu_tex.scene.camera import rotation_matrix
     from wgpu_tex.apps.viewer_state import axis_angle_matrix, euler_xyz_degrees
     base = rotation_matrix(*base_rotation)
@@ -24,8 +53,7 @@ def turntable_rotations(base_rotation, frames: int) -> list[tuple[float, float, 
 
 def render_turntable(scene, renderer, frames: int, progress: bool = True) -> list[np.ndarray]:
     """Render ``frames`` images of ``scene``'s objects turning about y; uint8 RGB each."""
-    if frames < 1:
-        raise BadInputError(f"--frames must be at least 1, got {frames}")
+    check_frames(frames)
     from tqdm import tqdm
     bases = [obj.rotation for obj in scene.objects]
     per_object = [turntable_rotations(b, frames) for b in bases]
@@ -93,7 +121,8 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
 def cmd_turntable(args):
     from wgpu_tex.apps.options import objects_from_args as _objects, scene_from_args as _scene
     from wgpu_tex.gpu.renderer import default_renderer
-    check_output(args.output, args.seconds)
+    kind = check_output(args.output, args.seconds)
+    check_memory(args.frames, args.size, args.msaa, kind)
     scene = _scene(args, _objects(args, args.technique))
     r = default_renderer()
     images = render_turntable(scene, r, args.frames, progress=not args.quiet)
@@ -113,7 +142,10 @@ def add_commands(sub, add_common, add_technique_options):
     t.add_argument("technique", choices=TECHNIQUES, help="the technique to turn: " + ", ".join(TECHNIQUES))
     t.add_argument("-o", "--output", required=True, help="output file, .gif or .mp4")
     from wgpu_tex.apps.options import in_range, positive_int
-    t.add_argument("--frames", type=positive_int, default=36, help="frames in one turn (default 36)")
+    t.add_argument("--frames", type=positive_int, default=36,
+                   help=f"frames in one turn, 1..{MAX_FRAMES} (default 36; all are kept in "
+                        "memory until written: frames x W x H x 3 bytes, x 2 for a GIF, "
+                        "within --max-memory)")
     t.add_argument("--seconds", type=in_range(0.0, 3600.0, open_hi=False), default=3.0,
                    help="length of one turn (default 3)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")

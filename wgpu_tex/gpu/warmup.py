@@ -24,8 +24,15 @@ pycparser's syntax trees of any type string parsed outside it. With the cache on
 pre-parse runs inside wgpu-py's import, as soon as its ``ffi.dlopen`` has loaded the
 library (a hook on ``cffi.FFI.dlopen`` that acts only for the header declared here), so
 that the types the import itself uses come from it too.
-The folder is the user's own, so what is unpickled there is what this package wrote; an
-unreadable file is parsed again and rewritten.
+Each file is a :mod:`wgpu_tex.io.cache` entry: keyed by its name (the hash above), its
+payload a pickle (cffi's model types are a graph compared by identity, which only pickle
+rebuilds in the few ms a warm start allows), signed with an HMAC under the user's own
+secret in that folder. Nothing is unpickled unless the HMAC proves this user's process
+wrote it for that key, and then only with an unpickler that resolves the classes of
+``cffi.model`` and pycparser's syntax trees alone (:data:`MODEL_MODULES`,
+:data:`TREE_MODULES`); a file that fails a check (planted, truncated, damaged, a FIFO, in
+a folder other users can write) is a miss: parsed again and, where the folder is safe,
+rewritten.
 """
 from __future__ import annotations
 
@@ -40,7 +47,7 @@ from pathlib import Path
 
 # imported here, not in the writer thread: an import there could meet the main thread's
 # import of the same module (Python's module lock then reports a deadlock)
-from wgpu_tex.io.atomic import write_bytes
+from wgpu_tex.io import cache as _cache
 
 NO_WARMUP_ENV = "WGPU_TEX_NO_WARMUP"
 
@@ -211,20 +218,32 @@ def _pickle_models(value, parser) -> bytes:
 
 
 def _unpickle_models(blob: bytes, parser):
-    unpickler = pickle.Unpickler(io.BytesIO(blob))
-    unpickler.persistent_load = lambda name: parser._declarations[name][0]
-    return unpickler.load()
+    return _cache.restricted_loads(blob, MODEL_MODULES,
+                                   persistent_load=lambda name: parser._declarations[name][0])
 
 
 CACHE_FOLDER = "cparse"
+# the only modules whose classes a cache file may name (any other global is refused)
+MODEL_MODULES = ("cffi.model",)
+TREE_MODULES = ("pycparser.c_ast", "pycparser.c_parser", "pycparser.plyparser")
+MAX_ENTRY = 64 << 20     # bytes: a cache file larger than this is not read
+
+
+def _load_tree(blob: bytes):
+    return _cache.restricted_loads(blob, TREE_MODULES)
+
+
+def _load_state(blob: bytes):
+    return _cache.restricted_loads(blob, MODEL_MODULES)
 
 
 class _DiskCache:
-    """Pickles kept under ``folder``, named by a hash of the versions and what was
+    """Pickles kept under ``folder`` (its folders up to ``root`` checked too) as keyed
+    :mod:`wgpu_tex.io.cache` entries, named by a hash of the versions and what was
     parsed; misses written atomically on a writer thread."""
 
-    def __init__(self, folder: Path, versions: str):
-        self.folder, self.versions = folder, versions
+    def __init__(self, folder: Path, versions: str, root: Path | None = None):
+        self.folder, self.versions, self.root = folder, versions, root
         self.hits = self.misses = 0
         self._writers: list = []
 
@@ -232,10 +251,14 @@ class _DiskCache:
         key = hashlib.sha256("\n".join([self.versions, *map(str, parts)]).encode())
         return self.folder / f"{key.hexdigest()[:32]}.{suffix}"
 
-    def load(self, path: Path, loads=pickle.loads):
-        """The pickle at ``path``, or None when it is absent, unreadable or from elsewhere."""
+    def load(self, path: Path, loads=_load_tree):
+        """The pickle at ``path``, or None when it is absent, unreadable, unsafe or from
+        elsewhere (its HMAC is checked before ``loads`` sees a byte)."""
+        blob = _cache.read(path, path.name, MAX_ENTRY, keyed=True, root=self.root)
+        if blob is None:
+            return None
         try:
-            found = loads(path.read_bytes())
+            found = loads(blob)
         except Exception:
             return None
         self.hits += 1
@@ -247,7 +270,8 @@ class _DiskCache:
         so the interpreter finishes the (atomic) write before it exits."""
         self.misses += 1
         value = value if dumps is None else dumps(value)
-        writer = threading.Thread(target=_store, args=(path, value), name="wgpu_tex-cparse")
+        writer = threading.Thread(target=_store, args=(path, value, self.root),
+                                  name="wgpu_tex-cparse")
         writer.start()
         self._writers.append(writer)
 
@@ -257,10 +281,11 @@ class _DiskCache:
             self._writers.pop().join()
 
 
-def _store(path: Path, value) -> None:
+def _store(path: Path, value, root: Path | None = None) -> None:
     try:
-        write_bytes(path, value if isinstance(value, bytes) else
-                    pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+        _cache.write(path, path.name, value if isinstance(value, bytes) else
+                     pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL),
+                     keyed=True, root=root)
     except Exception:   # a read-only or full disk: the cache is an optimisation only
         pass
 
@@ -268,8 +293,8 @@ def _store(path: Path, value) -> None:
 class CachedParser(_DiskCache):
     """pycparser's ``CParser`` with its syntax trees kept on disk by the text parsed."""
 
-    def __init__(self, parser, folder: Path, versions: str):
-        super().__init__(folder, versions)
+    def __init__(self, parser, folder: Path, versions: str, root: Path | None = None):
+        super().__init__(folder, versions, root)
         self.parser = parser
         self.declarations: CachedDeclarations | None = None   # set by cache_parses
         self.keep = True     # False: parse without the cache (a header being declared)
@@ -300,7 +325,7 @@ class CachedDeclarations(_DiskCache):
     yet is kept, so the result depends on the text, its options and the versions alone."""
 
     def __init__(self, internal_parse, trees: CachedParser):
-        super().__init__(trees.folder, trees.versions)
+        super().__init__(trees.folder, trees.versions, trees.root)
         self.internal_parse, self.trees = internal_parse, trees
         self.headers = weakref.WeakSet()   # the parsers that declared a header here
 
@@ -311,7 +336,7 @@ class CachedDeclarations(_DiskCache):
             return
         self.headers.add(parser)
         path = self.path_for(sorted(parser._options.items()), csource, suffix="declarations")
-        state = self.load(path)
+        state = self.load(path, _load_state)
         if isinstance(state, dict) and sorted(state) == sorted(PARSER_STATE):
             for name in PARSER_STATE:
                 setattr(parser, name, state[name])
@@ -358,14 +383,15 @@ def cache_parses(folder: Path | None = None) -> CachedParser | None:
             return cparser._parser_cache
         if not callable(getattr(cparser, "_get_parser", None)):
             return None
+        root = None
         if folder is None:
             from wgpu_tex.scene.procedural import cache_dir
-            base = cache_dir()
-            if base is None:
+            root = cache_dir()
+            if root is None:
                 return None
-            folder = base / CACHE_FOLDER
+            folder = root / CACHE_FOLDER
         versions = f"cffi {cffi.__version__} pycparser {pycparser.__version__} {sys.version}"
-        cached = CachedParser(cparser._get_parser(), Path(folder), versions)
+        cached = CachedParser(cparser._get_parser(), Path(folder), versions, root)
         cparser._parser_cache = cached
         internal = cparser.Parser._internal_parse
         if all(hasattr(cparser.Parser(), name) for name in PARSER_STATE):

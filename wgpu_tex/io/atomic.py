@@ -7,9 +7,12 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
+import platform
+import re
+import secrets
 import stat
-import tempfile
 from pathlib import Path
 
 from wgpu_tex.errors import BadInputError
@@ -40,8 +43,51 @@ def _fsync_dir(folder: Path) -> None:
 
 
 # The names of the files this module creates next to an output (a temporary being written,
-# a probe of the folder): what a process killed mid-write can leave behind.
-TEMP_GLOBS = (".*.tmp.*", ".*.probe")
+# a probe of the folder): what a process killed mid-write can leave behind. Each carries
+# a marker this program owns, so a cleaner can tell them from anyone else's files:
+#   .wgpu_tex-HHHHHH-PID-TTTTTTTTTTTTTTTT.tmp.SUFFIX   (a temporary; SUFFIX the output's)
+#   .wgpu_tex-HHHHHH-PID-TTTTTTTTTTTTTTTT.probe        (a probe of the folder)
+# HHHHHH: 6 hex digits of the host name's hash, PID: the writing process, T: 16 random hex
+# digits. Only a name matching TEMP_NAME exactly is ours (``temp_owner``).
+TEMP_PREFIX = ".wgpu_tex-"
+TEMP_GLOBS = (TEMP_PREFIX + "*",)     # a prefilter for glob; TEMP_NAME decides
+TEMP_NAME = re.compile(r"\.wgpu_tex-(?P<host>[0-9a-f]{6})-(?P<pid>[1-9][0-9]{0,9})-"
+                       r"[0-9a-f]{16}(?:\.tmp(?:\.[^./\\]{1,32})?|\.probe)\Z")
+
+
+def host_tag() -> str:
+    """This machine's 6 hex digits in a temporary's name."""
+    return hashlib.sha1(platform.node().encode("utf-8", "replace")).hexdigest()[:6]
+
+
+def temp_owner(name: str):
+    """(host tag, pid) of a temporary or probe this module made, from its file name;
+    None for any other name."""
+    m = TEMP_NAME.match(name)
+    return (m["host"], int(m["pid"])) if m else None
+
+
+def _create_temp(folder: Path, ending: str) -> Path:
+    """Create (O_EXCL, mode 0o600) and close an empty file named with this program's
+    marker in ``folder``; ``ending`` is ".tmp.png" or ".probe"."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        name = f"{TEMP_PREFIX}{host_tag()}-{os.getpid()}-{secrets.token_hex(8)}{ending}"
+        try:
+            fd = os.open(os.path.join(folder, name), flags, 0o600)
+        except FileExistsError:
+            continue
+        os.close(fd)
+        return Path(folder) / name
+    raise FileExistsError(errno.EEXIST, "no unused temporary file name", os.fspath(folder))
+
+
+def _temp_ending(path: Path) -> str:
+    """".tmp" + the output's suffix (so format-guessing writers pick the right encoder),
+    when the suffix fits the marker's pattern."""
+    suffix = path.suffix
+    return ".tmp" + (suffix if TEMP_NAME.match(f"{TEMP_PREFIX}000000-1-{'0' * 16}.tmp{suffix}")
+                     else "")
 
 
 @contextlib.contextmanager
@@ -55,10 +101,7 @@ def atomic_path(path, mkdir: bool = True):
     try:
         if mkdir:
             path.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
-                                    suffix=".tmp" + path.suffix)
-        os.close(fd)
-        tmp = Path(name)
+        tmp = _create_temp(path.parent, _temp_ending(path))
         yield tmp
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
@@ -120,11 +163,10 @@ def check_output_path(path, suffixes=None, what: str = "output") -> Path:
     if not folder.is_dir():
         raise BadInputError(f"{os.fspath(folder)!r} is not a folder", path)
     try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{path.stem}.", suffix=".probe")
+        probe = _create_temp(folder, ".probe")
     except OSError as exc:
         reason = os.strerror(exc.errno) if exc.errno else str(exc)
         raise BadInputError(f"cannot create files in folder {os.fspath(folder)!r}: {reason}",
                             path) from None
-    os.close(fd)
     os.unlink(probe)
     return path

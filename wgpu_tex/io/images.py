@@ -4,13 +4,16 @@ Arrays are uint8 (H, W, 3) or (H, W, 4) with row 0 = the first row stored in the
 the TOP of the image (no vertical flip here; whoever uploads to a texture decides).
 
 Reading is bounded (``io.limits``): the header's width x height is checked against the
-pixel limit before the body is decoded, only regular files are opened, a PPM is read
+pixel limit, the device's texture side limit and the memory budget before the body is
+decoded (Pillow opens lazily: ``im.size`` is read before ``load()``), only regular files are opened, a PPM is read
 only as far as its header says. Pillow modes are converted to RGB(A) by Pillow (CMYK,
 YCbCr, LAB, palettes with transparency, 16-bit and float greys scaled). EXIF orientation
 is applied, for every use, textures and sphere maps alike: an image is read as viewers
 show it (a probe photographed with the camera on its side comes out upright).
 
-Writing is atomic (``io.atomic``); JPEG and BMP get RGB (alpha dropped)."""
+Writing is atomic (``io.atomic``); JPEG and BMP get RGB (alpha dropped; ``ALPHA_SUFFIXES``
+are the formats that keep it). ``write_image`` encodes to a path as given (a temporary
+of ``atomic_path``: a set of outputs written all or nothing)."""
 from __future__ import annotations
 
 import io
@@ -63,17 +66,17 @@ def _header_token(path: Path, data: bytes, pos: int, what: str) -> tuple[int, in
     return int(tok), start, pos
 
 
-def read_ppm(path) -> np.ndarray:
+def read_ppm(path, max_side: int | None = -1) -> np.ndarray:
     """Read a PPM/PGM file (P6, P5, P3, P2; maxval 1..65535, 16-bit big-endian) as uint8
     (H, W, 3), grey expanded to RGB, scaled to 0..255. Row 0 is the top of the image.
     Bytes after the raster are ignored (and not read); the header's size is checked
-    against the pixel limit before the raster is read."""
+    against the limits before the raster is read (``max_side``: as :func:`load_image`)."""
     path = Path(path)
     with open_regular(path) as f:
-        return _read_pnm(path, f)
+        return _read_pnm(path, f, max_side)
 
 
-def _read_pnm(path: Path, f) -> np.ndarray:
+def _read_pnm(path: Path, f, max_side: int | None = -1) -> np.ndarray:
     """Our header check (limits, byte-precise messages), then Pillow decodes the raster."""
     data = f.read(HEADER_BYTES)
     magic = data[:2]
@@ -90,7 +93,7 @@ def _read_pnm(path: Path, f) -> np.ndarray:
     height, start, pos = _header_token(path, data, pos, "height")
     if height == 0:
         raise BadInputError("height is zero", path, f"byte {start}")
-    limits.check_pixels(width, height, path, f"byte {width_at}")
+    limits.check_image_header(width, height, path, f"byte {width_at}", max_side)
     maxval, start, pos = _header_token(path, data, pos, "maxval")
     if not 1 <= maxval <= 65535:
         raise BadInputError(f"maxval {maxval} outside 1..65535", path, f"byte {start}")
@@ -108,7 +111,7 @@ def _read_pnm(path: Path, f) -> np.ndarray:
     # Pillow sees a canonical header (the file's comments and spacing were checked above)
     canonical = b"%s\n%d %d\n%d\n" % (magic, width, height, maxval)
     try:
-        img = _decode(path, io.BytesIO(canonical + raster))
+        img = _decode(path, io.BytesIO(canonical + raster), max_side)
     except Exception as exc:    # the raster was checked above, except a plain one's samples
         if binary:
             raise BadInputError(f"cannot read image: {type(exc).__name__}: {exc}", path,
@@ -232,33 +235,35 @@ def _pil_array(im) -> np.ndarray:
     return np.asarray(im.convert("RGB"))  # CMYK, YCbCr, LAB, HSV, P, RGBX, ...
 
 
-def _decode(path: Path, f) -> np.ndarray:
+def _decode(path: Path, f, max_side: int | None = -1) -> np.ndarray:
     from PIL import Image, ImageOps
 
     bomb = Image.MAX_IMAGE_PIXELS
     Image.MAX_IMAGE_PIXELS = None   # our own limit is checked from the header below
     try:
-        im = Image.open(f)
-        limits.check_pixels(im.size[0], im.size[1], path)
+        im = Image.open(f)      # lazy: the header only, the raster is decoded below
+        limits.check_image_header(im.size[0], im.size[1], path, None, max_side)
         im = ImageOps.exif_transpose(im) or im
         return _pil_array(im)
     finally:
         Image.MAX_IMAGE_PIXELS = bomb
 
 
-def load_image(path) -> np.ndarray:
+def load_image(path, max_side: int | None = -1) -> np.ndarray:
     """Load an image as uint8 (H, W, 3) or (H, W, 4), row 0 = top, EXIF orientation
     applied. PPM/PGM/PNM through read_ppm, others through Pillow (first frame of
     multi-frame files). Refused before decoding: more than ``limits.max_pixels()``
-    pixels, a file (other than a PNM) over ``limits.MAX_IMAGE_BYTES``, anything but a
-    regular file."""
+    pixels, a side over ``max_side`` (default -1: the device's 2D texture limit,
+    ``limits.texture_limit``; None: any, for an image that is not a texture), more
+    decoded bytes than ``limits.max_memory()``, a file (other than a PNM) over
+    ``limits.MAX_IMAGE_BYTES``, anything but a regular file."""
     path = Path(path)
     pnm = path.suffix.lower() in PNM_SUFFIXES   # read only as far as its header says
     with open_regular(path, max_bytes=None if pnm else limits.MAX_IMAGE_BYTES) as f:
         if pnm:
-            return _read_pnm(path, f)
+            return _read_pnm(path, f, max_side)
         try:
-            img = _decode(path, f)
+            img = _decode(path, f, max_side)
         except BadInputError:
             raise
         except Exception as exc:  # pillow raises many types on bad files
@@ -270,6 +275,7 @@ def load_image(path) -> np.ndarray:
 SAVE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".bmp": "BMP",
                 ".tif": "TIFF", ".tiff": "TIFF"}
 IMAGE_SUFFIXES = (".png", ".ppm", ".pnm", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+ALPHA_SUFFIXES = (".png", ".tif", ".tiff")   # the image outputs that keep an alpha channel
 
 
 # zlib level for PNG output, chosen by measurement (a 1024x1024 RGBA render, Pillow 13, this
@@ -284,13 +290,35 @@ def save_image(path, arr) -> None:
     and .tif keep alpha; .jpg/.jpeg (quality 95) and .bmp get RGB. An existing file at ``path``
     is replaced only once the new one is complete."""
     path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix in (".ppm", ".pnm"):
-        write_ppm(path, arr)
-        return
-    if suffix not in SAVE_FORMATS:
+    check_image_suffix(path)
+    with atomic_path(path) as tmp:
+        write_image(tmp, arr, path)
+
+
+def check_image_suffix(path) -> str:
+    """The lower-case suffix of image output ``path``; refused when save_image cannot
+    write it."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in SAVE_FORMATS and suffix not in (".ppm", ".pnm"):
         raise BadInputError(f"image output must end in one of {', '.join(IMAGE_SUFFIXES)}",
                             path)
+    return suffix
+
+
+def write_image(tmp, arr, path=None) -> None:
+    """Encode uint8 (H, W, 3|4) to exactly ``tmp`` (not atomically: a temporary of
+    ``atomic_path``), in the format ``path``'s suffix names (default ``tmp``'s), as
+    :func:`save_image` does; messages name ``path``."""
+    tmp = Path(tmp)
+    path = Path(path) if path is not None else tmp
+    suffix = check_image_suffix(path)
+    if suffix in (".ppm", ".pnm"):
+        arr = _as_rgb(arr)
+        h, w = arr.shape[:2]
+        with open(tmp, "wb") as f:
+            f.write(b"P6\n%d %d\n255\n" % (w, h))
+            f.write(arr.tobytes())
+        return
     from PIL import Image
 
     img = np.asarray(arr)
@@ -305,11 +333,10 @@ def save_image(path, arr) -> None:
         img = img[:, :, :3]
     options = {"quality": 95} if fmt == "JPEG" else (
         {"compress_level": PNG_COMPRESS_LEVEL} if fmt == "PNG" else {})
-    with atomic_path(path) as tmp:
-        try:
-            Image.fromarray(np.ascontiguousarray(img)).save(tmp, format=fmt, **options)
-        except OSError:
-            raise
-        except Exception as exc:
-            raise BadInputError(f"cannot write image: {type(exc).__name__}: {exc}",
-                                path) from exc
+    try:
+        Image.fromarray(np.ascontiguousarray(img)).save(tmp, format=fmt, **options)
+    except OSError:
+        raise
+    except Exception as exc:
+        raise BadInputError(f"cannot write image: {type(exc).__name__}: {exc}",
+                            path) from exc

@@ -8,6 +8,15 @@
   max-texture-dimension-3d) and at most ``max_voxels()`` voxels: the memory available now
   divided by ``BYTES_PER_VOXEL`` (the peak of reading, padding to RGBA, the mip chain and
   the upload), capped at 1024^3; ``WGPU_TEX_MAX_VOXELS`` overrides it.
+- Texture sides: ``texture_limit("2d"|"3d")``, the device's max texture dimension when a
+  device already exists in this process (none is created to ask), else the documented
+  constants ``MAX_TEXTURE_2D`` (16384, what the adapters we run on report; a device with
+  a smaller limit still refuses at creation) and ``MAX_VOLUME_SIDE``.
+- Host memory: the images and volumes a command will allocate (render targets, readback,
+  decoded images, kept frames) are estimated before any is allocated and refused above
+  ``max_memory()`` bytes (default ``DEFAULT_MAX_MEMORY``, 1 GiB);
+  ``WGPU_TEX_MAX_MEMORY`` (or ``wgpu-tex --max-memory``) raises or lowers it, in bytes
+  or with a K/M/G/T suffix (powers of 1024).
 """
 from __future__ import annotations
 
@@ -21,6 +30,13 @@ MAX_VOLUME_SIDE = 2048
 BYTES_PER_VOXEL = 16            # loading and drawing a volume (measured: bench/stress_report.md)
 GENERATE_BYTES_PER_VOXEL = 80   # generating the procedural marble (measured: 76)
 VOXEL_CAP = 1024 ** 3
+MAX_TEXTURE_2D = 16384
+DEFAULT_MAX_MEMORY = 1 << 30
+MEMORY_HINT = "raise it with --max-memory or WGPU_TEX_MAX_MEMORY"
+DECODE_BYTES_PER_PIXEL = 12     # Pillow's raster, the RGBA array, one conversion (x 4 bytes)
+_UNITS = {"": 1, "b": 1, "k": 1 << 10, "kb": 1 << 10, "kib": 1 << 10, "m": 1 << 20,
+          "mb": 1 << 20, "mib": 1 << 20, "g": 1 << 30, "gb": 1 << 30, "gib": 1 << 30,
+          "t": 1 << 40, "tb": 1 << 40, "tib": 1 << 40}
 
 
 def _env_int(name: str, default: int) -> int:
@@ -34,6 +50,89 @@ def _env_int(name: str, default: int) -> int:
     if value < 1:
         raise BadInputError(f"{name} must be a positive number, got {text!r}")
     return value
+
+
+def parse_bytes(text: str) -> int:
+    """A byte count: a whole or decimal number, optionally with a K/M/G/T suffix (KiB,
+    MiB, ...: powers of 1024); ValueError when it is not a positive count."""
+    import math
+    import re
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*", str(text))
+    if not m or m.group(2).lower() not in _UNITS:
+        raise ValueError(f"expected a number of bytes such as 1073741824, 512M or 2G, "
+                         f"got {text!r}")
+    value = float(m.group(1)) * _UNITS[m.group(2).lower()]
+    if not math.isfinite(value) or value < 1:
+        raise ValueError(f"expected a positive number of bytes, got {text!r}")
+    return int(value)
+
+
+def max_memory() -> int:
+    """The host memory (bytes) a command may allocate for its images and volumes."""
+    text = os.environ.get("WGPU_TEX_MAX_MEMORY", "").strip()
+    if not text:
+        return DEFAULT_MAX_MEMORY
+    try:
+        return parse_bytes(text)
+    except ValueError as exc:
+        raise BadInputError(f"WGPU_TEX_MAX_MEMORY: {exc}") from None
+
+
+def show_bytes(n: int) -> str:
+    """``n`` bytes for a message: '1.0 GiB (1073741824 bytes)'."""
+    for unit, size in (("TiB", 1 << 40), ("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n >= size:
+            return f"{n / size:.1f} {unit} ({n} bytes)"
+    return f"{n} bytes"
+
+
+def check_memory(nbytes: int, what: str, path=None, position: str | None = None) -> None:
+    """Refuse ``what`` (e.g. "a 16384x16384 render with msaa 1") when it would allocate
+    more than ``max_memory()`` bytes of host memory (``nbytes``: the estimate)."""
+    limit = max_memory()
+    if nbytes > limit:
+        raise BadInputError(f"{what} needs about {show_bytes(nbytes)} of memory, more than "
+                            f"the limit of {show_bytes(limit)} ({MEMORY_HINT})", path, position)
+
+
+def texture_limit(dimension: str = "2d") -> int:
+    """The largest texture side for ``dimension`` ("2d" or "3d"): this process's device's
+    limit when one exists already (no device is created to ask), else MAX_TEXTURE_2D /
+    MAX_VOLUME_SIDE."""
+    default = MAX_TEXTURE_2D if dimension == "2d" else MAX_VOLUME_SIDE
+    import sys
+    device = sys.modules.get("wgpu_tex.gpu.device")
+    gpu = getattr(device, "_gpu", None) if device is not None else None
+    if gpu is None:
+        return default
+    try:
+        return int(dict(gpu.device.limits).get(f"max-texture-dimension-{dimension}", default))
+    except Exception:  # a device without readable limits: the documented constant
+        return default
+
+
+def check_texture_size(width: int, height: int, what: str = "image", path=None,
+                       position: str | None = None, hint: str = "") -> None:
+    """Refuse a 2D image with a side over ``texture_limit("2d")`` (``hint``: how to fix)."""
+    lim = texture_limit("2d")
+    if max(width, height) > lim:
+        raise BadInputError(f"{what} is {width}x{height}: each side must be at most {lim} "
+                            f"(the device's 2D texture limit{'; ' + hint if hint else ''})",
+                            path, position)
+
+
+def check_image_header(width: int, height: int, path=None, position: str | None = None,
+                       max_side: int | None = -1) -> None:
+    """Every check an image's header allows before its body is decoded: the pixel limit,
+    the side limit (``max_side``; -1: ``texture_limit("2d")``, None: no side limit) and
+    the memory the decoded image takes."""
+    check_pixels(width, height, path, position)
+    lim = texture_limit("2d") if max_side == -1 else max_side
+    if lim is not None and max(width, height) > lim:
+        raise BadInputError(f"image is {width}x{height}: each side must be at most {lim} "
+                            "(the device's 2D texture limit)", path, position)
+    check_memory(width * height * DECODE_BYTES_PER_PIXEL,
+                 f"decoding a {width}x{height} image", path, position)
 
 
 def max_pixels() -> int:

@@ -11,8 +11,6 @@ axis at a time (each step gathers two lattice slabs), which costs O(output) per 
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import math
 import os
 import sys
@@ -21,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
+from wgpu_tex.io import cache as _cache   # the one cache file format
 from wgpu_tex.truth.sampling import sample
 
 # ----------------------------------------------------------------------------- noise
@@ -176,8 +175,7 @@ def generate_wood(dims: tuple[int, int, int], seed: int = 0) -> np.ndarray:
 SOLIDS = {"marble": generate_marble, "wood": generate_wood}   # the CPU generators
 
 
-CACHE_MAGIC = b"WGPU_TEX_CACHE\n"
-_HEADER_MAX = 4096
+CACHE_MAGIC = _cache.MAGIC
 _cache_notes: set = set()
 
 
@@ -218,45 +216,30 @@ def marble_cache_path(size=128, seed: int = 0) -> Path | None:
     return None if folder is None else folder / f"marble_{tag}_{int(seed)}_v{MARBLE_VERSION}.rgb"
 
 
+def _cache_key(params: dict) -> dict:
+    return dict(params, format=MARBLE_VERSION)
+
+
 def _cache_header(params: dict, body: bytes) -> bytes:
-    meta = dict(params, format=MARBLE_VERSION, bytes=len(body),
-                sha256=hashlib.sha256(body).hexdigest())
-    return CACHE_MAGIC + json.dumps(meta, sort_keys=True).encode() + b"\n"
+    return _cache.header(_cache_key(params), body)
 
 
 def read_cache(path: Path, params: dict, nbytes: int) -> bytes | None:
-    """The body of the cache file at ``path`` when its header (magic, format version, the
-    ``params`` it was made for, length, SHA-256) matches; None otherwise. Never opens
-    anything but a regular file and never reads more than the header plus ``nbytes``."""
-    from wgpu_tex.io._checks import open_regular
-    try:
-        with open_regular(path, max_bytes=_HEADER_MAX + nbytes) as f:
-            head = f.read(_HEADER_MAX)
-            line_end = head.find(b"\n", len(CACHE_MAGIC))
-            if not head.startswith(CACHE_MAGIC) or line_end < 0:
-                return None
-            meta = json.loads(head[len(CACHE_MAGIC):line_end])
-            body = head[line_end + 1:]
-            body += f.read(max(0, nbytes + 1 - len(body)))
-    except (BadInputError, OSError, ValueError):
-        return None
-    want = dict(params, format=MARBLE_VERSION, bytes=nbytes)
-    if not isinstance(meta, dict) or any(meta.get(k) != v for k, v in want.items()):
-        return None
-    if len(body) != nbytes or hashlib.sha256(body).hexdigest() != meta.get("sha256"):
-        return None
-    return body
+    """The body of the cache file at ``path`` when it is safe to read and its header
+    (magic, format versions, the ``params`` it was made for, length, SHA-256) matches;
+    None otherwise (see :mod:`wgpu_tex.io.cache`: never opens anything but a regular file
+    of this user's in a folder no one else can write, never blocks, never reads more than
+    the header plus ``nbytes``)."""
+    body = _cache.read(path, _cache_key(params), nbytes, root=cache_dir())
+    return body if body is not None and len(body) == nbytes else None
 
 
 def write_cache(path: Path, params: dict, body: bytes) -> None:
-    """Write a cache file atomically; when the folder cannot be written, say so once and
-    go on without the cache."""
-    from wgpu_tex.io.atomic import atomic_path
+    """Write a cache file atomically (not at all in a folder other users can write);
+    when the folder cannot be written, say so once and go on without the cache."""
     try:
-        with atomic_path(path) as tmp, open(tmp, "wb") as f:
-            f.write(_cache_header(params, body))
-            f.write(body)
-    except (BadInputError, OSError) as exc:
+        _cache.write(path, _cache_key(params), body, root=cache_dir())
+    except OSError as exc:
         _note_once(f"cannot write the cache folder {path.parent} "
                    f"({getattr(exc, 'detail', exc)}); working without the cache")
 
