@@ -1,7 +1,8 @@
 """Bad input through the command line: every malformed file of every format (.t, PPM
-P3/P6, PNG, raw volumes, OBJ/PLY/STL/OFF/GLB) ends `wgpu-tex render` with status 2 and one
-line on stderr that names the file, never a traceback; no adapter ends with status 3 and
-the install hint. Plus bounded fuzzing of load_volume and of the trimesh formats.
+P3/P6, PNG, raw volumes, OBJ/PLY/STL/OFF/GLB) ends `wgpu-tex render` with status 65 (66
+for a missing or unreadable file, 2 where a limit refuses a valid header) and one line on
+stderr that names the file, never a traceback; no adapter ends with status 3 and the
+install hint. Plus bounded fuzzing of load_volume and of the trimesh formats.
 
 The in-process runs (``cli.main``) fail before any GPU work, so they are fast; two runs
 go through a real ``python -m wgpu_tex`` process.
@@ -68,7 +69,11 @@ VOLUME_FILES = [  # (name, bytes, --volume-size or None)
 ]
 
 
-def _expect_one_line(capsys, argv, path, status=2):
+INVALID, MISSING, USAGE = 65, 66, 2     # cli's exit statuses: EX_DATAERR, EX_NOINPUT
+LIMITS = ("huge.ppm", "huge_p3.ppm", "bomb.png")   # valid headers refused by a limit: usage
+
+
+def _expect_one_line(capsys, argv, path, status=INVALID):
     code = cli.main(argv)
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
@@ -94,10 +99,11 @@ def test_malformed_mesh(tmp_path, capsys, name, data):
 def test_malformed_image(tmp_path, capsys, name, data):
     path = tmp_path / name
     path.write_bytes(data)
+    status = USAGE if name in LIMITS else INVALID
     _expect_one_line(capsys, ["render", "mirror", "--envmap", str(path), "--size", "8",
-                              "-o", str(tmp_path / "x.png")], path)
+                              "-o", str(tmp_path / "x.png")], path, status)
     _expect_one_line(capsys, ["render", "torus", "--texture", str(path), "--size", "8",
-                              "-o", str(tmp_path / "x.png")], path)
+                              "-o", str(tmp_path / "x.png")], path, status)
 
 
 @pytest.mark.parametrize("name,data,size", VOLUME_FILES)
@@ -109,11 +115,11 @@ def test_malformed_volume(tmp_path, capsys, name, data, size):
     if size:
         argv += ["--volume-size", *map(str, size)]
     if name in ("zero_size.rgb", "negative_size.rgb"):   # refused by the option's parser
-        line = _expect_one_line(capsys, argv, "--volume-size")
+        line = _expect_one_line(capsys, argv, "--volume-size", USAGE)
         assert "must be at least 1" in line
         return
     if name == "over_device_limit.rgb":   # loads fine; the upload names the device limit
-        line = _expect_one_line(capsys, argv, path)
+        line = _expect_one_line(capsys, argv, path, USAGE)
         assert "limit" in line
         return
     _expect_one_line(capsys, argv, path)
@@ -124,10 +130,12 @@ def test_missing_and_directory_inputs(tmp_path, capsys):
                        ("--volume", "carve")):
         missing = tmp_path / f"missing{flag[2:]}.t"
         out = str(tmp_path / "x.png")
-        _expect_one_line(capsys, ["render", tech, flag, str(missing), "-o", out], missing)
+        _expect_one_line(capsys, ["render", tech, flag, str(missing), "-o", out], missing,
+                         MISSING)
         folder = tmp_path / f"dir{flag[2:]}.ppm"
         folder.mkdir()
-        _expect_one_line(capsys, ["render", tech, flag, str(folder), "-o", out], folder)
+        _expect_one_line(capsys, ["render", tech, flag, str(folder), "-o", out], folder,
+                         MISSING)
 
 
 @pytest.mark.parametrize("name,data", [("bad.t", b"2 3\n0 1 2\n0 1 7\n0 0 0 1 0 0 0 1 0\n"),
@@ -139,7 +147,7 @@ def test_malformed_file_from_a_real_process(tmp_path, name, data):
     p = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", tech, flag, str(path),
                         "-o", str(tmp_path / "x.png")], capture_output=True, text=True,
                        timeout=120)
-    assert p.returncode == 2, p.stderr
+    assert p.returncode == INVALID, p.stderr
     assert "Traceback" not in p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0], p.stderr

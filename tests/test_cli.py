@@ -35,15 +35,16 @@ def test_render_carve_matches_api(tmp_path, capsys, renderer):
     assert img.shape == (48, 64, 4) and np.array_equal(img, ref)
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["render", "carve", "--model", "/nonexistent/model.t"], "/nonexistent/model.t"),
-    (["render", "carve", "--volume", "/nonexistent.rgb"], "/nonexistent.rgb"),
-    (["render", "carve", "--background", "2,0,0"], "background"),
+@pytest.mark.parametrize("args, needle, status", [
+    (["render", "carve", "--model", "/nonexistent/model.t"], "/nonexistent/model.t", 66),
+    (["render", "carve", "--volume", "/nonexistent.rgb"], "/nonexistent.rgb", 66),
+    (["render", "carve", "--background", "2,0,0"], "background", 2),
 ])
-def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, needle):
+def test_bad_input_exits_with_its_status_and_one_line(tmp_path, capsys, args, needle, status):
+    """A missing input file is 66 (EX_NOINPUT), a bad option value a usage error, 2."""
     code = cli.main(args + ["-o", str(tmp_path / "x.png")])
     err = capsys.readouterr().err
-    assert code == 2
+    assert code == status
     assert needle in err and len(err.strip().splitlines()) == 1
 
 
@@ -52,7 +53,7 @@ def test_malformed_mesh_from_a_real_process(tmp_path):
     bad.write_text("2 3\n0 1 2\n0 1 7\n0 0 0\n1 0 0\n0 1 0\n")
     p = subprocess.run([sys.executable, "-m", "wgpu_tex", "render", "carve", "--model", str(bad),
                         "-o", str(tmp_path / "x.png")], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2
+    assert p.returncode == 65          # EX_DATAERR: the input file is invalid
     assert "Traceback" not in p.stderr
     assert str(bad) in p.stderr and len(p.stderr.strip().splitlines()) == 1
 

@@ -1,11 +1,14 @@
 """Notebooks: examples/wgpu_tex.ipynb executed with nbclient and ipykernel (its PNG outputs
-equal the renders of the same calls), inline display (show, RenderResult), and the viewer
-through rendercanvas' jupyter backend drawing one frame without a browser."""
+equal the renders of the same calls, one per call of show, in a loop too), inline display
+(show displays, inline and RenderResult are displayable), and the viewer through
+rendercanvas' jupyter backend drawing one frame without a browser."""
 import ast
 import asyncio
 import base64
 import io
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -26,20 +29,32 @@ def _decode_png(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)))
 
 
-def _shown_call(source: str):
-    """The argument of ``wgpu_tex.show(...)`` in a cell (the render call), or None."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-                and node.func.attr == "show"):
-            return ast.unparse(node.args[0])
-    return None
+def _show_args(tree: ast.AST) -> list:
+    """The arguments (render calls) of the ``wgpu_tex.show(...)`` calls under ``tree``."""
+    return [node.args[0] for node in ast.walk(tree)
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "show"]
+
+
+def _shown_calls(source: str) -> list:
+    """What a cell shows, in order: (render call, the names it is evaluated with), once per
+    ``show(...)``, and once per item for a show in a ``for NAME in (literal, ...)`` loop."""
+    shown = []
+    for stmt in ast.parse(source).body:
+        if isinstance(stmt, ast.For):
+            assert isinstance(stmt.target, ast.Name), ast.unparse(stmt)
+            calls = [a for s in stmt.body for a in _show_args(s)]
+            shown += [(ast.unparse(c), {stmt.target.id: v})
+                      for v in ast.literal_eval(stmt.iter) for c in calls]
+        else:
+            shown += [(ast.unparse(c), {}) for c in _show_args(stmt)]
+    return shown
 
 
 def test_show_and_render_result_give_png_of_the_image(renderer):
     import wgpu_tex
     img = wgpu_tex.render("torus", size=(48, 32), msaa=1, renderer=renderer)
-    shown = wgpu_tex.show(img)
+    shown = wgpu_tex.inline(img)
     np.testing.assert_array_equal(_decode_png(shown._repr_png_()), img)
     res = wgpu_tex.render("torus", size=(48, 32), msaa=1, renderer=renderer,
                           outputs=("color", "depth"))
@@ -47,10 +62,38 @@ def test_show_and_render_result_give_png_of_the_image(renderer):
     assert wgpu_tex.render("torus", size=8, outputs=("depth",),
                            renderer=renderer)._repr_png_() is None
     grey = np.array([[0.0, 0.5], [1.0, 2.0]])          # floats clipped to [0, 1]
-    np.testing.assert_array_equal(_decode_png(wgpu_tex.show(grey)._repr_png_()),
+    np.testing.assert_array_equal(_decode_png(wgpu_tex.inline(grey)._repr_png_()),
                                   [[0, 128], [255, 255]])
-    with pytest.raises(wgpu_tex.BadInputError, match=r"shape \(2, 2, 5\)"):
-        wgpu_tex.show(np.zeros((2, 2, 5)))
+    for fn in (wgpu_tex.inline, wgpu_tex.show):
+        with pytest.raises(wgpu_tex.BadInputError, match=r"shape \(2, 2, 5\)"):
+            fn(np.zeros((2, 2, 5)))
+
+
+SHOW_IN_IPYTHON = """
+import numpy as np
+from IPython.core.interactiveshell import InteractiveShell
+from IPython.utils.capture import capture_output
+import wgpu_tex
+InteractiveShell.instance()
+with capture_output() as cap:
+    got = [wgpu_tex.show(np.full((2, 3), k / 4)) for k in range(4)]
+print(got, [sorted(o.data) for o in cap.outputs])
+"""
+
+
+def test_show_displays_through_ipython_and_returns_none():
+    """In an IPython shell, each call displays its image (so a loop shows them all); outside
+    one, nothing is displayed, one note says so, and None is returned all the same."""
+    _need("IPython")
+    out = subprocess.run([sys.executable, "-c", SHOW_IN_IPYTHON], capture_output=True,
+                         text=True, timeout=120, check=True).stdout
+    assert out.split("\n")[0] == "[None, None, None, None] " + str(
+        [["image/png", "text/plain"]] * 4), out
+    plain = subprocess.run([sys.executable, "-c", "import wgpu_tex, numpy as np;"
+                            "print([wgpu_tex.show(np.zeros((2, 2))) for _ in range(3)])"],
+                           capture_output=True, text=True, timeout=120, check=True)
+    assert plain.stdout == "[None, None, None]\n"
+    assert plain.stderr.count("show() displays in IPython/Jupyter only") == 1, plain.stderr
 
 
 @pytest.mark.gpu
@@ -63,21 +106,28 @@ def test_example_notebook_runs_and_shows_the_three_techniques(renderer, tmp_path
     nb = nbformat.read(NOTEBOOK, as_version=4)
     nbclient.NotebookClient(nb, timeout=300, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}}).execute()
-    shown = []
+    shown, loops = [], 0
     for cell in nb.cells:
         if cell.cell_type != "code":
             continue
-        pngs = [o["data"]["image/png"] for o in cell.outputs if "image/png" in o.get("data", {})]
-        call = _shown_call(cell.source)
-        assert len(pngs) == (call is not None), cell.source
-        if call:
-            shown.append((call, _decode_png(base64.b64decode(pngs[0]))))
-    assert [ast.parse(c).body[0].value.args[0].value for c, _ in shown] == [
-        "carve", "mirror", "torus"]
-    for call, got in shown:
-        want = eval(call, {"wgpu_tex": wgpu_tex})       # the same call, in this process
-        assert got.shape == want.shape == (256, 256, 4), call
-        np.testing.assert_array_equal(got, want, err_msg=call)
+        images = [o for o in cell.outputs if "image/png" in o.get("data", {})]
+        calls = _shown_calls(cell.source)
+        assert len(images) == len(calls), cell.source        # one image per show() call
+        assert all(o["output_type"] == "display_data" for o in images), cell.source
+        if any(isinstance(s, ast.For) for s in ast.parse(cell.source).body):
+            loops += 1
+            assert len(images) == 3, cell.source              # one per loop iteration
+        shown += [(call, names, _decode_png(base64.b64decode(o["data"]["image/png"])))
+                  for (call, names), o in zip(calls, images)]
+    assert loops == 1
+    techniques = [eval(ast.unparse(ast.parse(c).body[0].value.args[0]), dict(n))
+                  for c, n, _ in shown]
+    assert techniques == ["carve", "mirror", "torus"] * 2
+    for call, names, got in shown:
+        want = eval(call, {"wgpu_tex": wgpu_tex, **names})   # the same call, in this process
+        assert got.shape == want.shape, call
+        assert want.shape in ((256, 256, 4), (128, 128, 4)), call
+        np.testing.assert_array_equal(got, want, err_msg=f"{call} with {names}")
     # the last cell's viewer is a widget (no browser here: it shows its text fallback)
     last = nb.cells[-1]
     assert 'backend="jupyter"' in last.source

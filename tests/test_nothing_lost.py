@@ -431,8 +431,8 @@ def test_non_regular_inputs_refused_without_blocking(tmp_path, capsys, kind):
     for argv in (["render", "torus", "--texture", str(path)],
                  ["render", "mirror", "--envmap", str(path)],
                  ["render", "carve", "--volume", str(path)]):
-        line = _one_line(capsys, argv + ["-o", str(tmp_path / "o.png")], path)
-        assert "not a regular file" in line
+        line = _one_line(capsys, argv + ["-o", str(tmp_path / "o.png")], path, 66)
+        assert "not a regular file" in line      # EX_NOINPUT: an input that cannot be read
     for loader in (load_image, read_ppm, load_volume):
         with pytest.raises(BadInputError, match="not a regular file"):
             loader(path)

@@ -5,7 +5,7 @@ import dataclasses
 import os
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
+from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping, Sequence, Union, cast, overload
 
 import numpy as np
 
@@ -16,10 +16,13 @@ from wgpu_tex.scene import CameraSpec, Light, Scene, SceneObject
 from wgpu_tex.scene.textures import Texture, Texture2D, Texture3D, texture_from_file, volume_from_file
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     import trimesh
     from numpy.typing import ArrayLike, DTypeLike
     from PIL import Image
     from wgpu_tex.gpu.renderer import Renderer
+    from wgpu_tex.techniques import Technique
 
 #: What ``model`` may be: a path, "builtin:NAME", a trimesh mesh or scene, a
 #: (vertices, faces) pair, a Mesh, or None (the technique's built-in model).
@@ -33,7 +36,7 @@ Size = Union[int, "tuple[int, int]"]
 BUILTIN_MODELS = ("knot", "sphere", "tetrahedron", "crate")
 
 
-def shipped_file(name: str):
+def shipped_file(name: str) -> Path:
     """A file from the shipped ``resources/`` folder (inside the package in a wheel, the
     top-level folder in a source checkout)."""
     from pathlib import Path
@@ -49,7 +52,7 @@ def builtin_mesh(name: str = "knot") -> Mesh:
     (tetrahedron)."""
     from wgpu_tex.scene import procedural
     if name == "crate":
-        return procedural.crate_mesh()
+        return cast(Mesh, procedural.crate_mesh())
     if name == "knot":
         pos, tri = procedural.torus_knot_mesh()
     elif name == "sphere":
@@ -67,7 +70,7 @@ MODEL_KINDS = ("a path (.t or any mesh format trimesh reads: .obj .ply .stl .off
                "of arrays", "a wgpu_tex Mesh", "'builtin:NAME'", "None (the built-in model)")
 
 
-def _array_mesh(pair) -> Mesh:
+def _array_mesh(pair: Any) -> Mesh:
     """A Mesh from (vertices (V, 3) of any real dtype, faces (T, 3) of integers)."""
     verts, faces = (np.asarray(a) for a in pair)
     if verts.dtype.kind not in "uif" or verts.ndim != 2 or verts.shape[1] != 3:
@@ -86,7 +89,7 @@ def _array_mesh(pair) -> Mesh:
     return Mesh(verts, faces, name="arrays")
 
 
-def _mesh(model, load=None) -> Mesh | None:
+def _mesh(model: ModelLike, load: Callable[..., Any] | None = None) -> Mesh | None:
     """``model`` (see :data:`MODEL_KINDS`) as a validated Mesh (a path read by ``load``,
     default :func:`wgpu_tex.io.load_mesh`); BadInputError naming what was given and what
     is accepted."""
@@ -99,7 +102,7 @@ def _mesh(model, load=None) -> Mesh | None:
         return builtin_mesh(model.split(":", 1)[1])
     if isinstance(model, (str, os.PathLike)):
         if load is not None:
-            return load(model)
+            return cast(Mesh, load(model))
         from wgpu_tex.io import load_mesh
         return load_mesh(model)
     if type(model).__module__.split(".")[0] == "trimesh":
@@ -111,7 +114,7 @@ def _mesh(model, load=None) -> Mesh | None:
                         "accepted: " + "; ".join(MODEL_KINDS))
 
 
-def _note_own_material(tech, model) -> None:
+def _note_own_material(tech: Technique, model: ModelLike) -> None:
     """One warning when a technique that does not draw a model's own material is given a
     model file that has one, naming the technique that would."""
     from wgpu_tex import techniques
@@ -126,13 +129,15 @@ def _note_own_material(tech, model) -> None:
         warnings.warn(f"{note}: {tech.name} does not draw it{hint}", stacklevel=4)
 
 
-def _texture(tech, texture, volume_size=None, seed=None) -> Texture | None:
+def _texture(tech: Technique, texture: Any, volume_size: Sequence[int] | None = None,
+             seed: int | None = None) -> Texture | None:
     from wgpu_tex.scene.texels import texture_data
     dim = tech.texture.dimension
     if texture is None:
         return None
     if isinstance(texture, str) and texture in tech.texture.procedural:
-        return tech.texture.procedural[texture](volume_size, 0 if seed is None else seed)
+        return cast(Texture, tech.texture.procedural[texture](volume_size,
+                                                              0 if seed is None else seed))
     if isinstance(texture, Texture):
         if texture.dimension != dim:
             raise BadInputError(f"the {tech.name} technique needs a {dim.upper()} texture, got "
@@ -166,7 +171,7 @@ def known_options() -> tuple[str, ...]:
     return tuple(names)
 
 
-def check_options(options, where: str, also: Sequence[str] = ()) -> None:
+def check_options(options: Mapping[str, Any], where: str, also: Sequence[str] = ()) -> None:
     """Refuse a keyword no technique and no scene setting knows (a typo would otherwise
     be ignored), naming it and the close matches. An option of another technique is
     let through (ignored, as before)."""
@@ -181,7 +186,7 @@ def check_options(options, where: str, also: Sequence[str] = ()) -> None:
         raise BadInputError(f"{where}: unknown keyword {name!r}{hint}")
 
 
-def _vector(value, name: str, bound: float = 1e150) -> tuple[float, float, float]:
+def _vector(value: Any, name: str, bound: float = 1e150) -> tuple[float, float, float]:
     """Three finite numbers (each within +-``bound``), refused naming ``name``."""
     if isinstance(value, (str, bytes)):
         raise BadInputError(f"{name} must be three numbers, got {value!r}")
@@ -193,7 +198,7 @@ def _vector(value, name: str, bound: float = 1e150) -> tuple[float, float, float
         raise BadInputError(f"{name} must be finite (no NaN or infinity), got {value!r}")
     if np.max(np.abs(arr)) > bound:
         raise BadInputError(f"{name} must be within +-{bound:g}, got {value!r}")
-    return tuple(float(v) for v in arr)
+    return cast("tuple[float, float, float]", tuple(float(v) for v in arr))
 
 
 def make_object(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
@@ -276,7 +281,7 @@ def make_objects(technique: str, model: ModelLike = None, texture: TextureLike =
     return objects
 
 
-def _light(light) -> Light:
+def _light(light: Any) -> Light:
     if isinstance(light, Light):
         return light
     if isinstance(light, Mapping):
@@ -290,7 +295,7 @@ def _light(light) -> Light:
                         f"{light!r}")
 
 
-def _camera(camera) -> CameraSpec | None:
+def _camera(camera: Any) -> CameraSpec | None:
     if camera is None or isinstance(camera, CameraSpec):
         return camera
     if isinstance(camera, Mapping):
@@ -322,9 +327,10 @@ class SceneSettings:
     msaa: int = 4
     camera: CameraSpec | Mapping[str, Any] | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         """Refuse a wrong type or value, naming the setting (a bool is not a number)."""
-        def number(name, lo, hi, open_lo=True, open_hi=True):
+        def number(name: str, lo: float, hi: float, open_lo: bool = True,
+                   open_hi: bool = True) -> None:
             v = getattr(self, name)
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
                                                                      np.floating)):
@@ -335,10 +341,10 @@ class SceneSettings:
                 raise BadInputError(f"{name} must be in {'(' if open_lo else '['}{lo:g}, "
                                     f"{hi:g}{')' if open_hi else ']'}, got {v!r}")
 
-        def whole(v):
+        def whole(v: Any) -> bool:
             return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
-        size = self.size
+        size: Any = self.size
         pair = isinstance(size, (tuple, list, np.ndarray)) and len(size) == 2
         if not (whole(size) or (pair and all(whole(v) for v in size))):
             raise BadInputError(f"size must be a whole number of pixels or (W, H), got "
@@ -370,7 +376,7 @@ class SceneSettings:
         return tuple(f.name for f in dataclasses.fields(cls))
 
     @classmethod
-    def pick(cls, options: dict) -> "SceneSettings":
+    def pick(cls, options: dict[str, Any]) -> "SceneSettings":
         """The settings among ``options`` (removed from it); the rest stay."""
         return cls(**{k: options.pop(k) for k in cls.names() if k in options})
 
@@ -383,7 +389,7 @@ class SceneSettings:
             if not isinstance(obj, SceneObject):
                 raise BadInputError(f"objects[{i}] is {obj!r} ({type(obj).__name__}), not a "
                                     "SceneObject: make one with make_object")
-        size = self.size
+        size: Any = self.size
         if isinstance(size, (int, np.integer)):
             size = (int(size), int(size))
         return Scene(objects, size=tuple(int(s) for s in size), projection=self.projection,
@@ -401,10 +407,10 @@ def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
     return SceneSettings(**settings).scene(objects)
 
 
-class RenderResult(dict):
+class RenderResult(dict[str, np.ndarray]):
     """The requested outputs by name (color, coverage, depth, normal), also as attributes."""
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str) -> np.ndarray:
         try:
             return self[name]
         except KeyError:
@@ -419,7 +425,8 @@ class RenderResult(dict):
         return png_bytes(self["color"])
 
 
-def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
+def straight_alpha(color: np.ndarray, background: Sequence[float],
+                  dtype: DTypeLike | None = None) -> np.ndarray:
     """A colour image rendered with coverage in its alpha, over ``background``, as straight
     (not premultiplied) RGBA: rgb = (c - (1 - a) bg) / a, 0 where nothing covers; returned
     as ``dtype`` (default: the input's; uint8 rounds once, at the end)."""
@@ -431,6 +438,22 @@ def straight_alpha(color: np.ndarray, background, dtype=None) -> np.ndarray:
         rgb = np.where(a > 0, (c[..., :3] - (1.0 - a) * bg) / np.where(a > 0, a, 1.0), 0.0)
     out = np.concatenate([np.clip(rgb, 0.0, 1.0) if dtype == np.uint8 else rgb, a], axis=-1)
     return np.round(out * 255).astype(np.uint8) if dtype == np.uint8 else out.astype(dtype)
+
+
+@overload
+def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
+           outputs: Literal[None] = None, dtype: DTypeLike = np.uint8,
+           transparent: bool = False, renderer: Renderer | None = None,
+           max_error: float | None = None, verify: bool = False,
+           **options: Any) -> np.ndarray: ...
+
+
+@overload
+def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
+           outputs: Sequence[str], dtype: DTypeLike = np.uint8,
+           transparent: bool = False, renderer: Renderer | None = None,
+           max_error: float | None = None, verify: bool = False,
+           **options: Any) -> RenderResult: ...
 
 
 def render(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
@@ -486,7 +509,8 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     # a transparent image is resolved in half floats: straight alpha from 8-bit values
     # would lose up to 2 levels on faint edges
     fmt = FLOAT_FORMAT if floating else (HALF_FORMAT if transparent else COLOR_FORMAT)
-    got = (renderer or default_renderer()).render_outputs(scene, wanted, fmt)
+    got: dict[str, np.ndarray] = (renderer or default_renderer()).render_outputs(scene, wanted,
+                                                                               fmt)
     if transparent and "color" in got:
         got["color"] = straight_alpha(got["color"], scene.background, dtype)
     if outputs is None:
@@ -494,8 +518,10 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     return RenderResult({k: got[k] for k in outputs})
 
 
-def _render_budget(technique, model, texture, options, obj, max_error, renderer,
-                   settings: SceneSettings, *, plain, verify=False) -> np.ndarray:
+def _render_budget(technique: str, model: ModelLike, texture: TextureLike,
+                   options: dict[str, Any], obj: SceneObject, max_error: float,
+                   renderer: Renderer | None, settings: SceneSettings, *, plain: bool,
+                   verify: bool = False) -> np.ndarray:
     """:func:`render` with ``max_error``: the budget's settings on ``obj``, supersampled
     when they say so; with ``verify``, measured on the truth first."""
     from wgpu_tex import budget
@@ -509,7 +535,7 @@ def _render_budget(technique, model, texture, options, obj, max_error, renderer,
     return verified.render_budget(renderer or default_renderer(), scene, choice, verify)[0]
 
 
-def layout_row(objects, spacing: float = 2.1) -> list:
+def layout_row(objects: Sequence[SceneObject], spacing: float = 2.1) -> list[SceneObject]:
     """Scale every object to unit radius and place them side by side along x, centred."""
     n = len(objects)
     for k, obj in enumerate(objects):

@@ -1,10 +1,10 @@
-"""Renders shown from Python: ``show`` (an image inline in a notebook, as PNG) and
-``view`` (the interactive viewer: a desktop window, or a notebook cell through
+"""Renders shown from Python: ``show`` (displays an image inline in a notebook, as PNG),
+``inline`` (the displayable image itself) and ``view`` (the interactive viewer: a desktop window, or a notebook cell through
 rendercanvas' jupyter backend). Nothing here is imported by the command line."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Sequence
-
+import sys
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io.encode import as_uint8_image, png_bytes  # noqa: F401 (re-exported)
@@ -12,6 +12,7 @@ from wgpu_tex.io.encode import as_uint8_image, png_bytes  # noqa: F401 (re-expor
 if TYPE_CHECKING:
     from wgpu_tex.api import ModelLike, Size, TextureLike
     from wgpu_tex.gpu.renderer import Renderer
+    from wgpu_tex.scene import SceneObject
 
 VIEW_BACKENDS = ("glfw", "qt", "jupyter")
 
@@ -31,17 +32,47 @@ class InlineImage:
         return f"<wgpu_tex image {w}x{h}>"
 
 
-def show(img: Any) -> InlineImage:
-    """Show a render inline in a notebook: ``show(render("carve"))`` as a cell's last
-    line (or ``IPython.display.display(show(...))``). Takes what :func:`as_uint8_image`
-    takes."""
+def inline(img: Any) -> InlineImage:
+    """``img`` as an object a notebook displays inline (as PNG): the value of a cell's
+    last line, or given to ``IPython.display.display``. Takes what
+    :func:`as_uint8_image` takes."""
     return InlineImage(img)
+
+
+_noted: list[str] = []
+
+
+def _ipython_shell() -> Any:
+    """The running IPython shell (a notebook kernel, the IPython terminal), else None.
+    IPython is not imported when nothing imported it (plain Python)."""
+    module = sys.modules.get("IPython")
+    get = getattr(module, "get_ipython", None)
+    return get() if callable(get) else None
+
+
+def show(img: Any) -> None:
+    """Display a render inline in a notebook (or any IPython frontend), as PNG, through
+    IPython's display machinery: anywhere in a cell, in a loop too, like
+    ``IPython.display.display``; returns None. Outside IPython nothing is displayed and
+    one note on stderr says so. Takes what :func:`as_uint8_image` takes (checked
+    either way); :func:`inline` returns the displayable image instead."""
+    image = InlineImage(img)
+    if _ipython_shell() is None:
+        if not _noted:
+            _noted.append("show")
+            print(f"wgpu-tex: note: show() displays in IPython/Jupyter only; {image!r} not "
+                  "shown (save it with imageio.v3.imwrite, or wgpu-tex render -o)",
+                  file=sys.stderr)
+        return None
+    from IPython.display import display
+    display(image)
+    return None
 
 
 def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike = None, *,
          backend: str = "glfw", rotate: Sequence[float] = (0.0, 0.0, 0.0),
          speed: float = 45.0, run: bool = False, renderer: Renderer | None = None,
-         **options: Any):
+         **options: Any) -> Any:
     """The viewer of ``wgpu-tex view``, from Python. ``backend="glfw"`` or ``"qt"``
     opens a window and returns when it is closed; ``backend="jupyter"`` returns the
     canvas, an ipywidget that shows the viewer as a cell's output (needs the
@@ -63,7 +94,7 @@ def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike
     options = dict(options)
     settings = SceneSettings.pick(options)
 
-    def factory(t):
+    def factory(t: str) -> Callable[[], list[SceneObject]]:
         drawn = model if techniques.get(t).compute is None else None
         return lambda: make_objects(t, drawn, texture if t == technique else None,
                                     rotate=rot, **options)

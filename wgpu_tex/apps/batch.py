@@ -922,19 +922,34 @@ def collect_jobs(args) -> list[Job]:
     return _rows_to_jobs(shorthand_rows(techs, args.models, args.views, args.output), defaults)
 
 
+def summary(counts: dict, total: int, seconds: float, failures: list[Result]) -> dict:
+    """The batch's outcome as ``--json`` prints it: the counts, each failure with its row
+    and reason, the seconds taken and the render rate."""
+    return {"total": total, "rendered": counts["ok"], "skipped": counts["skipped"],
+            "failed": counts["failed"], "seconds": round(seconds, 3),
+            "images_per_second": round(counts["ok"] / seconds, 3) if seconds > 0 else 0.0,
+            "failures": [{"row": r.row, "where": r.where, "output": r.output,
+                          "reason": r.error} for r in failures]}
+
+
 def cmd_batch(args):
     from tqdm import tqdm
+    from wgpu_tex.apps import options
     check_jobs(args.jobs)             # every refusal before any job runs
     jobs = collect_jobs(args)
     counts = {"ok": 0, "skipped": 0, "failed": 0}
+    failures = []
     t0 = time.perf_counter()
-    bar = tqdm(total=len(jobs), desc="batch", unit="img", disable=args.quiet,
+    quiet = getattr(args, "quiet", False) or options.QUIET    # -q here or before the command
+    # the bar on a terminal only (a log gets the failure lines and the summary)
+    bar = tqdm(total=len(jobs), desc="batch", unit="img", disable=True if quiet else None,
                file=sys.stderr, dynamic_ncols=True)
     with bar:
         for res in batch(jobs, args.executor, workers=args.jobs, address=args.address,
                          force=args.force, workers_write=args.workers_write):
             counts[res.status] += 1
             if res.status == "failed":
+                failures.append(res)
                 bar.write(f"wgpu-tex batch: {res.where}: {res.error}", file=sys.stderr)
             if res.status == "skipped":   # the bar's images/s and ETA count renders only
                 bar.total -= 1
@@ -944,8 +959,11 @@ def cmd_batch(args):
             bar.set_postfix(failed=counts["failed"], skipped=counts["skipped"], refresh=False)
     secs = time.perf_counter() - t0
     rate = counts["ok"] / secs if secs > 0 else 0.0
-    print(f"batch: {counts['ok']} rendered, {counts['skipped']} skipped (output exists), "
-          f"{counts['failed']} failed, {secs:.1f} s, {rate:.2f} images/s")
+    if getattr(args, "json", False):
+        print(json.dumps(summary(counts, len(jobs), secs, failures), indent=1))
+    else:
+        print(f"batch: {counts['ok']} rendered, {counts['skipped']} skipped (output exists), "
+              f"{counts['failed']} failed, {secs:.1f} s, {rate:.2f} images/s")
     if counts["failed"]:
         print(f"wgpu-tex batch: {counts['failed']} of {len(jobs)} jobs failed", file=sys.stderr)
         raise SystemExit(1)
@@ -985,5 +1003,7 @@ def add_commands(sub, add_common, add_technique_options):
     b.add_argument("--workers-write", action="store_true",
                    help="dask: workers write the outputs into a folder they all share "
                         "(default: images are sent back and written here)")
-    b.add_argument("--quiet", action="store_true", help="no progress bar")
+    b.add_argument("--json", action="store_true",
+                   help="print the summary as one JSON document on stdout: the counts, "
+                        "each failure's row and reason, the seconds")
     b.set_defaults(func=cmd_batch)

@@ -1,10 +1,17 @@
 """The ``wgpu-tex`` command line: render, demo, make-volume, make-probe, export-torus,
-export-cut, info, explain. Bad input ends with a one-line message and exit status 2, GPU trouble with
-status 3; never a traceback."""
+export-cut, info, explain, completion. Every failure ends with a one-line message and its
+exit status (:data:`EXIT_STATUSES`, the table below and in ``--help``); never a traceback.
+
+Conventions every command follows: ``-v``/``-q`` before or after the command name (the
+counts add up; ``-q`` also silences progress); ``-o -`` writes the image (PNG) to stdout
+for a pipe (refused on a terminal; status lines then go to stderr); ``--json`` (info,
+render/scene, batch) prints one JSON document on stdout; progress on a long wait goes to
+stderr: a bar or spinner on a terminal, at most one line elsewhere."""
 from __future__ import annotations
 
 import argparse
 import atexit
+import json
 import os
 import sys
 import threading
@@ -20,25 +27,99 @@ from wgpu_tex.apps.options import (add_camera_light_outputs, add_common,
                                    technique_options, texture_arg, add_render_arguments)
 from wgpu_tex import techniques
 from wgpu_tex.harness import benchmark
-from wgpu_tex.errors import BadInputError, GPUError
+from wgpu_tex.errors import EX_DATAERR, EX_NOINPUT, BadInputError, GPUError, InputFileError
+
+STDOUT = "-"     # -o -: the image goes to stdout
+
+
+def _stdout_image(args) -> bool:
+    """Whether ``-o -`` asks for the image on stdout: refused (one line) when stdout is a
+    terminal or --json wants stdout too; status lines then go to stderr."""
+    from wgpu_tex.apps import options
+    if getattr(args, "output", None) != STDOUT:
+        return False
+    if getattr(args, "json", None) is True:
+        raise BadInputError("-o - and --json both write to stdout: give -o FILE.png with --json")
+    if options.is_tty(sys.stdout):
+        raise BadInputError("-o - writes a PNG to stdout, which is a terminal: pipe it "
+                            "(wgpu-tex ... -o - | display) or redirect it (> image.png)")
+    options.STATUS_TO_STDERR = True
+    return True
+
+
+def _check_outputs(args, to_stdout: bool) -> None:
+    """The output checks before any rendering (the image's path unless it goes to stdout:
+    a PNG, which keeps alpha)."""
+    if not to_stdout:
+        check_output(args.output)
+        outputs.check_paths(args)
+        return
+    outputs.check_paths(argparse.Namespace(**{**vars(args), "output": None}))
+
+
+def write_png_stdout(img) -> None:
+    """Encode ``img`` as a PNG (as save_image writes it) and write it to stdout."""
+    import tempfile
+    from wgpu_tex.io.images import write_image
+    with tempfile.TemporaryDirectory(prefix="wgpu-tex-stdout.") as folder:
+        tmp = Path(folder) / "image.png"
+        write_image(tmp, img, "stdout.png")
+        data = tmp.read_bytes()
+    sys.stdout.flush()
+    sys.stdout.buffer.write(data)
+    sys.stdout.buffer.flush()
+
+
+def _save_image(args, img, to_stdout: bool) -> None:
+    if to_stdout:
+        write_png_stdout(img)
+        say(f"wrote the PNG to stdout ({img.shape[1]}x{img.shape[0]})")
+    else:
+        save(args.output, img)
+
+
+def _written(args, to_stdout: bool) -> list[dict]:
+    """--json: the files a render wrote (the image, the extras, a depth PNG's sidecar)."""
+    out = [{"what": "image", "path": None if to_stdout else str(args.output)}]
+    for dest, flag in outputs.FLAGS.items():
+        path = getattr(args, dest, None)
+        if path:
+            out.append({"what": flag[2:], "path": str(path)})
+            if dest == "depth" and Path(path).suffix.lower() == ".png":
+                out.append({"what": "depth sidecar", "path": str(path) + ".json"})
+    return out
+
+
+def _print_json(doc) -> None:
+    print(json.dumps(doc, indent=1, default=str))
+
 
 def cmd_render(args):
     from wgpu_tex.gpu.renderer import default_renderer
-    check_output(args.output)
-    outputs.check_paths(args)
+    to_stdout = _stdout_image(args)
+    _check_outputs(args, to_stdout)
     scene = scene_from_args(args, objects_from_args(args, args.technique))
     if args.verify and args.max_error is None:
         raise BadInputError("--verify checks an error budget: give --max-error E too")
     if args.max_error is not None:
-        _render_budget(args, scene, default_renderer())
+        _render_budget(args, scene, default_renderer(), to_stdout)
         return
-    _render_and_save(args, scene, default_renderer())
+    _render_and_save(args, scene, default_renderer(), to_stdout)
 
 
-def _render_budget(args, scene, r):
+def _measured_line(entry: dict) -> str:
+    knobs = ", ".join(f"{k}={v}" for k, v in entry["settings"].items())
+    pm = "" if entry.get("exact") else f" +- {entry['se']:.2f}"
+    return (f"  measured {knobs}: {entry['rms']:.2f}{pm} levels RMS "
+            f"({'within' if entry['ok'] else 'over'} the budget)")
+
+
+def _render_budget(args, scene, r, to_stdout: bool = False):
     """--max-error: the error model's cheapest settings within E (wgpu_tex.budget); with
-    --explain, the settings, predicted error and cost."""
+    --explain, the settings, predicted error and cost; --verify says a line (stderr, a
+    terminal) per candidate measured."""
     from wgpu_tex import budget
+    from wgpu_tex.apps import options
     from wgpu_tex.budget import verified
     if outputs.requested(args) != ("color",) or args.float_image:
         raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
@@ -49,21 +130,71 @@ def _render_budget(args, scene, r):
         texture = "the built-in texture with --wrap/--filter"
     opts = technique_options(args, tech)
     choice = budget.plan(tech, args.model, texture, opts, scene, args.max_error, args.verify)
+    on_measured = None
     if args.verify:
         say("measuring the candidate settings against the float64 truth of this scene ...")
-    image, choice = verified.render_budget(r, scene, choice, args.verify)
-    save(args.output, image)
-    if args.explain:
-        print(choice.explain())
+        on_measured = lambda entry: options.note(_measured_line(entry))   # noqa: E731
+    image, choice = verified.render_budget(r, scene, choice, args.verify, on_measured)
+    _save_image(args, image, to_stdout)
+    if getattr(args, "json", False):
+        doc = {"written": _written(args, to_stdout)}
+        if args.explain:
+            doc["budget"] = budget_json(choice)
+        _print_json(doc)
+    elif args.explain:
+        print(choice.explain(), file=sys.stderr if to_stdout else sys.stdout)
 
 
-def _render_and_save(args, scene, r):
+def budget_json(choice) -> dict:
+    """--max-error --explain --json: the choice's fields (the table left out)."""
+    import dataclasses
+    return {f.name: getattr(choice, f.name) for f in dataclasses.fields(choice)
+            if f.name != "table"}
+
+
+def plan_json(plan) -> dict:
+    """--explain --json: the compiled plan as data (read from the plan, as explain() is):
+    the requested outputs; each pass run, in order, with its kind, subject, reads and
+    writes and why it ran (the requested outputs it writes, the later passes that read
+    what it writes); each pass culled and why."""
+    from wgpu_tex.graph.resources import describe
+    requested = set(plan.outputs)
+    run = []
+    for i, p in enumerate(plan.order):
+        writes = set(p.writes)
+        readers = [q.name for q in plan.order[i + 1:] if writes & set(q.reads)]
+        outs = [describe(w) for w in p.writes if w in requested]
+        why = []
+        if outs:
+            why.append(f"writes the requested {', '.join(outs)}")
+        if readers:
+            why.append(f"read by {', '.join(readers)}")
+        run.append({"step": i + 1, "name": p.name, "kind": p.kind, "subject": p.subject,
+                    "reads": [describe(x) for x in p.reads],
+                    "writes": [describe(x) for x in p.writes],
+                    "requested_outputs": outs, "read_by": readers,
+                    "why": "; ".join(why) or "run"})
+    return {"outputs": [describe(o) for o in plan.outputs], "run": run,
+            "culled": [{"name": name, "why": why} for name, why in plan.culled.items()]}
+
+
+def _render_and_save(args, scene, r, to_stdout: bool = False):
     """Render ``scene`` with the outputs the flags ask for and save them all; print the
     plan with --explain (after the files: a closed stdout must not lose them)."""
     rendered = outputs.render(args, scene, r)
-    outputs.save_all(args, rendered)
-    if args.explain:
-        print(rendered.plan.explain())
+    if to_stdout:
+        outputs.save_all(args, rendered, lambda path, img: write_png_stdout(img))
+        img = rendered.image
+        say(f"wrote the PNG to stdout ({img.shape[1]}x{img.shape[0]})")
+    else:
+        outputs.save_all(args, rendered)
+    if getattr(args, "json", False):
+        doc = {"written": _written(args, to_stdout)}
+        if args.explain:
+            doc["plan"] = plan_json(rendered.plan)
+        _print_json(doc)
+    elif args.explain:
+        print(rendered.plan.explain(), file=sys.stderr if to_stdout else sys.stdout)
 
 
 def _parse_item(item: str):
@@ -78,8 +209,8 @@ def _parse_item(item: str):
 def cmd_scene(args):
     from wgpu_tex.api import layout_row, make_object
     from wgpu_tex.gpu.renderer import default_renderer
-    check_output(args.output)
-    outputs.check_paths(args)
+    to_stdout = _stdout_image(args)
+    _check_outputs(args, to_stdout)
     objects = []
     for item in args.items:
         tech, path = _parse_item(item)
@@ -87,7 +218,7 @@ def cmd_scene(args):
         model, tex = (None, path) if generated else (path, None)
         objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
     scene = scene_from_args(args, layout_row(objects))
-    _render_and_save(args, scene, default_renderer())
+    _render_and_save(args, scene, default_renderer(), to_stdout)
 
 
 def cmd_demo(args):
@@ -136,15 +267,19 @@ def cmd_make_volume(args):
                         f"make-volume --size {nx} {ny} {nz}")
     tex = SolidTexture(args.volume, tuple(args.size) if args.size else 128, seed=args.seed,
                        mipmaps=False)
-    vol = default_renderer().read_texture(tex)[..., :3]
-    save_volume(args.output, vol)
+    from wgpu_tex.apps.options import waiting
+    with waiting(f"generating the {nx}x{ny}x{nz} {args.volume} volume on the GPU"):
+        vol = default_renderer().read_texture(tex)[..., :3]
+        save_volume(args.output, vol)
     z, y, x = vol.shape[:3]
     say(f"wrote {args.output} ({x}x{y}x{z} RGB, {vol[..., :3].nbytes} bytes)")
 
 
 def cmd_make_probe(args):
     from wgpu_tex.scene.procedural import equirect_to_spheremap, hills_probe
-    check_output(args.output)
+    to_stdout = _stdout_image(args)
+    if not to_stdout:
+        check_output(args.output)
     if args.from_equirect:
         from wgpu_tex.io import load_image
         # a panorama is not a texture: no side limit, the pixel and memory limits still
@@ -152,14 +287,46 @@ def cmd_make_probe(args):
                                     args.size)
     else:
         img = hills_probe(args.size)
-    save(args.output, img)
+    _save_image(args, img, to_stdout)
 
 
 def cmd_info(args):
     from wgpu_tex.gpu.device import get_gpu, list_adapters
-    for a in list_adapters():
+    adapters = list_adapters()
+    gpu = get_gpu()
+    if getattr(args, "json", False):
+        _print_json({
+            "adapters": [{"summary": a.summary, "info": dict(getattr(a, "info", {}) or {})}
+                         for a in adapters],
+            "selected": {"name": gpu.name, "backend": gpu.backend,
+                         "adapter_type": gpu.adapter_type, "description": gpu.description,
+                         "summary": gpu.summary()}})
+        return
+    for a in adapters:
         print("available:", a.summary)
-    print("selected: ", get_gpu().summary())
+    print("selected: ", gpu.summary())
+
+
+COMPLETION_SHELLS = ("bash", "zsh", "fish", "tcsh")
+
+
+def cmd_completion(args):
+    """The shell's completion script, generated by shtab from this very parser."""
+    try:
+        import shtab
+    except ImportError:
+        raise BadInputError("completion scripts are made by shtab: pip install shtab") from None
+    sys.stdout.write(shtab.complete(build_parser(), shell=args.shell))
+
+
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help, except that a text with line breaks (the exit-status table) keeps
+    them."""
+
+    def _fill_text(self, text, width, indent):
+        if "\n" in text:
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -188,7 +355,7 @@ def _max_memory(text: str) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
-        prog="wgpu-tex",
+        prog="wgpu-tex", formatter_class=_Formatter, epilog=exit_status_epilog(),
         description="Texture 3D models with WebGPU: "
                     + "; ".join(f"{t.name} ({t.summary})" for t in techniques.registry().values())
                     + ". Set WGPU_TEX_ADAPTER to a part of an adapter's name to force it.")
@@ -201,15 +368,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="host memory a command may allocate for its images and volumes "
                         "(render targets, decoded images, volumes, turntable frames), in "
                         "bytes or with K/M/G/T (default 1G; also WGPU_TEX_MAX_MEMORY)")
-    p.add_argument("-v", "--verbose", action="count", default=0,
-                   help="say more: -v the library's info messages, -vv wgpu's own debug log")
-    p.add_argument("-q", "--quiet", action="store_true",
-                   help="print no 'wrote ...' lines (errors and warnings still)")
+    p.add_argument("-v", "--verbose", action="count", default=0, help=VERBOSE_HELP)
+    p.add_argument("-q", "--quiet", action="store_true", help=QUIET_HELP)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
     add_render_arguments(r)
+    _add_json(r, "print one JSON document on stdout: the files written and, with "
+                 "--explain, the plan (each pass, why it ran or was culled) or the budget's "
+                 "choice")
     r.set_defaults(func=cmd_render)
 
     sc = sub.add_parser(
@@ -220,11 +388,14 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("items", nargs="+", metavar="ITEM",
                     help="TECHNIQUE or TECHNIQUE:PATH (a model for carve and mirror, a "
                          "texture for torus)")
-    sc.add_argument("-o", "--output", required=True, help="output image (.png, .ppm, .jpg)")
+    sc.add_argument("-o", "--output", required=True,
+                    help="output image (.png, .ppm, .jpg; - for a PNG on stdout)")
     sc.add_argument("--lookup", choices=("normal", "reflect"), default=None,
                     help="mirror lookup (default reflect)")
     add_common(sc, size=(1024, 400))
     add_camera_light_outputs(sc)
+    _add_json(sc, "print one JSON document on stdout: the files written and, with "
+                  "--explain, the plan (each pass, why it ran or was culled)")
     sc.set_defaults(func=cmd_scene)
 
     d = sub.add_parser("demo", help="render every technique from built-in resources into out/")
@@ -245,17 +416,57 @@ def build_parser() -> argparse.ArgumentParser:
     v.set_defaults(func=cmd_make_volume)
 
     m = sub.add_parser("make-probe", help="write the synthetic hills sphere map, or convert a panorama")
-    m.add_argument("-o", "--output", required=True, help="output image (.ppm, .png, ...)")
+    m.add_argument("-o", "--output", required=True,
+                   help="output image (.ppm, .png, ...; - for a PNG on stdout)")
     m.add_argument("--size", type=positive_int, default=256, help="probe size in pixels (default 256)")
     m.add_argument("--from-equirect", metavar="PANO", help="convert this equirectangular panorama instead")
     m.set_defaults(func=cmd_make_probe)
 
     i = sub.add_parser("info", help="list adapters and show the one selected")
+    _add_json(i, "print the adapters and the one selected as one JSON document")
     i.set_defaults(func=cmd_info)
 
     for module in (export, export_cut, turntable, window, benchmark, batch):
         module.add_commands(sub, add_common, add_technique_options)
+
+    c = sub.add_parser("completion", help="print a shell completion script (bash, zsh, fish, "
+                                          "tcsh)",
+                       description="Print the completion script for SHELL, generated by shtab "
+                                   "from this parser, e.g. "
+                                   "wgpu-tex completion bash > ~/.local/share/bash-completion/"
+                                   "completions/wgpu-tex; "
+                                   "wgpu-tex completion zsh > ~/.zfunc/_wgpu-tex; "
+                                   "wgpu-tex completion fish > "
+                                   "~/.config/fish/completions/wgpu-tex.fish.")
+    c.add_argument("shell", choices=COMPLETION_SHELLS, help="the shell: "
+                   + ", ".join(COMPLETION_SHELLS))
+    c.set_defaults(func=cmd_completion)
+
+    for command in sub.choices.values():     # -v and -q after the command name too
+        _add_verbosity(command)
     return p
+
+
+VERBOSE_HELP = ("say more: -v the library's info messages, -vv wgpu's own debug log (before "
+                "or after the command name)")
+QUIET_HELP = ("print no 'wrote ...' lines and no progress (errors and warnings still; before "
+              "or after the command name)")
+
+
+def _add_verbosity(command: argparse.ArgumentParser) -> None:
+    """-v/-q on a subcommand, into their own names (the subcommand's namespace would
+    otherwise overwrite what was given before it); :func:`main` adds them up."""
+    have = command._option_string_actions
+    if "-v" not in have and "--verbose" not in have:
+        command.add_argument("-v", "--verbose", action="count", default=0, dest="sub_verbose",
+                             help=VERBOSE_HELP)
+    if "-q" not in have and "--quiet" not in have:
+        command.add_argument("-q", "--quiet", action="store_true", dest="sub_quiet",
+                             help=QUIET_HELP)
+
+
+def _add_json(command: argparse.ArgumentParser, text: str) -> None:
+    command.add_argument("--json", action="store_true", help=text)
 
 
 def _set_verbosity(verbose: int, quiet: bool) -> None:
@@ -272,11 +483,103 @@ def _set_verbosity(verbose: int, quiet: bool) -> None:
         logging.getLogger("wgpu_tex").setLevel(level)
 
 
-# Exit statuses: 0 done; 1 a batch with failed jobs; 2 bad input or usage (one line naming
-# what and where); 3 GPU trouble; 4 out of memory; 70 an internal error (a defect: one
-# line, the traceback with -v); 130 interrupted; 141 the reader of stdout went away.
+# Exit statuses (keep EXIT_STATUSES, this comment and the module docstring in sync):
+#   0 done; 1 a failed job or render (a batch with failed jobs); 2 usage: a bad command
+#   line, option value or output path, or a limit refusing a file (--max-pixels,
+#   --max-memory, the device's texture size; one line naming what and where); 3 GPU trouble;
+#   4 out of memory; 65 (EX_DATAERR) an input file whose content is invalid; 66
+#   (EX_NOINPUT) an input file that is missing or cannot be read; 70 (EX_SOFTWARE) an
+#   internal error (a defect: one line, the traceback with -v); 130 interrupted; 141 the
+#   reader of stdout went away.
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_GPU = 3
 EXIT_MEMORY = 4
+EXIT_DATAERR = EX_DATAERR
+EXIT_NOINPUT = EX_NOINPUT
 EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+EXIT_PIPE = 141
+EXIT_STATUSES = {
+    EXIT_OK: "done",
+    EXIT_FAILED: "a failed job or render (batch: some jobs failed)",
+    EXIT_USAGE: "usage: a bad command line, option value or output path, or a limit "
+                "(--max-pixels, --max-memory, the device's) refusing an input",
+    EXIT_GPU: "GPU trouble (no adapter, a lost device, a shader that does not compile)",
+    EXIT_MEMORY: "out of memory",
+    EXIT_DATAERR: "an input file whose content is invalid (EX_DATAERR)",
+    EXIT_NOINPUT: "an input file that is missing or cannot be read (EX_NOINPUT)",
+    EXIT_INTERNAL: "an internal error, a defect (the traceback with -v)",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C)",
+    EXIT_PIPE: "the reader of stdout went away",
+}
+
+
+def exit_status_epilog() -> str:
+    return "exit statuses:\n" + "\n".join(f"  {code:>3}  {what}"
+                                           for code, what in EXIT_STATUSES.items()) + "\n"
+
+
+#: Arguments that name files a command reads (the input files of 65/66), besides the
+#: techniques' texture flags; ``items`` are scene items (TECHNIQUE:PATH) or a manifest.
+INPUT_DESTS = ("model", "from_equirect", "folder", "items")
+
+
+def _input_paths(args) -> set[str]:
+    """The files the command line names for reading, normalised."""
+    from wgpu_tex.apps.batch import texture_dests
+    values = []
+    for dest in (*INPUT_DESTS, *texture_dests()):
+        value = getattr(args, dest, None)
+        values += value if isinstance(value, (list, tuple)) else [value]
+    out = set()
+    for value in values:
+        if not isinstance(value, (str, os.PathLike)):
+            continue
+        text = os.fspath(value)
+        for candidate in (text, text.partition(":")[2]):   # a scene item's PATH
+            if candidate and not candidate.startswith("builtin:"):
+                out.add(_norm(candidate))
+    return out
+
+
+def _norm(path) -> str:
+    return os.path.normcase(os.path.normpath(os.path.abspath(os.fspath(path))))
+
+
+def _a_limit(exc: BaseException) -> bool:
+    """Whether ``exc`` (or the error it replaced) was raised by io.limits: a limit the
+    options set (--max-pixels, --max-memory) or the device's, not a fault of the file."""
+    seen = 0
+    while exc is not None and seen < 8:
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        if tb is not None:
+            where = Path(tb.tb_frame.f_code.co_filename)
+            if where.name == "limits.py" and where.parent.name == "io":
+                return True
+        exc, seen = exc.__cause__ or exc.__context__, seen + 1
+    return False
+
+
+def input_status(exc: BadInputError, args) -> int:
+    """The exit status of ``exc``: 66 for an input file that is missing or cannot be read
+    (not a regular file, no permission), 65 for one that was read but is invalid, 2 for
+    everything else (options, outputs, a limit refusing a valid file: io.limits)."""
+    if isinstance(exc, InputFileError):
+        return exc.exit_status
+    path = getattr(exc, "path", None)
+    if not path or args is None or str(path).startswith("builtin:") or _a_limit(exc):
+        return EXIT_USAGE
+    try:
+        if _norm(path) not in _input_paths(args):
+            return EXIT_USAGE
+    except (TypeError, ValueError):
+        return EXIT_USAGE
+    readable = os.path.isfile(path) and os.access(path, os.R_OK)
+    return EXIT_DATAERR if readable else EXIT_NOINPUT
 
 
 def main(argv=None) -> int:
@@ -287,22 +590,31 @@ def main(argv=None) -> int:
         if exc.code == 2:
             return 2
         raise
+    # -v counts before and after the command name add up; -q in either place
+    args.verbose = args.verbose + getattr(args, "sub_verbose", 0)
+    args.quiet = bool(args.quiet or getattr(args, "sub_quiet", False))
     _set_verbosity(args.verbose, args.quiet)
+    from wgpu_tex.apps import options
+    options.STATUS_TO_STDERR = getattr(args, "json", None) is True   # stdout: the document
     try:
         args.func(args)
     except BadInputError as exc:  # one line, even when a library's message had several
         print(f"wgpu-tex: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        return input_status(exc, args)
     except GPUError as exc:
         print(f"wgpu-tex: GPU error: {exc}", file=sys.stderr)
-        return 3
+        return EXIT_GPU
     except KeyboardInterrupt:
         print("wgpu-tex: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader went away (`... --explain | head`): stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return 141
+        return EXIT_PIPE
+    except SystemExit as exc:    # a command's own status (batch: 1 when a job failed)
+        if isinstance(exc.code, int):
+            return exc.code
+        raise
     except MemoryError:
         print("wgpu-tex: error: out of memory (a smaller --size, model or texture, or fewer "
               "--jobs, needs less)", file=sys.stderr)

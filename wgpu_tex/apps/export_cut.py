@@ -39,18 +39,30 @@ def merged(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     return pos, inverse.reshape(-1)[np.asarray(mesh.triangles, np.int64)]
 
 
+def oriented_outward(pos: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """``tris`` wound counter-clockwise seen from outside: all flipped when the closed
+    surface's signed volume (about the bounding-box centre, for precision) is negative.
+    manifold3d takes a negative-volume mesh as given and caps its cut inside out."""
+    from wgpu_tex.scene.geometry import signed_volume
+    used = pos[np.unique(tris)] if len(tris) else pos
+    centre = (used.min(axis=0) + used.max(axis=0)) * 0.5
+    if signed_volume(pos - centre, tris) < 0:
+        return np.ascontiguousarray(tris[:, [0, 2, 1]])
+    return tris
+
+
 def cut_mesh(mesh: Mesh, cuts) -> tuple[Mesh, np.ndarray]:
     """The part of ``mesh`` where n.p <= d for every (unit) plane in ``cuts``, capped, and
     the solid texture coordinate of each of its vertices (float64 (V, 3), from the uncut
     bounding box). BadInputError for a mesh that is not closed or a cut leaving nothing."""
-    from wgpu_tex.scene.geometry import bounding_box
-    from wgpu_tex.techniques.carve import boundary_edges
+    from wgpu_tex.scene.geometry import boundary_edge_count, bounding_box
     m3d = _manifold3d()
     pos, tris = merged(mesh)
-    open_edges = boundary_edges(tris)
+    open_edges = boundary_edge_count(tris)
     if open_edges:
         raise BadInputError(f"mesh {mesh.name!r} is not closed ({open_edges} boundary edges): "
                             "an exact cut needs a closed mesh")
+    tris = oriented_outward(pos, tris)
     try:
         solid = m3d.Manifold(m3d.Mesh64(vert_properties=np.ascontiguousarray(pos),
                                         tri_verts=np.ascontiguousarray(tris, np.uint64)))

@@ -4,7 +4,11 @@ subcommand module imports ``cli``."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
+import threading
+import time
 import warnings
 
 from wgpu_tex import techniques
@@ -219,6 +223,7 @@ def objects_from_args(args, technique, model_if_drawn: bool = False) -> list:
     model = args.model
     if model_if_drawn and techniques.get(technique).compute is not None:
         model = None
+    _note_large_model(model)
     with warnings.catch_warnings(record=True) as caught:   # as the CLI's warning lines
         warnings.simplefilter("always", UserWarning)
         objs = make_objects(technique, model, texture_arg(args, technique),
@@ -256,13 +261,92 @@ def check_output(path, suffixes=IMAGE_SUFFIXES, what: str = "output image"):
     return check_output_path(path, suffixes, what)
 
 
-QUIET = False   # -q: no "wrote ..." lines (errors and warnings still go to stderr)
+QUIET = False   # -q: no "wrote ..." lines or progress (errors and warnings still go to stderr)
+STATUS_TO_STDERR = False   # stdout carries data (-o -: the image; --json: the document)
 
 
 def say(message: str) -> None:
-    """An informational line on stdout, unless -q was given."""
+    """An informational line on stdout (on stderr when stdout carries the image or the
+    JSON document), unless -q was given."""
     if not QUIET:
-        print(message)
+        print(message, file=sys.stderr if STATUS_TO_STDERR else sys.stdout)
+
+
+# -- progress on long waits (stderr; none with -q) ---------------------------------------
+SPINNER_AFTER = 1.0     # a TTY's spinner line appears once a wait has lasted this long
+PROGRESS_AFTER = 2.0    # a non-TTY's one line, once a wait has lasted this long
+LARGE_MESH_BYTES = 20 * 2 ** 20    # a mesh file this big says "loading FILE ..." on a TTY
+SPINNER = "|/-\\"
+
+
+def is_tty(stream=None) -> bool:
+    """Whether ``stream`` (default stderr) is a terminal."""
+    stream = sys.stderr if stream is None else stream
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):
+        return False
+
+
+def note(message: str, tty_only: bool = True) -> None:
+    """A progress line on stderr: on a terminal only (``tty_only``), never with -q."""
+    if QUIET or (tty_only and not is_tty()):
+        return
+    print(message, file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def waiting(label: str):
+    """Progress for a wait of unknown length on stderr, none with -q: on a terminal a
+    spinner with the seconds elapsed once it lasts :data:`SPINNER_AFTER` s (the line
+    cleared at the end); elsewhere one line ``wgpu-tex: LABEL ...`` once it lasts
+    :data:`PROGRESS_AFTER` s, and nothing for a short wait."""
+    if QUIET:
+        yield
+        return
+    tty, stream = is_tty(), sys.stderr
+    done, t0 = threading.Event(), time.monotonic()
+    shown = []
+
+    def spin():
+        wait = SPINNER_AFTER if tty else PROGRESS_AFTER
+        if done.wait(wait):
+            return
+        if not tty:
+            stream.write(f"wgpu-tex: {label} ...\n")
+            stream.flush()
+            return
+        k = 0
+        while not done.is_set():
+            stream.write(f"\r{SPINNER[k % len(SPINNER)]} {label} "
+                         f"{time.monotonic() - t0:.1f} s")
+            stream.flush()
+            shown.append(k)
+            k += 1
+            done.wait(0.1)
+
+    thread = threading.Thread(target=spin, daemon=True, name="wgpu-tex-progress")
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
+        if shown:
+            stream.write("\r\x1b[K")
+            stream.flush()
+
+
+def _note_large_model(model) -> None:
+    """``loading FILE (N MB) ...`` on a terminal before a big mesh file is read."""
+    if not isinstance(model, (str, os.PathLike)) or str(model).startswith("builtin:"):
+        return
+    try:
+        size = os.stat(model).st_size
+    except OSError:
+        return
+    if size > LARGE_MESH_BYTES:
+        note(f"wgpu-tex: loading {os.fspath(model)} ({size / 2 ** 20:.0f} MB) ...")
 
 
 def save(path, img):
@@ -276,7 +360,8 @@ def add_render_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("technique", choices=technique_names(),
                    help="; ".join(f"{t.name}: {t.summary}" for t in techniques.registry().values()))
     r.add_argument("-o", "--output", required=True,
-                   help="output image (.png, .ppm, .jpg, .bmp, .tif)")
+                   help="output image (.png, .ppm, .jpg, .bmp, .tif; - for a PNG on "
+                        "stdout, for a pipe)")
     add_technique_options(r)
     add_common(r)
     r.add_argument("--max-error", type=in_range(0.0, 255.0, open_hi=False), default=None, metavar="E",

@@ -4,6 +4,7 @@ renderer re-uses its pipelines, buffers, textures and bind groups; each frame co
 uniform write, one draw and one readback."""
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -52,14 +53,16 @@ def turntable_rotations(base_rotation, frames: int) -> list[tuple[float, float, 
 
 
 def render_turntable(scene, renderer, frames: int, progress: bool = True) -> list[np.ndarray]:
-    """Render ``frames`` images of ``scene``'s objects turning about y; uint8 RGB each."""
+    """Render ``frames`` images of ``scene``'s objects turning about y; uint8 RGB each.
+    ``progress``: a bar on stderr when it is a terminal (none elsewhere)."""
     check_frames(frames)
     from tqdm import tqdm
     bases = [obj.rotation for obj in scene.objects]
     per_object = [turntable_rotations(b, frames) for b in bases]
     images = []
     try:
-        for i in tqdm(range(frames), desc="turntable", unit="frame", disable=not progress):
+        for i in tqdm(range(frames), desc="turntable", unit="frame", file=sys.stderr,
+                      disable=None if progress else True):
             for obj, rots in zip(scene.objects, per_object):
                 obj.rotation = rots[i]
             images.append(renderer.render(scene)[..., :3].copy())
@@ -119,18 +122,20 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
 
 
 def cmd_turntable(args):
+    from wgpu_tex.apps import options
     from wgpu_tex.apps.options import objects_from_args as _objects, scene_from_args as _scene
     from wgpu_tex.gpu.renderer import default_renderer
     kind = check_output(args.output, args.seconds)
     check_memory(args.frames, args.size, args.msaa, kind)
     scene = _scene(args, _objects(args, args.technique))
     r = default_renderer()
-    images = render_turntable(scene, r, args.frames, progress=not args.quiet)
+    quiet = getattr(args, "quiet", False) or options.QUIET   # -q here or before the command
+    images = render_turntable(scene, r, args.frames, progress=not quiet)
     if args.explain:
         print(r.last_plan.explain())
     write_animation(args.output, images, args.seconds)
     w, h = scene.size
-    print(f"wrote {args.output} ({args.frames} frames, {w}x{h}, {args.seconds:g} s)")
+    options.say(f"wrote {args.output} ({args.frames} frames, {w}x{h}, {args.seconds:g} s)")
 
 
 def add_commands(sub, add_common, add_technique_options):
@@ -148,7 +153,6 @@ def add_commands(sub, add_common, add_technique_options):
                         "within --max-memory)")
     t.add_argument("--seconds", type=in_range(0.0, 3600.0, open_hi=False), default=3.0,
                    help="length of one turn (default 3)")
-    t.add_argument("--quiet", action="store_true", help="no progress bar")
     add_technique_options(t)
     add_common(t)
     t.set_defaults(func=cmd_turntable)

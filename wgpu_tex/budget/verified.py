@@ -41,12 +41,13 @@ def front(preds: list[dict]) -> list[dict]:
     return out
 
 
-def render_budget(renderer, scene, choice: budget.Choice, verify: bool
+def render_budget(renderer, scene, choice: budget.Choice, verify: bool, on_measured=None
                   ) -> tuple[np.ndarray, budget.Choice]:
     """The budget's image of ``scene`` and the choice it was rendered at: ``choice`` as
-    predicted, or with ``verify`` the one :func:`render_verified` measures."""
+    predicted, or with ``verify`` the one :func:`render_verified` measures
+    (``on_measured``: called with each candidate's measurement, for progress)."""
     if verify:
-        return render_verified(renderer, scene, choice)
+        return render_verified(renderer, scene, choice, on_measured=on_measured)
     return budget.render(renderer, scene, choice), choice
 
 
@@ -65,11 +66,13 @@ class _Undecided(Exception):
     """A sampled estimate too close to E to decide at ``z`` standard errors."""
 
 
-def _walk(preds: list[dict], i: int, image, truth, e: float, z: float
+def _walk(preds: list[dict], i: int, image, truth, e: float, z: float, on_measured=None
           ) -> tuple[int, dict[int, dict]]:
     """The walk along the front from ``i``: the index of the cheapest point measured within
     ``e`` (``len(preds)`` when none is) and what was measured on the way, by index.
-    Raises _Undecided where a sampled estimate is within ``z`` standard errors of ``e``."""
+    Raises _Undecided where a sampled estimate is within ``z`` standard errors of ``e``.
+    ``on_measured(entry)``: called after each measurement (progress; ``entry`` has the
+    settings, rms, se and ok)."""
     tried: dict[int, dict] = {}
 
     def passes(j: int) -> bool:
@@ -79,6 +82,8 @@ def _walk(preds: list[dict], i: int, image, truth, e: float, z: float
                 raise _Undecided
             tried[j] = {"settings": dict(preds[j]["settings"]), "rms": rms, "se": se,
                         "ok": rms + z * se <= e}
+            if on_measured is not None:
+                on_measured(dict(tried[j], exact=truth.exact))
         return tried[j]["ok"]
 
     if passes(i):
@@ -92,12 +97,13 @@ def _walk(preds: list[dict], i: int, image, truth, e: float, z: float
 
 
 def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 4000,
-                    z: float = Z, seed: int = 0, table: dict | None = None
-                    ) -> tuple[np.ndarray, budget.Choice]:
+                    z: float = Z, seed: int = 0, table: dict | None = None,
+                    on_measured=None) -> tuple[np.ndarray, budget.Choice]:
     """Render ``scene`` (the budget's one object) at the cheapest setting of the predicted
     front whose error, measured against the truth, is within ``choice.max_error``; returns
     the image and ``choice`` updated to that setting with what was measured (``measured``:
-    the tried settings, their RMS and standard errors)."""
+    the tried settings, their RMS and standard errors). ``on_measured``: called with
+    each candidate's measurement as it is made (progress)."""
     from wgpu_tex.truth.sampled import FULL_BELOW, pixel_truth
     e = choice.max_error
     feature = choice.feature["value"] if choice.feature else None
@@ -121,7 +127,7 @@ def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 400
     refined = False
     while True:
         try:
-            i, tried = _walk(preds, i, image, truth, e, z)
+            i, tried = _walk(preds, i, image, truth, e, z, on_measured)
             break
         except _Undecided:
             truth, refined = pixel_truth(scene, full_below=w * h), True

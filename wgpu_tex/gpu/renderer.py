@@ -404,7 +404,8 @@ class Renderer:
             V = wgpu.BufferUsage.VERTEX
             bufs = {"position": self.buffer(prep.positions_rel, V),
                     "normal": self.buffer(prep.normals, V),
-                    "index": self.buffer(prep.triangles.astype(np.uint32), wgpu.BufferUsage.INDEX)}
+                    "index": self.buffer(prep.triangles.astype(np.uint32, copy=False),
+                                         wgpu.BufferUsage.INDEX)}
             if prep.uvs is not None:
                 bufs["uv"] = self.buffer(prep.uvs, V)
             if prep.colors is not None:
@@ -413,6 +414,9 @@ class Renderer:
                 bufs, prep.triangles.size, np.array([*prep.box_offset, prep.box_scale], np.float32),
                 (prep.lo, prep.hi))
             self.counters["mesh_uploads"] += 1
+            from wgpu_tex.scene.geometry import closed_outward, release_arrays
+            closed_outward(mesh)        # decided while the arrays are here, then kept
+            release_arrays(mesh, prep)  # the GPU buffers hold them now: no second copy
         st.buffers = dict(up.buffers)
         st.index_count, st.unit_box, st.box = up.index_count, up.unit_box, up.box
         st.plan = None

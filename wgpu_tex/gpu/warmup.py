@@ -15,7 +15,7 @@ below was recorded from one frame of every technique and output, in first-use or
 (``scripts/record_ffi_types.py`` records it again).
 
 What is left of the parsing :func:`cache_parses` keeps on disk, under the cache folder
-(``$XDG_CACHE_HOME/wgpu_tex/cparse``), keyed by the exact text and the cffi, pycparser and
+(``cparse/`` in the per-user cache folder, ``procedural.cache_dir``), keyed by the exact text and the cffi, pycparser and
 Python versions: wgpu-py's ``ffi.cdef`` of the whole header as cffi's own declarations
 (the parser's dicts of model types, ~2 ms to read, where parsing the header costs ~110 ms
 and walking its syntax tree ~40 ms more), the pre-parse's model types (the structs it

@@ -164,8 +164,10 @@ def write_t(path, mesh: Mesh) -> None:
 
 def validate_mesh(mesh: Mesh, path) -> Mesh:
     """Refuse what cannot be drawn, naming ``path``: no triangles, indices out of range,
-    non-finite or overflowing coordinates, no triangle of non-zero area."""
-    from wgpu_tex.scene.geometry import normalise
+    non-finite or overflowing coordinates, no triangle of non-zero area. The checks are
+    those of normalising the mesh for the GPU, so the mesh is prepared here, once
+    (:func:`~wgpu_tex.scene.geometry.prepared` keeps the result for drawing it)."""
+    from wgpu_tex.scene.geometry import prepared
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", path)
     bad = (mesh.triangles < 0) | (mesh.triangles >= mesh.n_vertices)
@@ -173,7 +175,7 @@ def validate_mesh(mesh: Mesh, path) -> Mesh:
         t = int(np.argmax(bad.any(axis=1)))
         raise BadInputError(f"triangle {t} has an index out of range [0, {mesh.n_vertices})",
                             path)
-    normalise(mesh, path)
+    prepared(mesh, path)
     return mesh
 
 
@@ -308,6 +310,174 @@ def _failure(exc: BaseException, fmt: str) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+# -- PLY face layouts trimesh does not make triangles of --------------------------------
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2",
+              "int16": "i2", "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4",
+              "uint": "u4", "uint32": "u4", "float": "f4", "float32": "f4", "double": "f8",
+              "float64": "f8"}
+_INDEX_NAMES = ("vertex_indices", "vertex_index")
+_STRIP_ELEMENTS = ("tristrips", "tristrip", "triangle_strips", "strips")
+
+
+def _ply_kwargs(path: Path, data: bytes, loader, resolver) -> dict:
+    """trimesh's PLY reader, then what it leaves out: triangle strips (``element
+    tristrips`` with a ``vertex_indices`` list, -1 restarting a strip) decoded into
+    triangles, polygons of five or more corners fanned into triangles, and binary lists of
+    differing lengths (a mix of triangles and quads, several strips), which trimesh's
+    binary reader refuses, read row by row here."""
+    from trimesh.exchange.ply import _elements_to_kwargs
+    try:
+        kw = loader(file_obj=io.BytesIO(data), file_type="ply", resolver=resolver,
+                    metadata={}, fix_texture=False)
+    except ValueError as exc:
+        if "unexpected length" not in str(exc):
+            raise
+        elements = _ply_binary_lists(path, data)
+        if elements is None:
+            raise
+        kw = _elements_to_kwargs(elements, fix_texture=False, image=None)
+    elements = kw.get("metadata", {}).get("_ply_raw") or {}
+    faces = kw.get("faces")
+    if faces is None or not len(faces):
+        strips = next((name for name in elements if name.lower() in _STRIP_ELEMENTS), None)
+        if strips is not None:
+            kw["faces"] = _strip_triangles(path, strips, _list_rows(elements[strips]),
+                                           len(kw.get("vertices", ())))
+            kw.pop("face_colors", None)
+    elif np.ndim(faces) == 2 and np.shape(faces)[1] > 4:
+        kw["faces"] = _fan(np.asarray(faces, np.int64))
+        kw.pop("face_colors", None)
+    return kw
+
+
+def _fan(polys: np.ndarray) -> np.ndarray:
+    """(F, k) polygons as (F (k - 2), 3) triangles (p0, pi, pi+1), polygon by polygon."""
+    k = polys.shape[1]
+    i = np.arange(1, k - 1)
+    return np.stack([np.broadcast_to(polys[:, :1], (len(polys), k - 2)), polys[:, i],
+                     polys[:, i + 1]], axis=2).reshape(-1, 3)
+
+
+def _list_rows(element) -> list:
+    """The rows of an element's vertex index list, as 1-D int64 arrays."""
+    d = element.get("data")
+    if isinstance(d, dict):
+        rows = next((d[n] for n in _INDEX_NAMES if n in d), None)
+    elif isinstance(d, np.ndarray) and d.dtype.names:
+        name = next((n for n in _INDEX_NAMES if n in d.dtype.names), d.dtype.names[0])
+        rows = d[name]["f1"] if d[name].dtype.names else d[name]
+    else:
+        rows = None
+    if rows is None:
+        return []
+    if isinstance(rows, np.ndarray) and rows.dtype != object:
+        return list(np.asarray(rows, np.int64).reshape(len(rows), -1))
+    return [np.asarray(r, np.int64).reshape(-1) for r in rows]
+
+
+def _strip_triangles(path: Path, element: str, rows: list, n_vertices: int) -> np.ndarray:
+    """Triangles of triangle strips: each row a strip, -1 restarting it; triangle i of a
+    strip is (s[i], s[i+1], s[i+2]), its odd ones wound back (s[i+1], s[i], s[i+2]);
+    degenerate triangles (a repeated index: strips' joins) dropped. BadInputError naming
+    ``path``, the element row and the index for an index other than -1 out of range."""
+    for r, row in enumerate(rows):
+        bad = (row < -1) | (row >= n_vertices)
+        if bad.any():
+            j = int(np.argmax(bad))
+            raise BadInputError(f"{element} {r}: index {row[j]} (entry {j}) out of range "
+                                f"[0, {n_vertices}) (-1 restarts a strip)", path)
+    if not rows:
+        return np.zeros((0, 3), np.int64)
+    # rows joined with -1 between them: one restart-separated sequence
+    x = np.concatenate([np.append(row, -1) for row in rows])
+    n = len(x)
+    if n < 3:
+        return np.zeros((0, 3), np.int64)
+    pos = np.arange(n)
+    start = np.maximum.accumulate(np.where(x < 0, pos, -1)) + 1    # first of each strip
+    i = pos[:-2]
+    ok = (x[:-2] >= 0) & (x[1:-1] >= 0) & (x[2:] >= 0)
+    odd = ((i - start[:-2]) % 2).astype(bool)
+    a = np.where(odd, x[1:-1], x[:-2])
+    b = np.where(odd, x[:-2], x[1:-1])
+    tris = np.stack([a, b, x[2:]], axis=1)[ok]
+    keep = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])
+    return tris[keep]
+
+
+def _ply_binary_lists(path: Path, data: bytes):
+    """The elements of a binary PLY (trimesh's structure: ``{name: {"length", "data"}}``,
+    scalar rows as a structured array, list properties as a dict of per-row arrays),
+    read row by row where lists differ in length; None for what this does not handle
+    (ASCII, no header end). BadInputError naming ``path`` and the element for a file
+    shorter than its header says."""
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        return None
+    nl = data.find(b"\n", end)
+    body = nl + 1 if nl >= 0 else len(data)
+    head = data[:end].decode("ascii", "replace").splitlines()
+    fmt = next((ln.split()[1] for ln in head if ln.startswith("format ")), "")
+    if fmt not in ("binary_little_endian", "binary_big_endian"):
+        return None
+    order = "<" if fmt == "binary_little_endian" else ">"
+    elements = {}
+    for ln in head:
+        w = ln.split()
+        if not w:
+            continue
+        if w[0] == "element" and len(w) >= 3:
+            elements[w[1]] = {"length": int(w[2]), "properties": {}, "props": []}
+        elif w[0] == "property" and elements:
+            el = next(reversed(elements.values()))
+            try:
+                if w[1] == "list":
+                    el["props"].append((w[4], np.dtype(order + _PLY_TYPES[w[2]]),
+                                        np.dtype(order + _PLY_TYPES[w[3]])))
+                else:
+                    el["props"].append((w[2], np.dtype(order + _PLY_TYPES[w[1]]), None))
+            except (KeyError, IndexError):
+                return None
+    off = body
+    for name, el in elements.items():
+        props, count = el.pop("props"), el["length"]
+        if all(item is None for _, _, item in props):
+            dtype = np.dtype([(p, t) for p, t, _ in props])
+            if off + count * dtype.itemsize > len(data):
+                raise BadInputError(f"element {name!r}: the file ends before its {count} rows",
+                                    path)
+            el["data"] = np.frombuffer(data, dtype, count, off)
+            off += count * dtype.itemsize
+            continue
+        cols = {p: [] for p, _, _ in props}
+        for r in range(count):
+            for p, t, item in props:
+                try:
+                    if item is None:
+                        cols[p].append(np.frombuffer(data, t, 1, off)[0])
+                        off += t.itemsize
+                    else:
+                        k = int(np.frombuffer(data, t, 1, off)[0])
+                        if k < 0:
+                            raise BadInputError(f"element {name!r} row {r}: list length {k} "
+                                                "is negative", path)
+                        cols[p].append(np.frombuffer(data, item, k, off + t.itemsize))
+                        off += t.itemsize + k * item.itemsize
+                except ValueError:
+                    raise BadInputError(f"element {name!r} row {r}: the file ends inside "
+                                        f"property {p!r}", path) from None
+        el["data"] = {p: (np.array(v) if all(t2 is None for q, _, t2 in props if q == p)
+                          else _object_rows(v)) for p, v in cols.items()}
+    return elements
+
+
+def _object_rows(rows: list) -> np.ndarray:
+    out = np.empty(len(rows), dtype=object)
+    for k, row in enumerate(rows):
+        out[k] = row.astype(row.dtype.newbyteorder("=")) if row.dtype.byteorder == ">" else row
+    return out
+
+
 def _load_trimesh(path: Path) -> Mesh:
     import trimesh
     from trimesh.exchange.load import mesh_loaders
@@ -324,8 +494,11 @@ def _load_trimesh(path: Path) -> Mesh:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)   # numpy, inside trimesh
-            kw = mesh_loaders[ftype](file_obj=io.BytesIO(data), file_type=ftype,
-                                     resolver=_regular_resolver(path), metadata={}, **opts)
+            if ftype == "ply":
+                kw = _ply_kwargs(path, data, mesh_loaders[ftype], _regular_resolver(path))
+            else:
+                kw = mesh_loaders[ftype](file_obj=io.BytesIO(data), file_type=ftype,
+                                         resolver=_regular_resolver(path), metadata={}, **opts)
             if not isinstance(kw, dict):
                 raise ValueError(f"unexpected {type(kw).__name__} from the {fmt} reader")
             parts = kw["geometry"] if isinstance(kw.get("geometry"), dict) else {"mesh": kw}

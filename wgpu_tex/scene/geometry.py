@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import weakref
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -69,17 +69,19 @@ def face_normals(positions, triangles, normalize: bool = False) -> np.ndarray:
     return n
 
 
-def vertex_normals(positions, triangles) -> np.ndarray:
+def vertex_normals(positions, triangles, face_n=None) -> np.ndarray:
     """float32 (V, 3): normalised area-weighted sum of adjacent face normals.
     Vertices whose sum is zero (unreferenced, or touching only degenerate faces) get
-    (0, 0, 0); the shaders normalise with a safe fallback, so this is documented, not fixed."""
+    (0, 0, 0); the shaders normalise with a safe fallback, so this is documented, not fixed.
+    ``face_n``: the triangles' :func:`face_normals`, when already computed."""
     p = np.asarray(positions, dtype=np.float64)
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    fn = face_normals(p, t)
+    fn = face_normals(p, t) if face_n is None else face_n
     idx = t.ravel()
-    w = np.repeat(fn, 3, axis=0)
-    acc = np.stack([np.bincount(idx, weights=w[:, k], minlength=len(p)) for k in range(3)],
-                   axis=1)
+    # one component at a time (np.repeat of the whole (T, 3) would be three times the size);
+    # the same weights in the same order, so the same sums bit for bit
+    acc = np.stack([np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(p))
+                    for k in range(3)], axis=1)
     length = np.linalg.norm(acc, axis=1, keepdims=True)
     acc = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
     return acc.astype(np.float32)
@@ -107,28 +109,61 @@ def signed_volume(positions, triangles) -> float:
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def is_closed(triangles) -> bool:
-    """True when every undirected edge is shared by exactly two triangles (False if empty)."""
+def _undirected_keys(t: np.ndarray, n: int) -> np.ndarray:
+    """int64 key min * n + max of each edge (a, b), (b, c), (c, a) of the triangles."""
+    a, b = t.reshape(-1), t[:, [1, 2, 0]].reshape(-1)
+    return np.minimum(a, b) * n + np.maximum(a, b)
+
+
+def edge_use_counts(triangles) -> np.ndarray:
+    """How many triangles use each undirected edge (one entry per distinct edge, in no
+    particular order): one sort of packed int64 keys, not a row-wise unique."""
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     if len(t) == 0:
-        return False
-    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(np.all(counts == 2))
+        return np.zeros(0, np.int64)
+    n = int(t.max()) + 1
+    if n >= 2**31:     # the key would overflow: rows, as before
+        edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+        return np.unique(edges, axis=0, return_counts=True)[1]
+    keys = np.sort(_undirected_keys(t, n))
+    starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
+    return np.diff(np.append(starts, len(keys)))
+
+
+def boundary_edge_count(triangles) -> int:
+    """How many undirected edges are used by one triangle only (0 for a closed mesh)."""
+    return int(np.count_nonzero(edge_use_counts(triangles) == 1))
+
+
+def is_closed(triangles) -> bool:
+    """True when every undirected edge is shared by exactly two triangles (False if empty)."""
+    counts = edge_use_counts(triangles)
+    return bool(len(counts) and np.all(counts == 2))
 
 
 def is_closed_oriented(triangles) -> bool:
     """True when every directed edge (a, b) of the triangles' windings occurs exactly once
     and so does its reverse (b, a): closed, and every pair of neighbours wound alike
-    (False if empty, or with a degenerate edge)."""
+    (False if empty, or with a degenerate edge).
+
+    Linear-time rejections first (a vertex whose edges leave it more often than they
+    arrive; as many edges running up in index as down), then one sort of each half:
+    the edges (a, b) with a < b, and the reversed (b, a) of those with a > b, must be the
+    same strictly increasing keys."""
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    if len(t) == 0 or int(t.max()) >= 2**31:
+    if len(t) == 0 or int(t.max()) >= 2**31 or int(t.min()) < 0:
         return False
     a, b = t.reshape(-1), t[:, [1, 2, 0]].reshape(-1)
-    if np.any(a == b):
+    up = a < b
+    n_up = int(np.count_nonzero(up))
+    if 2 * n_up != len(a) or np.any(a == b):
         return False
     n = int(t.max()) + 1
-    forward, backward = np.sort(a * n + b), np.sort(b * n + a)
+    if not np.array_equal(np.bincount(a, minlength=n), np.bincount(b, minlength=n)):
+        return False
+    forward = np.sort(a[up] * n + b[up])
+    down = ~up
+    backward = np.sort(b[down] * n + a[down])
     return bool(np.all(forward[1:] != forward[:-1]) and np.array_equal(forward, backward))
 
 
@@ -142,8 +177,10 @@ def closed_outward(mesh: Mesh) -> bool:
     found = _closed.get(mesh)
     if found is None:
         prep = prepared(mesh)
-        found = _closed[mesh] = (is_closed_oriented(prep.triangles)
-                                 and signed_volume(prep.positions_rel, prep.triangles) > 0)
+        found = is_closed_oriented(prep.triangles)
+        if found:
+            found = prep.volume_positive()
+        _closed[mesh] = found
     return found
 
 
@@ -185,6 +222,25 @@ class Normalised:
     hi: np.ndarray
     lo_s: np.ndarray
     hi_s: np.ndarray
+    face_n: np.ndarray | None = None    # float64 (T, 3): face_normals(q, triangles)
+    det: np.ndarray | None = None       # float64 (T,): det(a, b, c) of each triangle in q
+
+
+FACE_CHUNK = 1 << 17   # triangles per step of the one pass over the faces
+
+
+def _faces_pass(q: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(face_normals(q, tris), det(a, b, c) per triangle) in one pass over the triangles,
+    chunk by chunk (the gathered corners stay small): the same row-wise arithmetic as
+    :func:`face_normals` and :func:`signed_volume`, so the same numbers bit for bit."""
+    fn = np.empty((len(tris), 3), np.float64)
+    det = np.empty(len(tris), np.float64)
+    for s in range(0, len(tris), FACE_CHUNK):
+        t = tris[s:s + FACE_CHUNK]
+        a, b, c = q[t[:, 0]], q[t[:, 1]], q[t[:, 2]]
+        fn[s:s + FACE_CHUNK] = np.cross(b - a, c - a)
+        det[s:s + FACE_CHUNK] = np.einsum("ij,ij->i", a, np.cross(b, c))
+    return fn, det
 
 
 def normalise(mesh: Mesh, where=None) -> Normalised:
@@ -206,19 +262,32 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", where)
     used = referenced_mask(mesh)
-    big = float(np.abs(pos[used]).max())
+    every = bool(used.all())            # the usual case: no copies of the used rows
+
+    def sel(x):
+        return x if every else x[used]
+
+    big = float(np.abs(sel(pos)).max())
     e = math.frexp(big)[1]                      # p * 2**-e lies in [-1, 1], exactly
     p = np.ldexp(pos, -e)
-    lo_s, hi_s = p[used].min(axis=0), p[used].max(axis=0)
+    lo_s, hi_s = sel(p).min(axis=0), sel(p).max(axis=0)
     centre_s = lo_s * 0.5 + hi_s * 0.5
-    rel = p - centre_s
-    d2 = np.einsum("ij,ij->i", rel[used], rel[used])
+    rel = p
+    rel -= centre_s                              # in place: p is not needed any more
+    del p
+    r_used = sel(rel)
+    d2 = np.einsum("ij,ij->i", r_used, r_used)
+    del r_used
     reach_s = float(np.sqrt(np.max(d2)))
+    del d2
     if reach_s == 0:
         raise BadInputError("all vertices are equal: nothing to draw", where)
     unit_s = pow2_near(reach_s)
-    q = rel / unit_s
-    if not (np.abs(face_normals(q, mesh.triangles)) > 0).any():
+    q = rel
+    q /= unit_s
+    del rel
+    face_n, det = _faces_pass(q, mesh.triangles)
+    if not face_n.any():
         raise BadInputError("no triangle has a non-zero area (all vertices collinear): "
                             "nothing to draw", where)
     unit = float(np.ldexp(unit_s, e))
@@ -229,7 +298,8 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
         return np.ldexp(x, e)
 
     return Normalised(q=q, unit=unit, unit_s=unit_s, reach=reach_s / unit_s,
-                      centre=back(centre_s), lo=back(lo_s), hi=back(hi_s), lo_s=lo_s, hi_s=hi_s)
+                      centre=back(centre_s), lo=back(lo_s), hi=back(hi_s), lo_s=lo_s, hi_s=hi_s,
+                      face_n=face_n, det=det)
 
 
 @dataclass
@@ -252,6 +322,45 @@ class PreparedMesh:
     name: str = "mesh"
     colors: np.ndarray | None = None   # float32 (V, 4) or None
     unit: float = 1.0           # model units per uploaded unit (a power of two)
+    # 6 x the signed volume of the oriented triangles in the float64 positions, and the
+    # bound past which its sign is the float32 positions' (None: no bound known)
+    volume6: float = 0.0
+    volume6_bound: float | None = None
+    source: object = field(default=None, repr=False, compare=False)  # weakref to the Mesh
+
+    def volume_positive(self) -> bool:
+        """signed_volume(positions_rel, triangles) > 0: the float64 volume's sign where it
+        is far enough from 0 for float32 rounding of the positions not to change it
+        (|det| changes by at most 3 * 2**-24 |a| |b| |c| per triangle, |q| < 1.5)."""
+        if self.volume6_bound is not None and abs(self.volume6) > self.volume6_bound:
+            return self.volume6 > 0
+        return signed_volume(self.positions_rel, self.triangles) > 0
+
+    def __getattr__(self, name):
+        # the GPU arrays after release_arrays(): prepared again from the mesh, on demand
+        if name in _RELEASABLE and self.__dict__.get("source") is not None:
+            mesh = self.__dict__["source"]()
+            if mesh is not None:
+                again = prepare_mesh(mesh)
+                for key in _RELEASABLE:
+                    self.__dict__[key] = getattr(again, key)
+                return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+
+_RELEASABLE = ("positions_rel", "normals", "triangles")
+
+
+def release_arrays(mesh: Mesh, prep: PreparedMesh) -> bool:
+    """Drop ``prep``'s GPU arrays (positions, normals, triangles) once they are uploaded,
+    when ``prep`` is ``mesh``'s cached :func:`prepared`: no second copy of the mesh stays
+    alive beside the GPU buffers. Its scalars stay; the arrays are prepared again from the
+    mesh if anything reads them later. True if they were dropped."""
+    if _prepared.get(mesh) is not prep or prep.source is None:
+        return False
+    for key in _RELEASABLE:
+        prep.__dict__.pop(key, None)
+    return True
 
 
 def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
@@ -268,11 +377,25 @@ def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
         raise BadInputError("too many vertices for uint32 indices", where)
     nm = normalise(mesh, where)
     tris = mesh.triangles
-    if signed_volume(nm.q, tris) < 0:
+    det_sum = nm.det.sum()
+    nm.det = None
+    flip = float(det_sum / 6.0) < 0            # signed_volume(nm.q, tris) < 0
+    face_n = nm.face_n
+    nm.face_n = None
+    if flip:
         tris = tris[:, [0, 2, 1]]
-    normals = unit_normals(mesh.normals) if mesh.normals is not None else vertex_normals(nm.q, tris)
+        face_n = np.subtract(0.0, face_n, out=face_n)   # face_normals of the flipped: exact
+        det_sum = -det_sum
+    if mesh.normals is not None:
+        normals = unit_normals(mesh.normals)
+    else:
+        normals = vertex_normals(nm.q, tris, face_n=face_n)
+    del face_n
     inv_ext = 1.0 / float(np.max(nm.hi_s - nm.lo_s))   # pre-scaled: finite
     centre_s = nm.lo_s * 0.5 + nm.hi_s * 0.5
+    # per triangle float32 rounding moves det by <= 3 * 2**-24 * 1.5**3 (~6.1e-7): 1e-6
+    # each, with room for float64 summation; only where every vertex is framed (|q| < 1.5)
+    bound = 1e-6 * len(tris) if mesh.frame is None else None
     return PreparedMesh(
         center=nm.centre, lo=nm.lo, hi=nm.hi, radius=nm.reach * nm.unit,
         positions_rel=nm.q.astype(np.float32),
@@ -280,7 +403,8 @@ def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
         triangles=np.ascontiguousarray(tris, dtype=np.uint32),
         box_offset=((centre_s - nm.lo_s) * inv_ext).astype(np.float32),
         box_scale=inv_ext * nm.unit_s,
-        uvs=mesh.uvs, name=mesh.name, unit=nm.unit, colors=mesh.colors)
+        uvs=mesh.uvs, name=mesh.name, unit=nm.unit, colors=mesh.colors,
+        volume6=float(det_sum), volume6_bound=bound, source=weakref.ref(mesh))
 
 
 @dataclass
@@ -358,10 +482,11 @@ def torus_implicit_error(p, R, r) -> np.ndarray:
 _prepared: "weakref.WeakKeyDictionary[Mesh, PreparedMesh]" = weakref.WeakKeyDictionary()
 
 
-def prepared(mesh: Mesh) -> PreparedMesh:
-    """:func:`prepare_mesh` of ``mesh``, computed once per mesh and kept while the mesh
-    lives (weakly keyed: dropping the mesh drops its prepared arrays)."""
+def prepared(mesh: Mesh, where=None) -> PreparedMesh:
+    """:func:`prepare_mesh` of ``mesh`` (``where`` names it in errors), computed once per
+    mesh and kept while the mesh lives (weakly keyed: dropping the mesh drops its prepared
+    arrays; :func:`release_arrays` drops them once uploaded)."""
     prep = _prepared.get(mesh)
     if prep is None:
-        prep = _prepared[mesh] = prepare_mesh(mesh)
+        prep = _prepared[mesh] = prepare_mesh(mesh, where)
     return prep

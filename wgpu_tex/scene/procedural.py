@@ -187,25 +187,28 @@ def _note_once(message: str) -> None:
 
 
 def cache_dir() -> Path | None:
-    """``$XDG_CACHE_HOME/wgpu_tex`` (an absolute path), else ``~/.cache/wgpu_tex`` with
-    ``~`` from HOME (non-empty, absolute) or the platform's home; on Windows
-    ``%LOCALAPPDATA%\\wgpu_tex``. None when no home can be found: then nothing is cached.
-    Read at call time."""
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    if os.path.isabs(xdg):
-        return Path(xdg) / "wgpu_tex"
-    local = os.environ.get("LOCALAPPDATA", "") if os.name == "nt" else ""
-    if os.path.isabs(local):
-        return Path(local) / "wgpu_tex"
-    home = os.environ.get("HOME", "")
-    if not os.path.isabs(home):
-        try:
-            home = os.fspath(Path.home()) if "HOME" not in os.environ else ""
-        except (RuntimeError, KeyError, OSError):
-            home = ""
-    if not os.path.isabs(home):
+    """The per-user cache folder of this platform, from platformdirs'
+    ``user_cache_dir("wgpu_tex", appauthor=False)``: on Linux (and other Unix)
+    ``$XDG_CACHE_HOME/wgpu_tex`` when that is absolute, else ``~/.cache/wgpu_tex``; on
+    macOS ``~/Library/Caches/wgpu_tex`` (``$XDG_CACHE_HOME`` honoured there too); on
+    Windows ``%LOCALAPPDATA%\\wgpu_tex\\Cache``. A folder resting on the home needs one:
+    HOME non-empty and absolute, or unset and the platform's home found. None when
+    there is no such folder: then nothing is cached. Read at call time."""
+    import platformdirs
+    if sys.platform != "win32" and not os.path.isabs(os.environ.get("XDG_CACHE_HOME", "")):
+        home = os.environ.get("HOME")
+        if home is None:
+            try:
+                home = os.fspath(Path.home())
+            except (RuntimeError, KeyError, OSError):
+                home = ""
+        if not os.path.isabs(home):
+            return None
+    try:
+        folder = platformdirs.user_cache_dir("wgpu_tex", appauthor=False)
+    except (RuntimeError, ValueError, KeyError, OSError):
         return None
-    return Path(home) / ".cache" / "wgpu_tex"
+    return Path(folder) if os.path.isabs(folder) else None
 
 
 def marble_cache_path(size=128, seed: int = 0) -> Path | None:
