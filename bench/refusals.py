@@ -105,7 +105,7 @@ def section(rows, adapter: str) -> str:
     lines = [SECTION, "",
              f"Measured by `bench/refusals.py` on {adapter}; each case a fresh "
              "`python -m wgpu_tex` process; peak RSS is the whole process's (Python, numpy, "
-             "wgpu and the driver included). The limits (README, *Limits*):", "",
+             "wgpu and the driver included). The limits (docs/conventions.md, *Limits*):", "",
              f"- images: at most {limits.DEFAULT_MAX_PIXELS:,} pixels (8192^2; Pillow's bomb "
              "limit is 89,478,485), checked from the header; `WGPU_TEX_MAX_PIXELS` or "
              f"`--max-pixels` changes it; image files over {limits.MAX_IMAGE_BYTES >> 20} MiB "

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable, Literal, Mapping, Sequence, Uni
 import numpy as np
 
 from wgpu_tex.errors import BadInputError
+from wgpu_tex.scene import orient
 from wgpu_tex.scene.view import object_radius
 from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.scene import CameraSpec, Light, Scene, SceneObject
@@ -152,7 +153,8 @@ def _texture(tech: Technique, texture: Any, volume_size: Sequence[int] | None = 
 
 
 #: make_objects' own keywords (besides model and texture)
-OBJECT_KEYWORDS = ("volume_size", "rotate", "wrap", "filter", "border_color", "offset")
+OBJECT_KEYWORDS = ("volume_size", "rotate", "wrap", "filter", "border_color", "offset", "up",
+                   "front")
 
 
 def known_options() -> tuple[str, ...]:
@@ -205,7 +207,7 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
                 volume_size: Sequence[int] | None = None, rotate: Vec3 = (0.0, 0.0, 0.0),
                 wrap: str | None = None, filter: str | None = None,
                 border_color: Sequence[float] | None = None, offset: Vec3 = (0.0, 0.0, 0.0),
-                **options: Any) -> SceneObject:
+                up: str = "+y", front: str | None = None, **options: Any) -> SceneObject:
     """One scene object for ``technique`` (carve, mirror, torus, uv, or any registered).
 
     ``model``: a path (every mesh format trimesh reads; glTF/GLB and other scenes are
@@ -218,17 +220,24 @@ def make_object(technique: str, model: ModelLike = None, texture: TextureLike = 
     ``border_color`` set its sampling. ``options``: the technique's own (mirror
     ``lookup``; torus ``radii``, ``segments``, ``tiles``; see ``wgpu-tex render --help``);
     options of another technique are ignored, a keyword no technique knows is refused.
-    ``rotate`` (degrees, each within +-1e6) and ``offset`` must be finite. A model with several materials drawn
+    ``rotate`` (degrees, each within +-1e6) and ``offset`` must be finite. ``up``: the
+    model's axis that points up ("+y", the default: glTF's and the course's; "+z" for
+    most scans; "x", "-x", ... or "auto", which picks it by the rule of
+    :func:`wgpu_tex.scene.orient.choose_up` and prints one line on stderr saying which
+    and why); ``front``: the model axis that faces the camera (default: +z, or -y for a
+    z-up model, see :mod:`wgpu_tex.scene.orient`). The model is turned so, before
+    ``rotate``. A model with several materials drawn
     by uv is several objects: see :func:`make_objects` (this returns the first)."""
     return make_objects(technique, model, texture, volume_size=volume_size, rotate=rotate,
                         wrap=wrap, filter=filter, border_color=border_color, offset=offset,
-                        **options)[0]
+                        up=up, front=front, **options)[0]
 
 
 def make_objects(technique: str, model: ModelLike = None, texture: TextureLike = None, *,
                  volume_size: Sequence[int] | None = None, rotate: Vec3 = (0.0, 0.0, 0.0),
                  wrap: str | None = None, filter: str | None = None,
                  border_color: Sequence[float] | None = None, offset: Vec3 = (0.0, 0.0, 0.0),
+                 up: str = "+y", front: str | None = None,
                  **options: Any) -> list[SceneObject]:
     """The scene objects that draw ``model`` with ``technique``: one, or one per part of
     a model whose parts the technique draws apart (uv: one per material), sharing the
@@ -262,6 +271,8 @@ def make_objects(technique: str, model: ModelLike = None, texture: TextureLike =
     if texture is None and volume_size is not None and slot.sized_default:
         texture = slot.sized_default
     tex = _texture(tech, texture, volume_size, options.pop("seed", None))
+    pre = _up_turn(up, front, mesh, model)
+    rotation = orient.compose(rotate, pre)
     parts = tech.split_model(mesh) if tech.split_model and mesh is not None else [(mesh, None, {})]
     objects = []
     for part_mesh, part_tex, part_options in parts:
@@ -276,9 +287,24 @@ def make_objects(technique: str, model: ModelLike = None, texture: TextureLike =
         params = tech.params_for({**options, **part_options}, t)
         if tech.check_mesh and part_mesh is not None:
             tech.check_mesh(params, part_mesh)
-        objects.append(SceneObject(technique, mesh=part_mesh, texture=t, rotation=tuple(rotate),
-                                   offset=tuple(offset), params=params))
+        objects.append(SceneObject(technique, mesh=part_mesh, texture=t, rotation=rotation,
+                                   offset=tuple(offset), params=params, pre_rotation=pre))
     return objects
+
+
+def _up_turn(up: Any, front: Any, mesh: Mesh | None, model: ModelLike
+             ) -> tuple[float, float, float] | None:
+    """The turn (Euler angles) putting the model's ``up`` on +y and ``front`` on +z; None
+    for none (up +y, front +z). ``up="auto"`` picks the axis (one line on stderr)."""
+    import sys
+    from wgpu_tex.apps.viewer_state import euler_xyz_degrees
+    if up is None:
+        up = "+y"
+    if isinstance(up, str) and up.strip().lower() == "auto":
+        up, why = orient.choose_up(mesh, model)
+        print(f"wgpu-tex: up auto: {up} ({why})", file=sys.stderr)
+    P = orient.up_front_matrix(up, front)
+    return None if P is None else euler_xyz_degrees(P)
 
 
 def _light(light: Any) -> Light:
@@ -316,7 +342,10 @@ class SceneSettings:
     ``light``: True/False (the default light on or off), a :class:`Light` or a dict of
     its fields; ``background``: RGB in [0, 1]; ``msaa``: 1 or 4 samples per pixel;
     ``camera``: None (the course's camera: on +z, framing everything), a
-    :class:`CameraSpec` or a dict of its fields."""
+    :class:`CameraSpec` or a dict of its fields; ``fit``: how the default camera frames
+    the objects, "sphere" (their bounding spheres: the default) or "box" (their rotated
+    bounding boxes projected, tightly: an elongated model fills the frame; see
+    :func:`wgpu_tex.scene.view.box_fit`)."""
 
     size: Size = 512
     projection: str = "perspective"
@@ -326,6 +355,7 @@ class SceneSettings:
     background: tuple[float, ...] = (0.1, 0.1, 0.12)
     msaa: int = 4
     camera: CameraSpec | Mapping[str, Any] | None = None
+    fit: str = "sphere"
 
     def __post_init__(self) -> None:
         """Refuse a wrong type or value, naming the setting (a bool is not a number)."""
@@ -367,6 +397,9 @@ class SceneSettings:
             raise BadInputError(f"background must be three numbers in [0, 1], got {bg!r}")
         if not whole(self.msaa) or self.msaa not in (1, 4):
             raise BadInputError(f"msaa must be 1 or 4, got {self.msaa!r}")
+        from wgpu_tex.scene.objects import FITS
+        if self.fit not in FITS:
+            raise BadInputError(f"fit must be one of {', '.join(FITS)}, got {self.fit!r}")
         if not (self.camera is None or isinstance(self.camera, (CameraSpec, Mapping))):
             raise BadInputError(f"camera must be a CameraSpec, a dict of its fields or None, "
                                 f"not {type(self.camera).__name__}")
@@ -394,12 +427,13 @@ class SceneSettings:
             size = (int(size), int(size))
         return Scene(objects, size=tuple(int(s) for s in size), projection=self.projection,
                      fovy=self.fovy, zoom=self.zoom, background=self.background,
-                     light=_light(self.light), msaa=self.msaa, camera=_camera(self.camera))
+                     light=_light(self.light), msaa=self.msaa, camera=_camera(self.camera),
+                     fit=self.fit)
 
 
 def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
     """A scene of ``objects`` with the :class:`SceneSettings` given as keywords (size,
-    projection, fovy, zoom, light, background, msaa, camera)."""
+    projection, fovy, zoom, light, background, msaa, camera, fit)."""
     unknown = set(settings) - set(SceneSettings.names())
     if unknown:
         raise BadInputError(f"make_scene: unknown setting {', '.join(sorted(unknown))}; "

@@ -126,9 +126,10 @@ class Result:
 def render_parser() -> argparse.ArgumentParser:
     """The command line's ``render`` arguments (options.add_render_arguments); its errors
     raise BadInputError."""
-    from wgpu_tex.apps.options import add_render_arguments
+    from wgpu_tex.apps.options import add_render_arguments, allow_negative_values
     parser = argparse.ArgumentParser(prog="wgpu-tex render", add_help=True)
     add_render_arguments(parser)
+    allow_negative_values(parser)          # a row's --look-at -3,0,0 ... as the CLI's
 
     def error(message):
         raise BadInputError(message)
@@ -258,7 +259,8 @@ def _name(path) -> str:
 
 
 def expand_views(row: dict, row_no: int) -> list[dict]:
-    """``views`` N: N copies of the row turned about y (after its ``rotate``), evenly
+    """``views`` N: N copies of the row turned about y (after its ``rotate``; with ``up``,
+    y is the model's up axis, the up turn coming first), evenly
     spaced; ``{model}``, ``{technique}``, ``{view}``, ``{row}`` in ``output`` filled in."""
     from wgpu_tex.apps.options import triple
     from wgpu_tex.apps.turntable import turntable_rotations
@@ -555,8 +557,9 @@ def job_objects(args) -> list:
     objs, warned = hit
     if warned:
         sys.stderr.write(warned)
-    for obj in objs:
-        obj.rotation = tuple(args.rotate)
+    from wgpu_tex.scene.orient import compose
+    for obj in objs:        # this job's rotate, after the model's up turn (--up)
+        obj.rotation = compose(args.rotate, obj.pre_rotation)
     return objs
 
 
@@ -975,7 +978,8 @@ def add_commands(sub, add_common, add_technique_options):
         description="Render many images with one device and one renderer. ITEMS is a CSV or "
                     "JSON-lines manifest (one job per row: column 'technique', and any "
                     "render option as a column, e.g. model, texture, rotate, size, output, "
-                    "no_light; 'views' N renders N turns about y), or techniques, with "
+                    "no_light; 'views' N renders N turns about y, the model's up axis "
+                    "with --up), or techniques, with "
                     "--models and --views. Outputs that exist are skipped; exit status 1 "
                     "when a job failed.")
     b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 
 from wgpu_tex.apps import batch, export, export_cut, outputs, turntable, window
-from wgpu_tex.apps.options import (add_camera_light_outputs, add_common,
+from wgpu_tex.apps.options import (add_camera_light_outputs, add_common, allow_negative_values,
                                    add_technique_options, check_output,
                                    objects_from_args, positive_int, save, say,
                                    scene_from_args, seed_arg, size_arg, technique_names,
@@ -216,7 +216,8 @@ def cmd_scene(args):
         tech, path = _parse_item(item)
         generated = techniques.get(tech).compute is not None  # PATH is then its texture
         model, tex = (None, path) if generated else (path, None)
-        objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup))
+        objects.append(make_object(tech, model, tex, rotate=args.rotate, lookup=args.lookup,
+                                   up=args.up or "+y", front=args.front))
     scene = scene_from_args(args, layout_row(objects))
     _render_and_save(args, scene, default_renderer(), to_stdout)
 
@@ -444,7 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for command in sub.choices.values():     # -v and -q after the command name too
         _add_verbosity(command)
-    return p
+    return allow_negative_values(p)          # --rotate -90,0,0 as --rotate=-90,0,0
 
 
 VERBOSE_HELP = ("say more: -v the library's info messages, -vv wgpu's own debug log (before "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import sys
 import threading
 import time
@@ -14,6 +15,7 @@ import warnings
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.io.images import IMAGE_SUFFIXES   # the suffixes save_image writes
+from wgpu_tex.scene.objects import FITS
 from wgpu_tex.parsing import (MAX_ANGLE, angles, colour, fov_degrees, in_range,  # noqa: F401
                               numbers, pair, positive_int, seed_arg, size_arg, triple,
                               zoom_factor)
@@ -43,8 +45,11 @@ def add_camera_light_outputs(p: argparse.ArgumentParser):
                    metavar=("EX,EY,EZ", "TX,TY,TZ", "UX,UY,UZ"),
                    help="full control: the eye, the target and the up vector (world)")
     fit = g.add_mutually_exclusive_group()
-    fit.add_argument("--fit", action="store_true",
-                     help="frame the objects' bounding spheres (the default)")
+    fit.add_argument("--fit", nargs="?", const="sphere", default=None, choices=FITS,
+                     help="how the camera frames the objects: sphere, their bounding spheres "
+                          "(the default; the same whatever the rotation), or box, their "
+                          "rotated bounding boxes projected, tightly (an elongated model "
+                          "fills the frame, 5%% margin on its tighter side)")
     fit.add_argument("--radius", type=in_range(0.0, 1e300), default=None,
                      help="frame a sphere of this radius about the centre instead")
     g = p.add_argument_group("light (carve, torus; in the camera's frame)")
@@ -97,6 +102,50 @@ def light_from_args(args):
         raise BadInputError(f"{flag}: {exc}" if flag else str(exc)) from None
 
 
+def up_arg(text: str) -> str:
+    """--up: an axis (x, +x, -x, ...) as "+x"/"-x", or "auto"."""
+    from wgpu_tex.scene.orient import axis_name
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return axis_name(text)
+    except BadInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def front_arg(text: str) -> str:
+    """--front: an axis (x, +x, -x, ...) as "+x"/"-x"."""
+    from wgpu_tex.scene.orient import axis_name
+    try:
+        return axis_name(text, "front")
+    except BadInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+#: a value argparse must not take for an option: a negative number or a comma list of
+#: numbers starting with one (-90,0,0; -1,1,1; -30,10; -1e-3), or a negative axis (-z)
+_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+NEGATIVE_VALUE = re.compile(rf"^-{_NUMBER}(?:,\s*[-+]?{_NUMBER})*$|^-[xyzXYZ]$")
+
+
+def allow_negative_values(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Let ``parser`` and all its subparsers take values like ``-90,0,0`` or ``-z``
+    without ``=`` (``--rotate -90,0,0``): argparse's own rule knows only single negative
+    numbers, and reads ``-90,0,0`` as an unknown option. None of our options looks like
+    one of these values, so nothing becomes ambiguous. Returns ``parser``."""
+    stack, seen = [parser], set()
+    while stack:
+        p = stack.pop()
+        if id(p) in seen:
+            continue
+        seen.add(id(p))
+        p._negative_number_matcher = NEGATIVE_VALUE
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+    return parser
+
+
 def add_common(p: argparse.ArgumentParser, size=(512, 512)):
     """The scene options every rendering command takes (``size``: its default size)."""
     g = p.add_argument_group("scene options (all techniques)")
@@ -105,6 +154,15 @@ def add_common(p: argparse.ArgumentParser, size=(512, 512)):
                    help=f"output size in pixels (default {w if w == h else f'{w}x{h}'})")
     g.add_argument("--rotate", type=angles, default=(0.0, 0.0, 0.0), metavar="RX,RY,RZ",
                    help="model rotation in degrees, about x, then y, then z (default 0,0,0)")
+    g.add_argument("--up", type=up_arg, default=None, metavar="AXIS",
+                   help="the model's axis that points up: y (the default: glTF's and the "
+                        "course's), z (most scanners), x, -x, -y, -z, or auto: the file "
+                        "format's convention (glTF: y) or else the side the model rests on "
+                        "(says which on stderr). Applied before --rotate; a z-up model's "
+                        "-y then faces the camera")
+    g.add_argument("--front", type=front_arg, default=None, metavar="AXIS",
+                   help="the model's axis that faces the camera, perpendicular to --up "
+                        "(default +z; -y with --up z, +y with --up -z)")
     g.add_argument("--projection", choices=("perspective", "ortho"), default="perspective",
                    help="camera projection (default perspective)")
     g.add_argument("--fov", type=fov_degrees, default=40.0, help="vertical field of view in degrees (perspective; default 40)")
@@ -229,6 +287,8 @@ def objects_from_args(args, technique, model_if_drawn: bool = False) -> list:
         objs = make_objects(technique, model, texture_arg(args, technique),
                             rotate=args.rotate, wrap=args.wrap, filter=args.filter,
                             border_color=args.border_color,
+                            up=getattr(args, "up", None) or "+y",
+                            front=getattr(args, "front", None),
                             **technique_options(args, technique))
     for w in caught:
         print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
@@ -246,7 +306,8 @@ def settings_from_args(args):
     return SceneSettings(size=args.size, projection=args.projection, fovy=args.fov,
                          zoom=args.zoom, light=light_from_args(args),
                          background=args.background, msaa=args.msaa,
-                         camera=camera_from_args(args))
+                         camera=camera_from_args(args),
+                         fit=getattr(args, "fit", None) or "sphere")
 
 
 def scene_from_args(args, objects):

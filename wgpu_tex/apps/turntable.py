@@ -1,4 +1,5 @@
-"""``wgpu-tex turntable``: a headless rotation about the y axis, written as a GIF (pillow)
+"""``wgpu-tex turntable``: a headless rotation about the y axis (the model's up axis: with
+``--up`` the up turn comes first), written as a GIF (pillow)
 or an MP4 (imageio-ffmpeg). Between frames only the object's rotation changes, so the
 renderer re-uses its pipelines, buffers, textures and bind groups; each frame costs one
 uniform write, one draw and one readback."""
@@ -60,16 +61,40 @@ def render_turntable(scene, renderer, frames: int, progress: bool = True) -> lis
     bases = [obj.rotation for obj in scene.objects]
     per_object = [turntable_rotations(b, frames) for b in bases]
     images = []
+    spec = scene.camera
     try:
+        if getattr(scene, "fit", "sphere") == "box":
+            scene.camera = _box_camera(scene, per_object, frames)
         for i in tqdm(range(frames), desc="turntable", unit="frame", file=sys.stderr,
                       disable=None if progress else True):
             for obj, rots in zip(scene.objects, per_object):
                 obj.rotation = rots[i]
             images.append(renderer.render(scene)[..., :3].copy())
     finally:
+        scene.camera = spec
         for obj, b in zip(scene.objects, bases):
             obj.rotation = b
     return images
+
+
+def _box_camera(scene, per_object, frames: int):
+    """``fit="box"`` for a turntable: one camera for every frame (no breathing), the
+    widest of the frames' box fits: the eye distance (perspective) or the framed
+    half-height (ortho, as the camera's ``radius``) fixed in the scene's CameraSpec."""
+    from dataclasses import replace
+    from wgpu_tex.scene import CameraSpec
+    from wgpu_tex.scene.view import frame_view
+    spec = scene.camera or CameraSpec()
+    if spec.radius is not None or spec.look_at is not None or spec.distance is not None:
+        return scene.camera                   # fixed already: nothing fitted
+    cams = []
+    for i in range(frames):
+        for obj, rots in zip(scene.objects, per_object):
+            obj.rotation = rots[i]
+        cams.append(frame_view(scene).camera)
+    if scene.projection == "ortho":
+        return replace(spec, radius=max(c.frame_radius for c in cams))
+    return replace(spec, distance=max(c.eye_distance for c in cams))
 
 
 GIF = (".gif",)

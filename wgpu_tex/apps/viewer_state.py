@@ -347,7 +347,12 @@ class ViewerState:
             self._apply_object(part)
 
     def _apply_object(self, obj) -> None:
-        obj.rotation = euler_xyz_degrees(self.rotation)
+        pre = getattr(obj, "pre_rotation", None)    # the up turn (--up) comes first
+        if pre is None:
+            obj.rotation = euler_xyz_degrees(self.rotation)
+        else:
+            from wgpu_tex.scene.camera import rotation_matrix
+            obj.rotation = euler_xyz_degrees(self.rotation @ rotation_matrix(*pre))
         from wgpu_tex import techniques
         tech = techniques.get(obj.technique)
         if tech.accepts("lookup"):

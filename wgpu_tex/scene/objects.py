@@ -147,7 +147,11 @@ class SceneObject:
     """One object. ``mesh`` is None for generated geometry (the torus); ``texture`` None
     means the technique's built-in default; ``params`` holds technique options (mirror
     ``lookup``, torus ``radii``/``segments``/``tiles``). ``scale`` and ``offset`` place
-    the object (centred on its bounding box) in a scene with several objects."""
+    the object (centred on its bounding box) in a scene with several objects.
+    ``pre_rotation``: the turn (Euler angles, degrees) that puts the model's up axis on
+    +y (:mod:`wgpu_tex.scene.orient`; None: none), already included in ``rotation``
+    (``rotation`` = ``rotate`` after ``pre_rotation``): code that sets a new ``rotate``
+    composes it again with :func:`wgpu_tex.scene.orient.compose`."""
 
     technique: str
     mesh: Mesh | None = None
@@ -157,10 +161,17 @@ class SceneObject:
     scale: float = 1.0
     params: dict = field(default_factory=dict)
     visible: bool = True
+    pre_rotation: tuple | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise BadInputError(f"object scale must be positive and finite, got {self.scale}")
+
+
+#: how the default camera frames the scene: ``sphere`` (the objects' bounding spheres:
+#: the same distance whatever the rotation) or ``box`` (their rotated bounding boxes,
+#: projected: tight, the largest in the frame)
+FITS = ("sphere", "box")
 
 
 @dataclass(eq=False)
@@ -174,8 +185,11 @@ class Scene:
     light: Light = field(default_factory=Light)
     msaa: int = 4
     camera: CameraSpec | None = None
+    fit: str = "sphere"
 
     def __post_init__(self):
+        if self.fit not in FITS:
+            raise BadInputError(f"fit must be one of {', '.join(FITS)}, got {self.fit!r}")
         w, h = self.size
         if not (isinstance(w, (int, np.integer)) and isinstance(h, (int, np.integer)) and w > 0 and h > 0):
             raise BadInputError(f"image size must be positive integers, got {self.size}")

@@ -97,6 +97,48 @@ def camera_for(scene, radius: float, extent=None) -> Camera:
                   zoom=scene.zoom, aspect=w / h, frame=frame, eye_distance=eye_distance)
 
 
+def object_corners(obj, radius: float, place) -> np.ndarray:
+    """The 8 corners (8, 3) of ``obj``'s bounding box in the camera-aligned world, placed
+    by ``place`` (rotation, offset) and scaled: its mesh's box about the box centre (the
+    point the renderer centres), or the cube about its bounding sphere of ``radius`` for
+    generated geometry."""
+    rot, offset = place
+    tech = techniques.get(obj.technique)
+    if tech.compute is None and obj.mesh is not None:
+        pm = geometry.prepared(obj.mesh)
+        half = (np.asarray(pm.hi, np.float64) - np.asarray(pm.lo, np.float64)) / 2
+    else:
+        half = np.full(3, float(radius))
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
+                     np.float64)
+    return (signs * half * float(obj.scale)) @ rot.T + offset
+
+
+def box_fit(cam: Camera, scene, corners) -> Camera:
+    """``cam`` moved (perspective) or narrowed (ortho) so that the projected ``corners``
+    (a list of (8, 3) arrays: the objects' rotated bounding boxes) just fit the view,
+    with the camera's margin (5 %) on the tighter side: ``fit="box"``. Perspective: the
+    nearest eye distance d at which every corner (x, y, z) has |y| * margin <=
+    (d - z) tan(fovy / 2) and |x| * margin <= (d - z) tan(fovy / 2) * aspect; ortho: the
+    half-height max(|y|, |x| / aspect). The near and far planes still enclose the
+    bounding sphere; an explicit ``radius`` or a fixed distance of the scene camera
+    (CameraSpec) is kept as it is."""
+    from dataclasses import replace
+    spec = getattr(scene, "camera", None)
+    if spec is not None and spec.radius is not None:
+        return cam
+    pts = np.concatenate(corners)
+    ax = np.abs(pts[:, 0]) / cam.aspect
+    ay = np.abs(pts[:, 1])
+    if cam.projection == "ortho":
+        return replace(cam, frame=float(max(ax.max(), ay.max())) or cam.frame_radius)
+    if cam.eye_distance is not None:
+        return cam
+    t = np.tan(np.radians(cam.fovy) / 2.0)
+    d = float(np.max(pts[:, 2] + cam.margin * np.maximum(ax, ay) / t))
+    return replace(cam, eye_distance=max(d, cam.radius * 1e-6))
+
+
 def placement(obj, transform=None) -> tuple[np.ndarray, np.ndarray]:
     """``obj``'s rotation and offset in the camera-aligned world (``transform``: the scene
     camera's (R, t), or None)."""
@@ -130,6 +172,9 @@ def frame_view(scene) -> FrameView:
         ext = np.maximum(ext, np.abs(offset[:2]) + r)
     drawn = any(r is not None for r in radii)
     cam = camera_for(scene, radius, tuple(ext)) if drawn else camera_for(scene, 1.0)
+    if drawn and getattr(scene, "fit", "sphere") == "box":
+        cam = box_fit(cam, scene, [object_corners(o, r0, place) for o, r0, place
+                                   in zip(scene.objects, radii, places) if r0 is not None])
     views = []
     gcam = gpu_camera(cam)
     w = cam.radius / gcam.radius               # world units per GPU unit (a power of two)

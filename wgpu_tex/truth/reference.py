@@ -494,7 +494,12 @@ def framing_radius(shape, technique: str = "carve") -> float:
 
 
 def camera_for(scene, shape, technique: str, offset=(0.0, 0.0, 0.0)) -> Camera:
-    """The camera ``Renderer.camera_for`` builds for this scene and object."""
+    """The camera ``Renderer.camera_for`` builds for this scene and object (with
+    ``fit="box"``: the renderer's own, :func:`wgpu_tex.scene.view.frame_view`'s, which
+    fits the objects' rotated bounding boxes)."""
+    if getattr(scene, "fit", "sphere") == "box":
+        from wgpu_tex.scene.view import frame_view
+        return frame_view(scene).camera
     w, h = scene.size
     radius = framing_radius(shape, technique) + float(np.linalg.norm(offset))
     return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
