@@ -184,3 +184,17 @@ def test_public_api_is_annotated():
             assert sig.return_annotation is not inspect.Signature.empty, fn.__qualname__
     for cls in (wgpu_tex.Mesh, wgpu_tex.Texture, wgpu_tex.CameraSpec, wgpu_tex.Light):
         assert all(f.type not in ("tuple", tuple) for f in cls.__dataclass_fields__.values()), cls
+
+
+def test_pip_refuses_the_wheel_below_the_minimum_python_naming_it(wheel, tmp_path):
+    """requires-python is what the pins need (3.11): pip, asked to install for 3.10,
+    refuses the wheel and says which Python it requires; for 3.11 it accepts it."""
+    def attempt(version):
+        return subprocess.run([sys.executable, "-m", "pip", "install", "--dry-run", "--no-deps",
+                               "--ignore-installed", "--only-binary=:all:", "--python-version",
+                               version, "--target", str(tmp_path / version), str(wheel)],
+                              capture_output=True, text=True, timeout=300)
+    old = attempt("3.10")
+    assert old.returncode != 0
+    assert ">=3.11" in old.stdout + old.stderr, old.stderr
+    assert attempt("3.11").returncode == 0
