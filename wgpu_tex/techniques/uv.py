@@ -15,6 +15,11 @@ is drawn as MASK at 0.5 (no sorting of transparent surfaces). Not drawn: metalli
 PBR, normal, occlusion and emissive maps (only the base colour is read), and per-axis
 wrap modes that differ (the u axis's mode is used for both, with a warning).
 
+Quality: ``lod_bias`` (default -1, as the torus's) sharpens the mip level the hardware
+picks: measured against the truth on the built-in crate at two views and 128 / 256 / 512
+px, bias 0 gives 2.5-3.3 levels RMS at 128-256 px, -1 gives at most 1.82 (bench/uv_error.py,
+bench/TIME_VS_ERROR.md).
+
 Ground truth (:mod:`wgpu_tex.truth`): the ray's hit on the triangle mesh, the barycentric
 uv there, the same transform, the texture sampled with WebGPU's texel conventions at mip
 level 0, times the factor and the interpolated vertex colour, lit by Phong.
@@ -134,7 +139,7 @@ TECHNIQUE = Technique(
                              "material)"),
     lit=True,
     default_model="crate",
-    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, 0.0),),
+    overrides=(("lod_bias", "LOD_BIAS", LOD_BIASES, -1.0),),
     lighting_space="object",
     shader_params=shader_params,
     options=("material",),
