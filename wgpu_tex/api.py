@@ -442,7 +442,9 @@ def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
 
 
 class RenderResult(dict[str, np.ndarray]):
-    """The requested outputs by name (color, coverage, depth, normal), also as attributes."""
+    """The requested outputs by name (color, coverage, depth, normal: arrays; camera: the
+    image's camera, a dict: :func:`wgpu_tex.scene.poses.camera_of`), also as
+    attributes."""
 
     def __getattr__(self, name: str) -> np.ndarray:
         try:
@@ -508,8 +510,9 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     ``light``: True/False or a :class:`Light`. ``dtype=np.float32``: the unclamped float
     image (msaa 1). ``transparent``: the background's alpha is 0 and edge pixels carry
     their coverage, as straight alpha. ``outputs``: a tuple of color, coverage, depth,
-    normal: returns a :class:`RenderResult` of just those (see
-    ``Renderer.render_outputs``). ``max_error``: the cheapest settings the error model
+    normal, camera: returns a :class:`RenderResult` of just those (see
+    ``Renderer.render_outputs``; ``camera``: the image's intrinsics and pose in the
+    model file's own frame, a dict, :func:`wgpu_tex.scene.poses.camera_of`). ``max_error``: the cheapest settings the error model
     predicts within that many levels RMS (:mod:`wgpu_tex.budget`); with ``verify=True``
     the candidates are measured against the float64 truth of this scene and the cheapest
     measured within it is returned (:mod:`wgpu_tex.budget.verified`: a CPU cost of 0.2-5 s).
@@ -537,14 +540,19 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
                               renderer, settings, verify=verify,
                               plain=outputs is None and not floating and not transparent)
     scene = settings.scene(objs)
-    wanted = ("color",) if outputs is None else tuple(outputs)
-    if transparent and "coverage" not in wanted:
+    wanted = ("color",) if outputs is None else tuple(o for o in outputs if o != "camera")
+    camera_only = outputs is not None and "camera" in outputs and not wanted
+    if transparent and "coverage" not in wanted and not camera_only:
         wanted += ("coverage",)
     # a transparent image is resolved in half floats: straight alpha from 8-bit values
     # would lose up to 2 levels on faint edges
     fmt = FLOAT_FORMAT if floating else (HALF_FORMAT if transparent else COLOR_FORMAT)
-    got: dict[str, np.ndarray] = (renderer or default_renderer()).render_outputs(scene, wanted,
-                                                                               fmt)
+    got: dict[str, np.ndarray] = ({} if camera_only else
+                                  (renderer or default_renderer()).render_outputs(scene, wanted,
+                                                                                  fmt))
+    if outputs is not None and "camera" in outputs:   # nothing rendered for it
+        from wgpu_tex.scene.poses import camera_of
+        got["camera"] = cast(np.ndarray, camera_of(scene))   # a dict: typed with the arrays
     if transparent and "color" in got:
         got["color"] = straight_alpha(got["color"], scene.background, dtype)
     if outputs is None:

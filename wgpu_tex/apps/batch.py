@@ -12,9 +12,15 @@ relative to the current folder.
 
 Executors: ``local`` (this process, or ``--jobs N`` spawned worker processes fed from a
 queue, each with its own device) and ``dask`` (an existing scheduler at ``--address``, or
-a local cluster; each worker keeps its own renderer, the images come back to the driver,
-which writes them). Outputs are written atomically; a job whose output exists is skipped
-unless forced; a failing job is reported with its row and the others go on.
+a local cluster; each worker keeps its own renderer; at most 2 jobs per worker thread
+are submitted at once and each future is released once its result is here, so the
+workers' memory stays flat; every path a job names is made absolute before it leaves
+the driver; every output, extra arrays included, comes back to the driver, which
+makes the folders and writes the files). ``--adapter N|all`` picks each rendering
+process's adapter by index (``WGPU_TEX_ADAPTER=index:N``), ``--resources GPU=1``
+submits each dask job needing that worker resource (one renderer per GPU). Outputs are
+written atomically; a job whose output exists is skipped unless forced; a failing job is
+reported with its row and the others go on.
 
 Refused before any job runs, with one line (exit status 2): a manifest row whose output
 (or --depth/--normals/--coverage/--float) lies outside the manifest's folder (``..``, an
@@ -62,8 +68,8 @@ from wgpu_tex.errors import BadInputError
 EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
-OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float")
-OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image")   # files written
+OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float", "--camera")
+OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image", "camera")   # files written
 FIELDS = ("model", "technique", "view", "row")   # an output template's placeholders
 MAX_WIDTH = 32           # the widest format width a template field may ask for
 MAX_VIEWS = 100_000      # views per row (manifest column or --views)
@@ -118,7 +124,7 @@ class Result:
     error: str | None = None
     seconds: float = 0.0
     worker: str = ""
-    image: object = field(default=None, repr=False)   # only on the way back to the driver
+    image: object = field(default=None, repr=False)   # outputs.Rendered, on its way back
 
 
 # -- rows -> argument lists -------------------------------------------------------------
@@ -517,7 +523,7 @@ def shared_inputs(args) -> argparse.Namespace:
 
 
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
-NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image")
+NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image", "camera")
 OBJECT_CACHE_SIZE = 16
 _objects: collections.OrderedDict = collections.OrderedDict()   # key -> (object, warnings)
 
@@ -567,7 +573,7 @@ def submit_job(job: Job, write: bool = True):
     """Parse and check ``job`` and submit its frame to this process's renderer:
     (result, args, finish), ``finish`` None when the job failed (the result says why),
     else what :func:`finish_job` waits on for the pixels. Writes nothing."""
-    from wgpu_tex.apps.options import check_output, scene_from_args
+    from wgpu_tex.apps.options import scene_from_args
     from wgpu_tex.gpu.renderer import default_renderer
     t0 = time.perf_counter()
     res = Result(job.row, job.where, "failed", worker=f"{platform.node()}:{os.getpid()}")
@@ -575,18 +581,26 @@ def submit_job(job: Job, write: bool = True):
     with _job_errors(res):
         args = parse_job(job.argv)
         res.output = args.output
-        for path in (args.output, *outputs.paths(args)):   # a batch makes its folders
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-        check_output(args.output)
-        outputs.check_paths(args)
-        if not write and outputs.paths(args):
-            raise BadInputError("extra outputs (--depth, --normals, --coverage, --float) are "
-                                "written where the job runs: use --workers-write")
+        if write:       # the process that writes the outputs makes their folders
+            check_writable(args)
+        else:           # the driver writes them (and checked their paths): touch no file
+            outputs.check_alpha(args)
+            outputs.check_size(args)
         with _render_lock:
             scene = scene_from_args(args, job_objects(args))
             finish = outputs.render_submit(args, scene, default_renderer())
     res.seconds = time.perf_counter() - t0
     return res, args, finish
+
+
+def check_writable(args) -> None:
+    """Make the folders of ``args``' outputs (a batch makes its folders) and refuse an
+    output that cannot be written there (outputs.check_paths)."""
+    from wgpu_tex.apps.options import check_output
+    for path in (args.output, *outputs.paths(args)):
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+    check_output(args.output)
+    outputs.check_paths(args)
 
 
 def finish_job(res: Result, args, finish):
@@ -633,15 +647,26 @@ def save_job(res: Result, args, rendered) -> Result:
 
 
 def run_job(job: Job, write: bool = True) -> Result:
-    """Render ``job`` with this process's renderer; write its output (``write``) or send
-    the image back in the result. Never raises for a bad job: the result says why."""
+    """Render ``job`` with this process's renderer; write its outputs (``write``) or send
+    them back in the result (``image``: an outputs.Rendered holding the image and the
+    arrays of the extra outputs the job asks for). Never raises for a bad job: the
+    result says why."""
     res, args, rendered = render_job(job, write)
     if rendered is None:
         return res
     if write:
         return save_job(res, args, rendered)
-    res.status, res.image = "ok", rendered.image
+    res.status, res.image = "ok", _sendable(args, rendered)
     return res
+
+
+def _sendable(args, rendered):
+    """What the driver needs to write ``rendered``'s files: the image and the arrays the
+    job's extra outputs are made from (not the renderer's plan, nor unasked arrays)."""
+    import dataclasses
+    keep = {name for dest, name in outputs.OUTPUT_OF.items() if getattr(args, dest, None)}
+    return dataclasses.replace(rendered, plan=None,     # every other field (the camera) kept
+                               got={k: v for k, v in rendered.got.items() if k in keep})
 
 
 IN_FLIGHT = 2    # jobs submitted to the GPU before the oldest one's pixels are read
@@ -685,14 +710,93 @@ def write_behind(items, threads: int = 1):
 
 
 # -- executors ----------------------------------------------------------------------------
-def _local(jobs, workers: int):
+ALL_ADAPTERS = "all"     # --adapter all: worker i gets adapter i mod (adapters on its host)
+
+
+def check_adapter(value):
+    """``--adapter``: None, N (an index into ``wgpu-tex info``'s list) or ``all``."""
+    if value is None:
+        return None
+    text = str(value).strip().lower()
+    if text == ALL_ADAPTERS:
+        return ALL_ADAPTERS
+    if not (text.isdigit() and len(text) <= 6):
+        raise Refusal(f"--adapter takes N (0, 1, ...: the adapters 'wgpu-tex info' lists, "
+                      f"from 0) or {ALL_ADAPTERS}, got {_short(value, 40)}")
+    return int(text)
+
+
+def check_resources(value) -> dict | None:
+    """``--resources GPU=1[,NAME=AMOUNT...]`` (or a dict) as {name: amount}."""
+    if value is None or isinstance(value, dict):
+        items = list((value or {}).items())
+    else:
+        items = []
+        for part in str(value).replace(",", " ").split():
+            name, sep, amount = part.partition("=")
+            items.append((name, amount if sep else None))
+    out = {}
+    for name, amount in items:
+        try:
+            number = float(amount)
+        except (TypeError, ValueError):
+            number = -1.0
+        if not str(name).strip() or not 0 < number < 1e9:
+            raise Refusal(f"--resources takes NAME=AMOUNT (e.g. GPU=1), AMOUNT above 0, got "
+                          f"{_short(value, 60)}")
+        out[str(name).strip()] = number
+    return out or None
+
+
+def adapter_env(adapter, i: int = 0) -> str | None:
+    """The ``WGPU_TEX_ADAPTER`` value for worker ``i`` (0-based, per host) of ``adapter``
+    (check_adapter's): ``index:N``, for ``all`` ``index:(i mod adapters here)``."""
+    from wgpu_tex.gpu.device import INDEX_PREFIX, list_adapters
+    if adapter is None:
+        return None
+    if adapter == ALL_ADAPTERS:
+        adapter = i % max(1, len(list_adapters()))
+    return f"{INDEX_PREFIX}{adapter}"
+
+
+def use_adapter(adapter, i: int = 0) -> str:
+    """Select ``adapter`` for this process's device (before its first render): sets
+    ``WGPU_TEX_ADAPTER``. Returns a warning ("" if none) when this process's device exists
+    already, chosen otherwise: it keeps that device."""
+    from wgpu_tex.gpu import device
+    value = adapter_env(adapter, i)
+    if value is None:
+        return ""
+    gpu = device._gpu
+    if gpu is not None and gpu.wanted.strip().lower() != value:
+        return (f"{platform.node()}:{os.getpid()} has its device already ({gpu.name}, "
+                f"chosen by {device.ADAPTER_ENV}={gpu.wanted!r}): --adapter comes too late "
+                "for it")
+    os.environ[device.ADAPTER_ENV] = value
+    return ""
+
+
+def _local(jobs, workers: int, adapter=None):
     if workers <= 1:
-        yield from write_behind(render_each(jobs))
+        from wgpu_tex.gpu import device
+        before = os.environ.get(device.ADAPTER_ENV)
+        warning = use_adapter(adapter)
+        if warning:
+            raise BadInputError(warning)
+        try:
+            yield from write_behind(render_each(jobs))
+        finally:                 # the device stays as chosen; the variable as it was
+            if adapter is not None:
+                if before is None:
+                    os.environ.pop(device.ADAPTER_ENV, None)
+                else:
+                    os.environ[device.ADAPTER_ENV] = before
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(), adapter, ctx.Value("i", 0)))
     try:
         futures = {pool.submit(run_job, job): job for job in jobs}
         for fut in as_completed(futures):
@@ -701,12 +805,20 @@ def _local(jobs, workers: int):
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _worker_init(parent: int | None = None):
+def _worker_init(parent: int | None = None, adapter=None, counter=None):
     """Ctrl-C is the driver's: it stops handing out jobs, a worker finishes the one it has.
-    A worker dies with its driver (``kill -9`` of the driver leaves none running)."""
+    A worker dies with its driver (``kill -9`` of the driver leaves none running).
+    ``adapter`` (--adapter): this worker's device, ``all``: the i-th worker started
+    (``counter``, shared) gets adapter i mod the adapter count."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent)
+    if adapter is not None:
+        i = 0
+        if counter is not None:
+            with counter.get_lock():
+                i, counter.value = counter.value, counter.value + 1
+        use_adapter(adapter, i)
 
 
 PARENT_POLL_SECONDS = 0.5
@@ -748,7 +860,17 @@ def _collect(fut, job: Job) -> Result:
                       error=f"worker lost: {type(exc).__name__}: {exc}")
 
 
-def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
+IN_FLIGHT_PER_THREAD = 2   # dask: jobs submitted per worker thread, at most
+
+
+def _dask(jobs, workers: int, address: str | None, workers_write: bool = False,
+          adapter=None, resources: dict | None = None, in_flight: int | None = None):
+    """Run ``jobs`` on a dask cluster, streaming: at most ``in_flight`` (default
+    :data:`IN_FLIGHT_PER_THREAD` x the workers' threads) futures exist at any time, the
+    next job submitted as one completes and each future released once its result is
+    here, so the workers hold a bounded number of results however long the batch. The
+    files a job names are made absolute here; unless ``workers_write`` the workers send
+    every output back (image and extra arrays) and this process writes them."""
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -757,7 +879,8 @@ def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
     cluster = None
     if address is None:   # a cluster on this machine, loopback only
         cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1,
-                               processes=True, host="127.0.0.1", dashboard_address=None)
+                               processes=True, host="127.0.0.1", dashboard_address=None,
+                               **({"resources": resources} if resources else {}))
         address = cluster.scheduler_address
     try:
         try:
@@ -766,25 +889,155 @@ def _dask(jobs, workers: int, address: str | None, workers_write: bool = False):
             raise BadInputError(f"cannot reach the dask scheduler at {address!r} within "
                                 f"{DASK_CONNECT_TIMEOUT} s: {' '.join(str(exc).split())}") from None
         with client:
-            futures = {client.submit(run_job, job, workers_write, pure=False): job
-                       for job in jobs}
-            sent = (_collect(f, futures[f]) for f in as_completed(futures))
+            threads = _dask_workers(client, address, resources)
+            if adapter is not None:
+                _dask_adapters(client, adapter)
+            limit = max(1, in_flight or IN_FLIGHT_PER_THREAD * max(1, threads))
+            todo, running, done = iter(jobs), {}, as_completed()
+            options = {"pure": False, **({"resources": resources} if resources else {})}
+
+            def submit_next() -> None:
+                for job in todo:
+                    if not workers_write:        # the driver writes: checked, folders made
+                        failed = _driver_checks(job)
+                        if failed is not None:
+                            done_early.append(failed)
+                            continue
+                    fut = client.submit(_dask_job, _absolute(job), workers_write, **options)
+                    running[fut.key] = job
+                    done.add(fut)
+                    return
+
+            done_early: list[Result] = []
+            for _ in range(limit):
+                submit_next()
+
+            def sent():
+                while done_early:
+                    yield done_early.pop(0), None
+                for fut in done:
+                    job = running.pop(fut.key)
+                    res = _collect(fut, job)
+                    fut.release()     # the worker forgets the result
+                    del fut
+                    submit_next()
+                    while done_early:
+                        yield done_early.pop(0), None
+                    yield res, job
             yield from write_behind(    # the driver's PNG encoding is what all workers wait on
-                ((res, None if res.image is None else functools.partial(_save_sent, res))
-                 for res in sent), threads=min(4, os.cpu_count() or 1))
+                ((res, None if res.image is None else functools.partial(_save_sent, res, job))
+                 for res, job in sent()), threads=min(4, os.cpu_count() or 1))
     finally:
         if cluster is not None:
             cluster.close()
 
 
-def _save_sent(res: Result) -> Result:
-    """The driver writes an image a worker sent back: no shared folder needed."""
+def _dask_workers(client, address, resources) -> int:
+    """The threads of the cluster's workers (those offering ``resources`` when given);
+    none offering them is a one-line error (the jobs would wait for ever)."""
+    info = client.scheduler_info(n_workers=-1).get("workers", {})
+    if resources:
+        fit = {a: w for a, w in info.items()
+               if all(w.get("resources", {}).get(k, 0) >= v for k, v in resources.items())}
+        if not fit:
+            want = ",".join(f"{k}={v:g}" for k, v in resources.items())
+            raise BadInputError(f"no worker of the dask scheduler at {address!r} offers "
+                                f"--resources {want} ({len(info)} worker(s)): start workers "
+                                f"with 'dask worker {address} --nthreads 1 --resources {want}'")
+        info = fit
+    return sum(int(w.get("nthreads", 1)) for w in info.values())
+
+
+def _dask_adapters(client, adapter) -> None:
+    """``--adapter`` on each dask worker before its first job: N for all, or ``all``: the
+    i-th worker on a host (by address) gets adapter i mod that host's adapter count."""
+    hosts = collections.defaultdict(list)
+    for addr in sorted(client.nthreads()):
+        hosts[addr.rsplit(":", 1)[0]].append(addr)
+    for addrs in hosts.values():
+        for i, addr in enumerate(addrs):
+            warning = client.run(use_adapter, adapter, i, workers=[addr]).get(addr)
+            if warning:
+                print(f"wgpu-tex batch: worker {addr}: {warning}", file=sys.stderr)
+
+
+def _worker_name() -> str:
+    """This dask worker as a message names it: its address and host name."""
     try:
-        save_image(res.output, res.image)
-    except (BadInputError, OSError) as exc:
-        res.status, res.error = "failed", " ".join(str(exc).split())
-    res.image = None
+        from distributed import get_worker
+        address = get_worker().address
+    except Exception:   # noqa: BLE001 -- not in a worker (a test calling it directly)
+        address = f"pid {os.getpid()}"
+    return f"{address} ({platform.node()})"
+
+
+def _input_dests() -> list[str]:
+    actions = render_parser()._option_string_actions
+    return list(dict.fromkeys(actions[f].dest for f in path_options() if f in actions
+                              and actions[f].dest not in OUTPUT_DESTS))
+
+
+def _absolute(job: Job) -> Job:
+    """``job`` with every file it names (model, textures, a technique's path options,
+    outputs) as an absolute path of this process's folder, so a worker started in another
+    folder reads the same files: each relative one is given again, absolute, at the end of
+    the arguments (the last value wins)."""
+    try:
+        args = parse_job(job.argv)
+    except BadInputError:
+        return job                        # fails on the worker the same way
+    actions, extra = render_parser()._option_string_actions, []
+    for flag in path_options():
+        action = actions.get(flag)
+        value = getattr(args, action.dest, None) if action is not None else None
+        if (not isinstance(value, str) or not value or value == "-" or action.nargs not in
+                (None, "?") or value.startswith("builtin:")):
+            continue
+        path = os.path.expanduser(value)
+        if not os.path.isabs(path):
+            long = next((o for o in action.option_strings if o.startswith("--")), flag)
+            extra.append(f"{long}={os.path.abspath(path)}")
+    return Job(job.row, [*job.argv, *extra], job.where, job.error) if extra else \
+        Job(job.row, job.argv, job.where, job.error)
+
+
+def _driver_checks(job: Job) -> Result | None:
+    """The driver writes this job's outputs: make their folders here and refuse, before
+    the job is sent, one that cannot be written (the job's failed result)."""
+    res = Result(job.row, job.where, "failed", worker=f"{platform.node()}:{os.getpid()}")
+    with _job_errors(res):
+        args = job.args if job.args is not None else parse_job(job.argv)
+        res.output = args.output
+        check_writable(args)
+        return None
     return res
+
+
+def _dask_job(job: Job, write: bool = False) -> Result:
+    """A dask worker's job: its input files checked first (a file this worker cannot see
+    fails the job naming the worker and the path), then :func:`run_job`."""
+    name = _worker_name()
+    with contextlib.suppress(BadInputError):
+        args = parse_job(job.argv)
+        for dest in _input_dests():
+            path = getattr(args, dest, None)
+            if (isinstance(path, str) and path and not path.startswith("builtin:")
+                    and not os.path.exists(path)):
+                return Result(job.row, job.where, "failed", args.output,
+                              f"worker {name} cannot see {path}: no such file (a cluster's "
+                              "workers need the input files at the driver's absolute paths: "
+                              "a shared folder, or copies at the same paths)", worker=name)
+    res = run_job(job, write)
+    res.worker = name
+    return res
+
+
+def _save_sent(res: Result, job: Job) -> Result:
+    """The driver writes the outputs a worker sent back (the image and every extra
+    output, all or nothing, as a local job's): no shared folder needed."""
+    rendered, res.image = res.image, None
+    args = job.args if job.args is not None else parse_job(job.argv)
+    return save_job(res, args, rendered)
 
 
 def plan(jobs: list[Job], force: bool) -> tuple[list[Job], list[Result]]:
@@ -874,7 +1127,8 @@ def remove_stale_temporaries(folder) -> list[Path]:
 
 def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | None = None,
           force: bool = False, workers_write: bool = False, base=None,
-          allow_outside: bool = False):
+          allow_outside: bool = False, adapter=None, resources=None,
+          in_flight: int | None = None):
     """Render ``jobs`` (rows as dicts, ``render`` argument lists, or :class:`Job`) and
     yield a :class:`Result` for each as it finishes: first the ones known without
     rendering (failed rows, skipped outputs), then the renders in completion order.
@@ -882,16 +1136,23 @@ def batch(jobs, executor: str = "local", *, workers: int = 1, address: str | Non
     instead of sending the image back to be written here. ``base``: the folder the
     files named in dict rows are relative to (as a manifest's folder; default: the
     current folder) and must write inside unless ``allow_outside``. ``workers``: 1 to
-    :data:`MAX_JOBS`."""
+    :data:`MAX_JOBS`. ``adapter``: N (``WGPU_TEX_ADAPTER=index:N`` for every process that
+    renders) or ``"all"`` (worker i: adapter i mod the count on its host). ``resources``
+    (dask): e.g. ``{"GPU": 1}``, each job submitted needing them. ``in_flight`` (dask):
+    the most jobs submitted at once (default: 2 per worker thread)."""
     if executor not in EXECUTORS:
         raise BadInputError(f"executor must be one of {', '.join(EXECUTORS)}, not {executor!r}")
     check_jobs(workers)
+    adapter, resources = check_adapter(adapter), check_resources(resources)
+    if resources and executor != "dask":
+        raise Refusal("--resources is for --executor dask (dask worker resources)")
     todo, known = plan(_as_jobs(jobs, base, allow_outside), force)
     yield from known
     if not todo:
         return
-    yield from (_local(todo, workers) if executor == "local"
-                else _dask(todo, workers, address, workers_write))
+    yield from (_local(todo, workers, adapter) if executor == "local"
+                else _dask(todo, workers, address, workers_write, adapter, resources,
+                           in_flight))
 
 
 # -- the command --------------------------------------------------------------------------
@@ -939,7 +1200,12 @@ def cmd_batch(args):
     from tqdm import tqdm
     from wgpu_tex.apps import options
     check_jobs(args.jobs)             # every refusal before any job runs
+    check_adapter(args.adapter)
+    if check_resources(args.resources) and args.executor != "dask":
+        raise Refusal("--resources is for --executor dask (dask worker resources)")
     jobs = collect_jobs(args)
+    from wgpu_tex.scene.poses import BatchTransforms   # --transforms: refused before any job runs
+    frames = BatchTransforms.for_jobs(jobs, args.transforms) if args.transforms else None
     counts = {"ok": 0, "skipped": 0, "failed": 0}
     failures = []
     t0 = time.perf_counter()
@@ -949,8 +1215,11 @@ def cmd_batch(args):
                file=sys.stderr, dynamic_ncols=True)
     with bar:
         for res in batch(jobs, args.executor, workers=args.jobs, address=args.address,
-                         force=args.force, workers_write=args.workers_write):
+                         force=args.force, workers_write=args.workers_write,
+                         adapter=args.adapter, resources=args.resources):
             counts[res.status] += 1
+            if frames is not None:
+                frames.add(res)
             if res.status == "failed":
                 failures.append(res)
                 bar.write(f"wgpu-tex batch: {res.where}: {res.error}", file=sys.stderr)
@@ -960,6 +1229,8 @@ def cmd_batch(args):
             else:
                 bar.update(1)
             bar.set_postfix(failed=counts["failed"], skipped=counts["skipped"], refresh=False)
+    if frames is not None:
+        frames.write()                # transforms.json of the images that exist
     secs = time.perf_counter() - t0
     rate = counts["ok"] / secs if secs > 0 else 0.0
     if getattr(args, "json", False):
@@ -1007,7 +1278,19 @@ def add_commands(sub, add_common, add_technique_options):
     b.add_argument("--workers-write", action="store_true",
                    help="dask: workers write the outputs into a folder they all share "
                         "(default: images are sent back and written here)")
+    b.add_argument("--adapter", metavar="N|all",
+                   help="the adapter each rendering process uses: N, from 0, as 'wgpu-tex "
+                        "info' lists them (sets WGPU_TEX_ADAPTER=index:N), or all: worker i "
+                        "(--jobs, or dask workers on one host) gets adapter i mod the count")
+    b.add_argument("--resources", metavar="NAME=N[,...]",
+                   help="dask: each job needs these worker resources, e.g. GPU=1 with "
+                        "workers started '--nthreads 1 --resources GPU=1': one job per GPU")
     b.add_argument("--json", action="store_true",
                    help="print the summary as one JSON document on stdout: the counts, "
                         "each failure's row and reason, the seconds")
+    b.add_argument("--transforms", metavar="FILE.json", default=None,
+                   help="write one transforms.json (nerfstudio, instant-ngp) of the images "
+                        "rendered or skipped: their shared intrinsics and each camera-to-"
+                        "world pose (OpenGL axes) in the model file's own frame; rows of "
+                        "one model and one size")
     b.set_defaults(func=cmd_batch)

@@ -121,9 +121,9 @@ def _render_budget(args, scene, r, to_stdout: bool = False):
     from wgpu_tex import budget
     from wgpu_tex.apps import options
     from wgpu_tex.budget import verified
-    if outputs.requested(args) != ("color",) or args.float_image:
+    if outputs.requested(args) != ("color",) or args.float_image or args.camera:
         raise BadInputError("--max-error writes the colour image only (no --depth, --normals, "
-                            "--coverage, --float or --transparent)")
+                            "--coverage, --float, --camera or --transparent)")
     tech = args.technique
     texture = texture_arg(args, tech)
     if texture is None and (args.wrap or args.filter or args.border_color):

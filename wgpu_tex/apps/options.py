@@ -75,6 +75,10 @@ def add_camera_light_outputs(p: argparse.ArgumentParser):
                    help="per-pixel coverage in [0, 1]: .npy (float32) or an 8-bit .png")
     g.add_argument("--float", metavar="FILE.npy", default=None, dest="float_image",
                    help="the unclamped float32 image (rendered with msaa 1)")
+    g.add_argument("--camera", metavar="FILE.json", default=None,
+                   help="the image's camera: width, height, K (pixels; ortho: ortho_scale), "
+                        "near/far, world_to_camera (OpenCV) and camera_to_world_gl (OpenGL) "
+                        "in the model file's own frame, model_to_world")
 
 
 def camera_from_args(args):

@@ -5,7 +5,8 @@
 image: depth as a 16-bit PNG whose 0..65534 span near..far (65535: nothing there), with
 ``FILE.json`` beside it giving near, far and that convention; normals as an 8-bit PNG of
 (n + 1) / 2; coverage as an 8-bit grey PNG. ``--float FILE.npy`` is the unclamped float32
-image.
+image. ``--camera FILE.json`` is the image's camera: intrinsics and pose in the model
+file's own frame (:func:`wgpu_tex.scene.poses.camera_of`).
 
 Before any rendering (:func:`check_paths`): each path can be written, no two outputs are
 the same file (resolved, compared as the filesystem compares names), ``--transparent``
@@ -33,8 +34,10 @@ from wgpu_tex.io.atomic import atomic_path
 
 ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
                   "coverage": (".npy", ".png"), "float_image": (".npy",)}
+#: every extra file and the suffixes it may have: the arrays, and the camera's JSON
+SUFFIXES = {**ARRAY_SUFFIXES, "camera": (".json",)}
 FLAGS = {"depth": "--depth", "normals": "--normals", "coverage": "--coverage",
-         "float_image": "--float"}
+         "float_image": "--float", "camera": "--camera"}
 OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage"}
 
 
@@ -44,7 +47,7 @@ def check_paths(args):
     that are the same file, ``--transparent`` to a format without alpha, a size over the
     texture limit or the memory budget (:func:`check_size`)."""
     from wgpu_tex.io.atomic import check_output_path
-    for dest, suffixes in ARRAY_SUFFIXES.items():
+    for dest, suffixes in SUFFIXES.items():
         path = getattr(args, dest, None)
         if path is None:
             continue
@@ -62,7 +65,7 @@ def _named_outputs(args) -> list[tuple[str, str]]:
     out = []
     if getattr(args, "output", None):
         out.append(("-o/--output", str(args.output)))
-    for dest in ARRAY_SUFFIXES:
+    for dest in SUFFIXES:
         path = getattr(args, dest, None)
         if path:
             out.append((FLAGS[dest], str(path)))
@@ -217,12 +220,14 @@ def depth_png(depth: np.ndarray) -> tuple[np.ndarray, dict]:
 @dataclass
 class Rendered:
     """A render the flags asked for: the image to save (straight alpha with
-    --transparent), the renderer's outputs, the float image (--float), the plan."""
+    --transparent), the renderer's outputs, the float image (--float), the plan, the
+    camera (--camera: :func:`wgpu_tex.scene.poses.camera_of`)."""
 
     image: np.ndarray
     got: dict
     float_image: np.ndarray | None
     plan: object
+    camera: dict | None = None
 
 
 def render(args, scene, r) -> Rendered:
@@ -236,6 +241,10 @@ def render_submit(args, scene, r):
     (and the ``--float`` one) and gives the :class:`Rendered` (a batch encodes the next
     job in between)."""
     from wgpu_tex.gpu.renderer import COLOR_FORMAT, FLOAT_FORMAT, HALF_FORMAT
+    camera = None
+    if getattr(args, "camera", None):        # the scene as this frame draws it
+        from wgpu_tex.scene.poses import camera_of
+        camera = camera_of(scene)
     # transparent: resolved in half floats, so straight alpha loses nothing on faint edges
     transparent = getattr(args, "transparent", False)
     pending = r.render_outputs_submit(scene, requested(args),
@@ -255,13 +264,13 @@ def render_submit(args, scene, r):
             img = img.copy()
             img[..., 3] = 255
         float_image = float_pending.result() if float_pending is not None else None
-        return Rendered(img, got, float_image, pending.plan)
+        return Rendered(img, got, float_image, pending.plan, camera)
     return finish
 
 
 def paths(args) -> list:
     """Every file the flags name besides the image (for a batch's skip check)."""
-    return [getattr(args, d) for d in ARRAY_SUFFIXES if getattr(args, d, None)]
+    return [getattr(args, d) for d in SUFFIXES if getattr(args, d, None)]
 
 
 def save_all(args, rendered: Rendered, save_image=None):
@@ -280,7 +289,7 @@ def save_all(args, rendered: Rendered, save_image=None):
     if standard:
         writes.append((args.output, lambda tmp: images.write_image(tmp, rendered.image,
                                                                    args.output)))
-    writes += _extra_writes(args, rendered.got, rendered.float_image)
+    writes += _extra_writes(args, rendered.got, rendered.float_image, rendered.camera)
     _write_all(writes, then=None if standard else
                (lambda: save_image(args.output, rendered.image)))
     if standard:
@@ -301,8 +310,9 @@ def _write_all(writes, then=None) -> None:
     # leaving the stack without an error renames every temporary (io.atomic.atomic_path)
 
 
-def _extra_writes(args, got: dict, float_image=None) -> list:
-    """(path, write(tmp)) for every extra output the flags name, from ``got``."""
+def _extra_writes(args, got: dict, float_image=None, camera=None) -> list:
+    """(path, write(tmp)) for every extra output the flags name, from ``got`` (and
+    ``camera``, the --camera dict)."""
     writes = []
     for dest, name in OUTPUT_OF.items():
         path = getattr(args, dest, None)
@@ -324,6 +334,12 @@ def _extra_writes(args, got: dict, float_image=None) -> list:
             writes.append((path, lambda tmp, img=img: _png(tmp, img)))
     if float_image is not None:
         writes.append((args.float_image, lambda tmp: _npy(tmp, float_image)))
+    if getattr(args, "camera", None):
+        if camera is None:
+            raise BadInputError("--camera: this render has no camera to write")
+        from wgpu_tex.scene.poses import camera_json
+        text = camera_json(camera)
+        writes.append((args.camera, lambda tmp, t=text: tmp.write_bytes(t)))
     return writes
 
 
@@ -343,10 +359,12 @@ def _say_extras(args, float_image=None) -> None:
             say(f"wrote {path} ({name})")
     if float_image is not None:
         say(f"wrote {args.float_image} (float32 image)")
+    if getattr(args, "camera", None):
+        say(f"wrote {args.camera} (camera)")
 
 
-def write(args, got: dict, float_image=None):
-    """Write the extra outputs the flags name from ``got`` (the renderer's outputs), all
-    or nothing."""
-    _write_all(_extra_writes(args, got, float_image))
+def write(args, got: dict, float_image=None, camera=None):
+    """Write the extra outputs the flags name from ``got`` (the renderer's outputs) and
+    ``camera``, all or nothing."""
+    _write_all(_extra_writes(args, got, float_image, camera))
     _say_extras(args, float_image)

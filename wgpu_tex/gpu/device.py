@@ -1,7 +1,9 @@
 """Adapter and device selection: one shared device per process.
 
-Order of preference: the adapter named by ``WGPU_TEX_ADAPTER`` (a case-insensitive
-substring of the adapter's name, e.g. ``llvmpipe``) when set; otherwise a discrete GPU, an
+Order of preference: the adapter named by ``WGPU_TEX_ADAPTER`` when set: a
+case-insensitive substring of the adapter's name (e.g. ``llvmpipe``), or ``index:N``, the
+N-th adapter (from 0) of the list ``wgpu-tex info`` prints (its ``available:`` lines, in
+that order), which tells two identical GPUs apart; otherwise a discrete GPU, an
 integrated GPU, a virtual GPU, then a CPU adapter (Mesa lavapipe), preferring
 Vulkan/Metal/D3D12 over OpenGL. No adapter at all raises :class:`GPUError` with what to
 install.
@@ -16,6 +18,7 @@ from dataclasses import dataclass
 from wgpu_tex.errors import GPUError
 
 ADAPTER_ENV = "WGPU_TEX_ADAPTER"
+INDEX_PREFIX = "index:"              # WGPU_TEX_ADAPTER=index:N, N into list_adapters()
 BACKENDS_ENV = "WGPU_TEX_BACKENDS"   # "all": probe OpenGL too (default: primary backends)
 
 _TYPE_RANK = {"DiscreteGPU": 0, "IntegratedGPU": 1, "VirtualGPU": 2, "CPU": 3}
@@ -35,6 +38,7 @@ class GPU:
     backend: str
     adapter_type: str
     description: str
+    wanted: str = ""     # the WGPU_TEX_ADAPTER it was chosen by ("": none)
 
     @property
     def is_lavapipe(self) -> bool:
@@ -110,6 +114,8 @@ def choose_adapter(adapters: list, wanted: str | None = None):
         raise GPUError(
             "no GPU adapter found: install a Vulkan driver (on Debian, for the software "
             "renderer: apt-get install mesa-vulkan-drivers libvulkan1)")
+    if wanted and wanted.strip().lower().startswith(INDEX_PREFIX):
+        return adapters[adapter_index(wanted, adapters)]
     if wanted:
         hits = [a for a in adapters if wanted.lower() in a.info.get("device", "").lower()]
         if not hits:
@@ -120,12 +126,35 @@ def choose_adapter(adapters: list, wanted: str | None = None):
     return sorted(adapters, key=lambda a: _rank(a.info))[0]
 
 
+def _describe(adapters) -> str:
+    return "; ".join(f"{i}: {a.info.get('device', '?')} via {a.info.get('backend_type', '?')}"
+                     for i, a in enumerate(adapters))
+
+
+def adapter_index(wanted: str, adapters: list) -> int:
+    """N of ``index:N`` (``wanted``), checked against ``adapters``; else a one-line
+    :class:`GPUError` giving the count and the adapters by index."""
+    text = wanted.strip()[len(INDEX_PREFIX):].strip()
+    count = len(adapters)
+    if not (text.isdigit() and len(text) <= 6):
+        raise GPUError(f"{ADAPTER_ENV}={wanted!r}: index:N takes a whole number N from 0 to "
+                       f"{count - 1} ({count} adapter{'s' if count != 1 else ''}: "
+                       f"{_describe(adapters)})")
+    n = int(text)
+    if n >= count:
+        raise GPUError(f"{ADAPTER_ENV}={wanted!r}: no adapter {n}, there "
+                       f"{'is' if count == 1 else 'are'} {count} (numbered from 0 as "
+                       f"'wgpu-tex info' lists them: {_describe(adapters)})")
+    return n
+
+
 def get_gpu() -> GPU:
     """The process-wide GPU (created on first use)."""
     global _gpu
     if _gpu is not None:
         return _gpu
-    adapter = choose_adapter(list_adapters(), os.environ.get(ADAPTER_ENV) or None)
+    wanted = os.environ.get(ADAPTER_ENV) or None
+    adapter = choose_adapter(list_adapters(), wanted)
     features = [f for f in OPTIONAL_FEATURES if f in adapter.features]
     try:
         device = adapter.request_device_sync(required_features=features)
@@ -134,7 +163,7 @@ def get_gpu() -> GPU:
     info = adapter.info
     _gpu = GPU(adapter=adapter, device=device, name=info.get("device", "?"),
                backend=info.get("backend_type", "?"), adapter_type=info.get("adapter_type", "?"),
-               description=info.get("description", ""))
+               description=info.get("description", ""), wanted=wanted or "")
     return _gpu
 
 
