@@ -1204,8 +1204,9 @@ def cmd_batch(args):
     if check_resources(args.resources) and args.executor != "dask":
         raise Refusal("--resources is for --executor dask (dask worker resources)")
     jobs = collect_jobs(args)
-    from wgpu_tex.scene.poses import BatchTransforms   # --transforms: refused before any job runs
-    frames = BatchTransforms.for_jobs(jobs, args.transforms) if args.transforms else None
+    from wgpu_tex.apps.transforms import BatchTransforms   # --transforms: refused before any job runs
+    frames = (BatchTransforms.for_jobs(jobs, args.transforms, parse_job, job_objects)
+              if args.transforms else None)
     counts = {"ok": 0, "skipped": 0, "failed": 0}
     failures = []
     t0 = time.perf_counter()

@@ -862,10 +862,10 @@ def _texture_note(names) -> str:
 
 
 def _obj_note(path: Path) -> str | None:
-    text = read_regular(path, "model file").decode("utf-8", "replace")
+    data = read_regular(path, "model file")      # searched as bytes: no decoded copy
     textures, coloured = [], False
-    for line in _MTLLIB.findall(text):
-        for name in line.split():
+    for line in re.findall(_MTLLIB.pattern.encode(), data):
+        for name in line.decode("utf-8", "replace").split():
             file = _referenced(path, name)
             if file is None:
                 continue
@@ -878,7 +878,7 @@ def _obj_note(path: Path) -> str | None:
         return _texture_note(textures)
     if coloured:
         return "material colours"
-    first = re.search(r"(?m)^v[ \t]+(.*)$", text)
+    first = re.search(rb"(?m)^v[ \t]+(.*)$", data)
     return "vertex colours" if first and len(first.group(1).split()) >= 6 else None
 
 
