@@ -91,16 +91,16 @@ def test_engine_folders_name_no_technique_and_hold_every_wgpu_import():
 
 
 def test_no_layer_above_the_engine_compares_a_technique_name():
-    """Outside techniques/ (and the benchmark harness, whose floor and peer programs are
-    hand-written per technique) no code compares with a technique's name: the layers
-    read the registry."""
+    """Outside techniques/ no code compares with a technique's name: the layers (the
+    benchmark harness too) ask the registry what a technique does (generates its
+    geometry, is lit, samples a 3D texture, takes an option)."""
     from wgpu_tex import techniques
     names = "|".join(techniques.names())
     compare = re.compile(rf"""(==|!=|\bin\b)\s*["']({names})["']|["']({names})["']\s*(==|!=)""")
     found = []
     for path in PACKAGE.rglob("*.py"):
         rel = path.relative_to(PACKAGE)
-        if rel.parts[0] in ("techniques", "harness"):
+        if rel.parts[0] == "techniques":
             continue
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if compare.search(line) and "wrap" not in line:   # "mirror" is also a wrap mode

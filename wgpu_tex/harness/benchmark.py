@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wgpu_tex import techniques
+
 from wgpu_tex.harness.common import MODEL_ENV, default_model, meta, pygfx_available  # noqa: F401
 
 TECHNIQUES = ("carve", "mirror", "torus")
@@ -141,7 +143,7 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
     from wgpu_tex.scene.mesh import Mesh
     tech = techniques.get(technique)
     tex = default_texture(tech.texture.default)
-    if technique == "torus":
+    if tech.compute is not None:        # generated geometry: the torus's grid
         from wgpu_tex.techniques.torus import compute_plan
         seg = torus_segments_for(triangles or 65_536)
         obj = make_object("torus", segments=seg)
@@ -159,7 +161,7 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
         mesh, label = Mesh(pos, tri, name="knot"), "torus knot"
     obj = make_object(technique, mesh)
     prep = geometry.prepare_mesh(mesh)
-    if technique == "carve":
+    if tech.texture.dimension == "3d":   # solid texturing: tc in the unit box
         tc = prep.positions_rel * np.float32(prep.box_scale) + prep.box_offset
     else:  # the sphere-map normal lookup, t = 1 at the top of the map
         n = prep.normals / np.maximum(np.linalg.norm(prep.normals, axis=1, keepdims=True), 1e-30)
@@ -186,10 +188,11 @@ class Ours:
         obj = wl.obj
         if bare:
             light = False
-            if wl.technique == "mirror":
+            bare_tech = techniques.get(wl.technique)
+            if bare_tech.accepts("lookup"):         # the course's normal lookup
                 obj = SceneObject(obj.technique, mesh=obj.mesh, texture=obj.texture,
                                   params={**obj.params, "lookup": "normal"})
-            if wl.technique == "torus":      # one hardware tap at the flat triangle's uv
+            if bare_tech.accepts("on_surface"):     # one hardware tap at the flat triangle's uv
                 obj = SceneObject(obj.technique, texture=obj.texture,
                                   params={**obj.params, "taps": 0, "on_surface": False})
         self.scene = make_scene([obj], size=size, msaa=msaa, light=light)
@@ -297,7 +300,7 @@ def time_rounds(contenders: dict, warmup: int, min_frames: int, max_frames: int,
 
 def run_case(gpu, floor_mod, wl: Workload, size: int, st: Settings, kind: str) -> dict:
     """Time one workload at one size; ``kind`` names the sweep it belongs to."""
-    lit = wl.technique != "mirror"
+    lit = techniques.get(wl.technique).lit
     contenders, mem = {}, {}
     trim_memory()
     r0 = rss_mb()
@@ -370,7 +373,8 @@ def run(st: Settings, log=print) -> dict:
     result["meta"]["floor"] = "wgpu_tex/harness/floor.py" if floor_mod else "not run"
     t_start = time.perf_counter()
     for tech in st.techniques:
-        wl = make_workload(tech, 65_536, None if tech == "torus" else model)
+        generated = techniques.get(tech).compute is not None
+        wl = make_workload(tech, 65_536, None if generated else model)
         for size in st.sizes:
             case = run_case(gpu, floor_mod, wl, size, st, "sizes")
             result["cases"].append(case)

@@ -289,15 +289,16 @@ def default_inputs(technique: str):
     from wgpu_tex.scene import procedural as resources
     from wgpu_tex import techniques
     from wgpu_tex.scene.textures import mip_chain, to_rgba8
-    bias = techniques.get(technique).constants_for({}).get("LOD_BIAS", 0.0)
-    if technique == "torus":
+    tech = techniques.get(technique)
+    bias = tech.constants_for({}).get("LOD_BIAS", 0.0)
+    if tech.compute is not None:        # the torus's generated grid
         from wgpu_tex.scene.geometry import torus_grid
         from wgpu_tex.techniques.torus import compute_plan
         plan = compute_plan({})
         g = torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)
         return (g.positions, g.normals, g.triangles, mip_chain(to_rgba8(resources.brick_texture())),
                 g.uvs, bias)
-    if technique == "mirror":
+    if not tech.lit:                    # the mirror: the sphere and the hills probe
         pos, tri = resources.icosphere(4)
         return pos, pos, tri, mip_chain(to_rgba8(resources.hills_probe(256))), None, bias
     pos, tri = resources.torus_knot_mesh()

@@ -235,9 +235,10 @@ class Settings:
 def _scene_for(technique: str, size: int, msaa: int, model):
     """(SceneObject, Scene) of a case: the torus as a 128x256 grid (65,536 triangles),
     carve and mirror on ``model`` (the built-in one when None)."""
+    from wgpu_tex import techniques
     from wgpu_tex.api import make_object, make_scene
-    if technique == "torus":
-        obj = make_object("torus", segments=(128, 256))
+    if techniques.get(technique).compute is not None:   # the generated grid
+        obj = make_object(technique, segments=(128, 256))
     elif model is not None:
         from wgpu_tex.io import load_mesh
         obj = make_object(technique, load_mesh(model))
@@ -269,13 +270,15 @@ def frame_difference(a: np.ndarray, b: np.ndarray) -> dict:
 def run_case(renderer, technique: str, size: int, msaa: int, st: Settings, skipped: dict,
              gl_ctx=None, log=print) -> dict:
     """One scene: ours and every available peer interleaved for ``st.rounds`` rounds."""
+    from wgpu_tex import techniques
     from wgpu_tex.harness.gl_peer import scene_inputs
+    generated = techniques.get(technique).compute is not None   # TORUS_ONLY peers draw it
     obj, scene = _scene_for(technique, size, msaa, st.model)
     ours = OursContender(renderer, scene)
     inp = scene_inputs(scene)
     contenders = {"wgpu_tex": ours}
     for name in sorted(st.peers, key=SETUP_ORDER.index):
-        if name in skipped or (technique != "torus" and name in TORUS_ONLY):
+        if name in skipped or (not generated and name in TORUS_ONLY):
             continue
         try:
             contenders[name] = make_peer(name, inp, gl_ctx)
