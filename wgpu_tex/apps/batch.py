@@ -407,9 +407,9 @@ def read_manifest(path) -> list[tuple[int, str, dict | str]]:
     """(row number, "FILE row N (line L)", row) for each data row of a CSV or JSON-lines
     file; a JSON line that does not parse is kept as its error message."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise BadInputError("manifest not found", path)
-    text = path.read_text(encoding="utf-8-sig")
+    text = _manifest_text(path)
     first = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
     rows = []
     if first.startswith("["):   # a JSON array of rows
@@ -417,6 +417,12 @@ def read_manifest(path) -> list[tuple[int, str, dict | str]]:
             data = json.loads(text)
         except ValueError as exc:
             raise BadInputError(f"not JSON: {exc}", path) from None
+        except RecursionError:
+            raise BadInputError("JSON nested too deeply (a manifest is an array of flat "
+                                "objects)", path) from None
+        if not isinstance(data, list):
+            raise BadInputError(f"expected a JSON array of rows, got {type(data).__name__}",
+                                path)
         return [(k, f"{path} row {k}", r if isinstance(r, dict) else "not a JSON object")
                 for k, r in enumerate(data, 1)]
     if path.suffix.lower() in (".jsonl", ".ndjson", ".json") or first.startswith("{"):
@@ -430,16 +436,40 @@ def read_manifest(path) -> list[tuple[int, str, dict | str]]:
                     raise ValueError(f"expected an object {{...}}, got {type(row).__name__}")
             except ValueError as exc:
                 row = f"not a JSON object: {exc}"
+            except RecursionError:
+                row = "not a JSON object: nested too deeply (a row is a flat object)"
             rows.append((len(rows) + 1, where, row))
         return rows
     reader = csv.DictReader(io.StringIO(text, newline=""))   # quoted newlines stay
     if not reader.fieldnames or "technique" not in [f.strip() for f in reader.fieldnames]:
         raise BadInputError("CSV manifest needs a header line with a 'technique' column",
                             path, "line 1")
-    for row in reader:
-        row = {(k.strip() if k else k): v for k, v in row.items()}
-        rows.append((len(rows) + 1, f"{path} row {len(rows) + 1} (line {reader.line_num})", row))
+    try:
+        for row in reader:
+            row = {(k.strip() if k else k): v for k, v in row.items()}
+            rows.append((len(rows) + 1, f"{path} row {len(rows) + 1} (line {reader.line_num})",
+                         row))
+    except csv.Error as exc:      # a field over csv's limit, a NUL byte, a stray quote
+        raise BadInputError(f"not CSV: {exc}", path, f"line {reader.line_num + 1}") from None
     return rows
+
+
+MAX_MANIFEST_BYTES = 256 * 2**20
+
+
+def _manifest_text(path: Path) -> str:
+    """The manifest's text (UTF-8, a byte-order mark allowed); a file over
+    :data:`MAX_MANIFEST_BYTES` or not UTF-8 is refused naming the line and byte."""
+    from wgpu_tex.io._checks import open_regular
+    with open_regular(path, MAX_MANIFEST_BYTES) as f:
+        data = f.read()
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise BadInputError(f"not UTF-8: byte {exc.start} (line {line}) is "
+                            f"0x{data[exc.start]:02x}; save the manifest as UTF-8",
+                            path) from None
 
 
 def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[int, str, dict]]:
@@ -1080,12 +1110,22 @@ def _pid_alive(pid: int) -> bool:
             return False
         except OSError:             # EPERM: someone else's, alive
             return True
-        return True
+        return not _zombie(pid)
     try:
         import psutil
     except ImportError:
         return True                 # unknown: only the age makes it stale
     return psutil.pid_exists(pid)
+
+
+def _zombie(pid: int) -> bool:
+    """A process that has ended but is not yet reaped (Linux /proc; elsewhere False):
+    it writes nothing more."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] == b"Z"
+    except (OSError, IndexError):
+        return False
 
 
 def is_stale_temporary(path, now: float | None = None) -> bool:

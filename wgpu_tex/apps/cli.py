@@ -620,24 +620,113 @@ def main(argv=None) -> int:
         print("wgpu-tex: error: out of memory (a smaller --size, model or texture, or fewer "
               "--jobs, needs less)", file=sys.stderr)
         return EXIT_MEMORY
+    except StdoutError as exc:
+        print(f"wgpu-tex: error: cannot write to standard output: {exc.strerror or exc}",
+              file=sys.stderr)
+        return EXIT_FAILED
     except Exception as exc:     # a defect of ours: one line, the traceback with -v
-        if args.verbose:
-            raise
-        where = exc.__traceback__
-        while where is not None and where.tb_next is not None:
-            where = where.tb_next
-        at = (f" at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno}"
-              if where is not None else "")
-        print(f"wgpu-tex: internal error: {type(exc).__name__}: "
-              f"{' '.join(str(exc).split())}{at} (rerun with -v for the traceback, and "
-              "please report it)", file=sys.stderr)
-        return EXIT_INTERNAL
+        return _internal_error(exc, args)
     return 0
+
+
+class StdoutError(OSError):
+    """Standard output cannot be written: full (/dev/full, a full disk), closed, an I/O
+    error. A reader that went away is BrokenPipeError, handled apart (status 141)."""
+
+
+class GuardedStream:
+    """Standard output (text, or its ``buffer``) whose write and flush failures are
+    :class:`StdoutError`; everything else is the stream's. ``stream`` None: the process
+    started with it closed, and writing says so."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _call(self, name: str, *a):
+        import errno
+        if self._stream is None:
+            raise StdoutError(errno.EBADF, "it is closed")
+        try:
+            return getattr(self._stream, name)(*a)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from None
+
+    def write(self, data):
+        return self._call("write", data)
+
+    def flush(self):
+        return self._call("flush") if self._stream is not None else None
+
+    def isatty(self) -> bool:
+        return self._stream is not None and self._stream.isatty()
+
+    @property
+    def buffer(self):
+        return GuardedStream(getattr(self._stream, "buffer", None))
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _guard_standard_streams() -> None:
+    """Standard output's failures become one line (:class:`GuardedStream`). Streams closed
+    at start (``cmd >&-``) get /dev/null on their descriptor, so that no file opened later
+    takes the number and receives what others print; writing to a closed stdout fails."""
+    for fd, name in ((0, "stdin"), (1, "stdout"), (2, "stderr")):
+        if getattr(sys, name) is None:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+            if name == "stderr":
+                sys.stderr = open(os.devnull, "w")
+    if not isinstance(sys.stdout, GuardedStream):
+        sys.stdout = GuardedStream(sys.stdout)
+
+
+def _internal_error(exc: BaseException, args) -> int:
+    """A defect of ours: one line naming the exception and where (the traceback with -v).
+    The GPU running out of memory is not a defect: one line, status 4."""
+    if _gpu_out_of_memory(exc):
+        print(f"wgpu-tex: error: the GPU is out of memory ({_gpu_what(exc)}): a smaller "
+              "--size, --volume-size, --msaa or model needs less", file=sys.stderr)
+        return EXIT_MEMORY
+    if args.verbose:
+        raise exc
+    where = exc.__traceback__
+    while where is not None and where.tb_next is not None:
+        where = where.tb_next
+    at = (f" at {Path(where.tb_frame.f_code.co_filename).name}:{where.tb_lineno}"
+          if where is not None else "")
+    print(f"wgpu-tex: internal error: {type(exc).__name__}: "
+          f"{' '.join(str(exc).split())}{at} (rerun with -v for the traceback, and "
+          "please report it)", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
+def _gpu_out_of_memory(exc: BaseException) -> bool:
+    """wgpu's own errors saying an allocation failed (wgpu-native words it "Not enough
+    memory left", or raises GPUOutOfMemoryError)."""
+    if "wgpu" not in type(exc).__module__:
+        return False
+    text = str(exc)
+    return (type(exc).__name__ == "GPUOutOfMemoryError" or "Not enough memory" in text
+            or "OutOfMemory" in text)
+
+
+def _gpu_what(exc: BaseException) -> str:
+    """The label of what was being made, from wgpu's message (or "an allocation")."""
+    import re
+    found = re.search(r"label = '([^']*)'", str(exc))
+    return f"making {found.group(1)!r}" if found else "an allocation"
 
 
 def run() -> None:
     """The ``wgpu-tex`` command (and ``python -m wgpu_tex``): :func:`main`, then
     :func:`quick_exit` with its status."""
+    _guard_standard_streams()
     try:
         code = main()
     except SystemExit as exc:    # --help, --version: argparse's own exit

@@ -132,9 +132,11 @@ def write_animation(path, images: list[np.ndarray], seconds: float) -> None:
     fps = len(images) / seconds
 
     def write(tmp):
-        if kind == "gif":
-            iio.imwrite(tmp, np.stack(images), plugin="pillow", extension=".gif",
-                        duration=1000.0 / fps, loop=0)
+        if kind == "gif":   # encoded in memory: a failed write then leaves no open plugin
+            data = iio.imwrite("<bytes>", np.stack(images), plugin="pillow", extension=".gif",
+                               duration=1000.0 / fps, loop=0)
+            with open(tmp, "wb") as f:
+                f.write(data)
             return
         import imageio.v2 as iio2
         with iio2.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,

@@ -587,6 +587,11 @@ def settings_from_args(args) -> Settings:
 
 def cmd_bench(args):
     from wgpu_tex.io.atomic import check_output_path, write_text
+    if getattr(args, "stress", False):
+        if args.markdown:
+            check_output_path(args.markdown, (".md",), "hostile-input report")
+        from wgpu_tex.harness import hostile
+        return hostile.cmd_stress(args)
     if getattr(args, "peers", False):
         for out, suffixes in ((args.json, (".json",)), (args.plot, (".png",)), (args.markdown, (".md",))):
             if out:
@@ -636,6 +641,11 @@ def add_arguments(p):
                    help="instead: the same scenes drawn by moderngl, pyrender, PyVista and Open3D "
                         "(those installed: the 'peers' extra), interleaved with this renderer, "
                         "with cold starts and a contact sheet (--plot)")
+    p.add_argument("--stress", action="store_true",
+                   help="instead: the hostile-input corpus (data loss, planted caches, hangs, "
+                        "memory from tiny inputs, clashing outputs, tracebacks, writes outside "
+                        "a manifest's folder, the API's validation), each case in a fresh "
+                        "process; status 1 if any case fails (--markdown writes the table)")
     p.add_argument("--peer", dest="peer_names", action="append", choices=("moderngl", "pyrender", "pyvista", "open3d"),
                    help="with --peers: only these peers (repeatable; default all)")
     p.add_argument("--no-cold-start", action="store_true", help="with --peers: leave the one-shot runs out")
