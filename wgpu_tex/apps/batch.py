@@ -318,14 +318,25 @@ def relative_to(row: dict, base) -> dict:
 
 
 def _inside(path: str, roots) -> bool:
-    """``path`` (relative: to the current folder) lies in one of ``roots``, judged on the
-    path as written (``..`` folded, symlinks not followed)."""
-    path = os.path.normpath(os.path.abspath(path))
+    """``path`` (relative: to the current folder) lies in one of ``roots``, both as written
+    (``..`` folded) and once symbolic links are resolved: a link inside the folder that
+    points out of it (one a manifest's archive brought along) leads outside."""
+    written, real = os.path.normpath(os.path.abspath(path)), os.path.realpath(path)
     for root in roots:
-        root = os.path.normpath(os.path.abspath(root))
-        with contextlib.suppress(ValueError):    # another drive
-            if os.path.commonpath([path, root]) == root:
-                return True
+        if _within(written, os.path.normpath(os.path.abspath(root))) and _within(
+                real, os.path.realpath(root)):
+            return True
+    return False
+
+
+def _inside_as_written(path: str, roots) -> bool:
+    written = os.path.normpath(os.path.abspath(path))
+    return any(_within(written, os.path.normpath(os.path.abspath(r))) for r in roots)
+
+
+def _within(path: str, root: str) -> bool:
+    with contextlib.suppress(ValueError):    # another drive
+        return os.path.commonpath([path, root]) == root
     return False
 
 
@@ -362,6 +373,8 @@ def check_inside(job: Job, cells: dict, roots, base) -> None:
             cell = f"column {column!r} = {_short(written)}"
         else:                        # a value that came in through another cell
             cell = f"option {_flag(dest)} = {_short(path)}"
+        if _inside_as_written(path, roots):
+            cell += " (through a symbolic link)"
         raise Refusal(f"{job.where}: {cell} is outside the manifest's folder "
                       f"{_short(os.path.abspath(base))} (pass --allow-outside to write there)")
 

@@ -389,6 +389,11 @@ def cases() -> list[Case]:
         # process hygiene
         Case("kill -9 of batch --jobs 2 leaves no worker", "processes", code=KILL_BATCH,
              expect=(0,), timeout=120),
+        Case("manifest output through a symlink out of its folder", "manifest paths",
+             ("batch", "m/jobs.csv"),
+             setup=lambda f: (_write(f, "m/jobs.csv", "technique,output,size\ncarve,out/x.png,16\n"),
+                              (f / "elsewhere").mkdir(), os.symlink(f / "elsewhere", f / "m" / "out")),
+             expect=(2,), check=_absent("elsewhere/x.png")),
         # the API validates like the command line
         Case("the API refuses what the command line refuses", "api", code=_api("""
             wgpu_tex.render("carve", rotate=(nan, 0, 0), size=16)
