@@ -274,10 +274,15 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
         raise BadInputError(f"more cells than columns: {row[None]!r} past the last column")
     row = dict(row)
     views = row.pop("views", None)
-    n = check_views(views) if views not in (None, "") else 0
-    if isinstance(row.get("output"), str):
-        check_template(row["output"])
+    spec = view_spec(views, row.pop("views_seed", None), row.pop("views_distance", None))
+    n = spec.count if spec is not None and not spec.orbits else 0
+    templates = _template_columns(row)
+    for column in templates:
+        check_template(row[column], "output" if column == "output" else column)
     rots = [None]
+    cameras = orbit_cells(row, spec) if spec is not None and spec.orbits else None
+    if cameras is not None:
+        rots = [None] * len(cameras)
     if n:
         base = row.get("rotate")
         base = (triple(",".join(map(str, base)) if isinstance(base, (list, tuple)) else base)
@@ -288,16 +293,65 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
         r = dict(row)
         if rot is not None:
             r["rotate"] = ",".join(repr(float(a)) for a in rot)
-        if isinstance(r.get("output"), str):
-            fields = {"model": _name(row.get("model")) or "default",
-                      "technique": row.get("technique"), "view": i, "row": row_no}
+        if cameras is not None:
+            r.update(cameras[i])
+        fields = {"model": _name(row.get("model")) or "default",
+                  "technique": row.get("technique"), "view": i, "row": row_no}
+        for column in templates:
             try:
-                r["output"] = r["output"].format(**fields)
+                r[column] = r[column].format(**fields)
             except (KeyError, IndexError, ValueError) as exc:
-                raise BadInputError(f"output {r['output']!r}: cannot fill in {exc} "
+                raise BadInputError(f"{column} {r[column]!r}: cannot fill in {exc} "
                                     "(fields: model, technique, view, row)") from None
         out.append(r)
     return out
+
+
+def _template_columns(row: dict) -> list[str]:
+    """The cells of ``row`` that name a file it writes (output, depth, normals, camera,
+    ids, ...): each is a template with the fields of :data:`FIELDS`."""
+    out = []
+    for column, value in row.items():
+        action = _action_for(column) if column != "output" else None
+        if isinstance(value, str) and (column == "output" or (
+                action is not None and action.dest in OUTPUT_DESTS)):
+            out.append(column)
+    return out
+
+
+def view_spec(views, seed=None, distance=None, what: str = "views"):
+    """A row's ``views`` cell (and its ``views_seed`` / ``views_distance`` cells) as a
+    :class:`wgpu_tex.apps.view_sampling.ViewSpec`; None when the row has none. A bad
+    spec is a :class:`Refusal` (nothing runs)."""
+    from wgpu_tex.apps.view_sampling import ViewSpec, parse_views
+    if views not in (None, "") and ":" not in str(views) and seed in (None, "") \
+            and distance in (None, ""):
+        return ViewSpec("turn", check_views(views, what))     # N: turns, as before
+    if views in (None, ""):
+        if any(v not in (None, "") for v in (seed, distance)):
+            raise Refusal("views_seed / views_distance need a views column (e.g. random:N)")
+        return None
+    try:
+        return parse_views(views, MAX_VIEWS, what, seed=seed, distance=distance)
+    except Refusal:
+        raise
+    except BadInputError as exc:
+        raise Refusal(str(exc)) from None
+
+
+def orbit_cells(row: dict, spec) -> list[dict]:
+    """Each sampled view's camera cells (``view``, ``distance``) for ``row``; a row that
+    sets its own camera (view, look_at; distance when the spec gives one) is refused."""
+    from wgpu_tex.apps.view_sampling import sample
+    own = [c for c in row if _action_for(c) is not None
+           and _action_for(c).dest in ("view", "look_at")
+           or (spec.distance is not None and _action_for(c) is not None
+               and _action_for(c).dest == "distance")]
+    own = [c for c in own if row[c] not in (None, "")]
+    if own:
+        raise Refusal(f"views {spec.kind}:{spec.count} places each view's camera: the row's "
+                      f"own {', '.join(own)} cannot go with it")
+    return sample(spec)
 
 
 def relative_to(row: dict, base) -> dict:
@@ -442,7 +496,7 @@ def read_manifest(path) -> list[tuple[int, str, dict | str]]:
     return rows
 
 
-def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[int, str, dict]]:
+def shorthand_rows(techniques, models, views, output: str) -> list[tuple[int, str, dict]]:
     """Every technique x model (techniques that make their own geometry once) x view."""
     from wgpu_tex import techniques as registry
     paths = []
@@ -1181,7 +1235,7 @@ def collect_jobs(args) -> list[Job]:
         raise BadInputError(f"nothing to render: give a manifest or techniques ({', '.join(TECHNIQUES)})")
     if not args.output:
         raise BadInputError("the shorthand needs -o, e.g. 'out/{model}_{technique}_{view}.png'")
-    check_views(args.views, "--views")
+    view_spec(args.views, what="--views")
     check_template(args.output, "-o")
     return _rows_to_jobs(shorthand_rows(techs, args.models, args.views, args.output), defaults)
 
@@ -1256,8 +1310,11 @@ def add_commands(sub, add_common, add_technique_options):
                     "when a job failed.")
     b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")
     b.add_argument("--models", nargs="+", metavar="GLOB", help="shorthand: mesh files (globs)")
-    b.add_argument("--views", type=int, default=1,
-                   help=f"shorthand: turns about y per model, 1 to {MAX_VIEWS} (default 1)")
+    b.add_argument("--views", default="1", metavar="SPEC",
+                   help=f"shorthand: views per model (counts 1 to {MAX_VIEWS}): N turns about "
+                        "the up axis (default 1); sphere:N or hemisphere:N cameras spread "
+                        "evenly (Fibonacci); random:N[:seed=S][:distance=A..B][:hemisphere] "
+                        "seeded random cameras; sphere/hemisphere take :distance=D")
     b.add_argument("-o", "--output",
                    help="shorthand: output name with {model} {technique} {view} {row} "
                         f"(formats like {{view:03d}}, width at most {MAX_WIDTH})")
