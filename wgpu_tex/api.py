@@ -442,8 +442,8 @@ def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
 
 
 class RenderResult(dict[str, np.ndarray]):
-    """The requested outputs by name (color, coverage, depth, normal: arrays; camera: the
-    image's camera, a dict: :func:`wgpu_tex.scene.poses.camera_of`), also as
+    """The requested outputs by name (color, coverage, depth, normal, ids: arrays;
+    camera: the image's camera, a dict: :func:`wgpu_tex.scene.poses.camera_of`), also as
     attributes."""
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -510,7 +510,7 @@ def render(technique: str, model: ModelLike = None, texture: TextureLike = None,
     ``light``: True/False or a :class:`Light`. ``dtype=np.float32``: the unclamped float
     image (msaa 1). ``transparent``: the background's alpha is 0 and edge pixels carry
     their coverage, as straight alpha. ``outputs``: a tuple of color, coverage, depth,
-    normal, camera: returns a :class:`RenderResult` of just those (see
+    normal, ids (which part each pixel shows), camera: returns a :class:`RenderResult` of just those (see
     ``Renderer.render_outputs``; ``camera``: the image's intrinsics and pose in the
     model file's own frame, a dict, :func:`wgpu_tex.scene.poses.camera_of`). ``max_error``: the cheapest settings the error model
     predicts within that many levels RMS (:mod:`wgpu_tex.budget`); with ``verify=True``

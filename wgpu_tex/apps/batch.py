@@ -4,7 +4,8 @@ A job is the argument list of the ``render`` subcommand, parsed by the same pars
 command line uses, so a manifest row takes any render option without this module naming
 it: column ``technique`` is the positional, every other column ``foo_bar`` becomes
 ``--foo-bar VALUE`` (a flag when the option takes no value), ``views`` N turns the row
-into N rotations about y (``{view}`` in its output). Rows come from a CSV or JSON-lines
+into N rotations about y, ``views`` sphere:N / hemisphere:N / random:N into N sampled
+cameras (:mod:`wgpu_tex.apps.view_sampling`; ``{view}`` in its output paths). Rows come from a CSV or JSON-lines
 manifest or from the shorthand ``batch carve mirror --models 'm/*.obj' --views 8 -o ...``.
 A file a manifest cell names (model, texture, output, extra outputs) is relative to the
 manifest's folder unless absolute; paths on the command line (--set, --models, -o) are
@@ -68,8 +69,10 @@ from wgpu_tex.errors import BadInputError
 EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
-OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float", "--camera")
-OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image", "camera")   # files written
+OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float", "--camera",
+                "--ids")
+OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image", "camera",
+                "ids")   # files written
 FIELDS = ("model", "technique", "view", "row")   # an output template's placeholders
 MAX_WIDTH = 32           # the widest format width a template field may ask for
 MAX_VIEWS = 100_000      # views per row (manifest column or --views)
@@ -1305,7 +1308,8 @@ def add_commands(sub, add_common, add_technique_options):
                     "JSON-lines manifest (one job per row: column 'technique', and any "
                     "render option as a column, e.g. model, texture, rotate, size, output, "
                     "no_light; 'views' N renders N turns about y, the model's up axis "
-                    "with --up), or techniques, with "
+                    "with --up; sphere:N, hemisphere:N or random:N sample cameras, see "
+                    "--views), or techniques, with "
                     "--models and --views. Outputs that exist are skipped; exit status 1 "
                     "when a job failed.")
     b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")

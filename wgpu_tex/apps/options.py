@@ -73,6 +73,10 @@ def add_camera_light_outputs(p: argparse.ArgumentParser):
                    help="camera-space unit normals: .npy (float32) or an 8-bit .png")
     g.add_argument("--coverage", metavar="FILE", default=None,
                    help="per-pixel coverage in [0, 1]: .npy (float32) or an 8-bit .png")
+    g.add_argument("--ids", metavar="FILE", default=None,
+                   help="which object each pixel shows: 0 background, i+1 for the scene's "
+                        "object i (a model's parts, a scene's objects): a 16-bit .png or "
+                        ".npy (uint16)")
     g.add_argument("--float", metavar="FILE.npy", default=None, dest="float_image",
                    help="the unclamped float32 image (rendered with msaa 1)")
     g.add_argument("--camera", metavar="FILE.json", default=None,

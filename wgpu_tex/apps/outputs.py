@@ -2,7 +2,8 @@
 
 ``--depth`` (linear eye-space depth), ``--normals`` (camera-space unit normals),
 ``--coverage`` (per-pixel coverage) each go to ``.npy`` (float32, as rendered) or an
-image: depth as a 16-bit PNG whose 0..65534 span near..far (65535: nothing there), with
+image; ``--ids`` (which object each pixel shows: 0 background, i + 1 for object i) to a
+uint16 ``.npy`` or a 16-bit grey PNG of the same values; depth as a 16-bit PNG whose 0..65534 span near..far (65535: nothing there), with
 ``FILE.json`` beside it giving near, far and that convention; normals as an 8-bit PNG of
 (n + 1) / 2; coverage as an 8-bit grey PNG. ``--float FILE.npy`` is the unclamped float32
 image. ``--camera FILE.json`` is the image's camera: intrinsics and pose in the model
@@ -33,12 +34,13 @@ from wgpu_tex.errors import BadInputError
 from wgpu_tex.io.atomic import atomic_path
 
 ARRAY_SUFFIXES = {"depth": (".npy", ".png"), "normals": (".npy", ".png"),
-                  "coverage": (".npy", ".png"), "float_image": (".npy",)}
+                  "coverage": (".npy", ".png"), "ids": (".npy", ".png"),
+                  "float_image": (".npy",)}
 #: every extra file and the suffixes it may have: the arrays, and the camera's JSON
 SUFFIXES = {**ARRAY_SUFFIXES, "camera": (".json",)}
 FLAGS = {"depth": "--depth", "normals": "--normals", "coverage": "--coverage",
-         "float_image": "--float", "camera": "--camera"}
-OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage"}
+         "ids": "--ids", "float_image": "--float", "camera": "--camera"}
+OUTPUT_OF = {"depth": "depth", "normals": "normal", "coverage": "coverage", "ids": "ids"}
 
 
 def check_paths(args):
@@ -156,6 +158,8 @@ def render_bytes(size, msaa: int = 4, outputs=("color",), transparent: bool = Fa
         per += 52 + (20 if "depth" in outputs else 0) + (36 if "normal" in outputs else 0)
     if float_image:
         per += 52
+    if "ids" in outputs:       # rgba16uint target, its depth, readback, host copy, uint16
+        per += 8 + 4 + 8 + 8 + 2 + 2
     return w * h * per
 
 
@@ -187,7 +191,7 @@ def requested(args) -> tuple:
     out = ["color"]
     if getattr(args, "transparent", False) or getattr(args, "coverage", None):
         out.append("coverage")
-    for dest in ("depth", "normals"):
+    for dest in ("depth", "normals", "ids"):
         if getattr(args, dest, None):
             out.append(OUTPUT_OF[dest])
     return tuple(out)
@@ -326,6 +330,8 @@ def _extra_writes(args, got: dict, float_image=None, camera=None) -> list:
             writes.append((path, lambda tmp, q=q: _png(tmp, q)))
             text = json.dumps(meta, indent=1).encode("utf-8")
             writes.append((Path(str(path) + ".json"), lambda tmp, t=text: tmp.write_bytes(t)))
+        elif name == "ids":               # 16-bit grey: the ids as they are
+            writes.append((path, lambda tmp, arr=arr: _png(tmp, np.ascontiguousarray(arr, np.uint16))))
         elif name == "normal":
             img = np.round((np.clip(arr, -1, 1) + 1) * 127.5).astype(np.uint8)
             writes.append((path, lambda tmp, img=img: _png(tmp, img)))

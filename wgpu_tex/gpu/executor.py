@@ -27,6 +27,9 @@ AUX_ATTRIBUTES = ("position", "normal")   # what wgsl/aux.wgsl takes
 RENDER_KINDS = ("draw", "draw-aux", "clear")  # recorded into the open render pass
 QUEUE_KINDS = ("make-texture", "upload-texture", "upload-mesh", "frame-uniforms")
 HOST_KINDS = ("coverage", "linear-depth", "normals")     # run on the host after the submit
+# the object-id output: its draws go into the open render pass, its channel pick on the host
+RENDER_KINDS += ("draw-ids",)
+HOST_KINDS += ("object-ids",)
 
 
 class FrameRun:
@@ -373,6 +376,40 @@ def _normals(run, p, index):
     aux = run.outputs[p.reads[0].name]
     n = aux[..., :3].astype(np.float32)
     run.outputs[p.writes[0].name] = np.where(_aux_covered(aux)[..., None], n, 0.0).astype(np.float32)
+
+
+# -- the object-id output ------------------------------------------------------------
+@step("draw-ids")
+def _draw_ids(run, p, index):
+    """One object into the id attachment with the engine's ids shader: its draw's first
+    instance is its id (object i: i + 1), which the shader writes; positions only."""
+    r = run.r
+    obj = run.scene.objects[p.subject]
+    tech = techniques.get(obj.technique)
+    st = r.object_state(obj)
+    rp = _render_pass(run, p, index)
+    ov = run.view.objects[p.subject]
+    r.write_uniform(st.uniform, uniforms.object_bytes(obj, tech, st.unit_box, run.view.gpu_camera,
+                                                      run.scene.light, (ov.rotation, ov.offset, ov.scale),
+                                                      st.box, st.plan),
+                    "object")
+    rp.set_pipeline(r.ids_pipeline(p.writes[0].format, _culls(run, p)))
+    rp.set_bind_group(0, r.frame_uniforms.bind_group)
+    rp.set_bind_group(1, r.empty_bind_group)
+    rp.set_bind_group(2, st.uniform.bind_group)
+    if "position" not in st.buffers:
+        raise BadInputError(f"object ids need per-vertex positions, which object {p.subject} "
+                            f"({tech.name}) lacks")
+    rp.set_vertex_buffer(0, st.buffers["position"])
+    rp.set_index_buffer(st.buffers["index"], "uint32")
+    rp.draw_indexed(st.index_count, 1, 0, 0, p.subject + 1)
+    r.counters["draws.ids"] += 1
+
+
+@step("object-ids")
+def _object_ids(run, p, index):
+    """The id attachment's first channel: (H, W) uint16, 0 where no object is."""
+    run.outputs[p.writes[0].name] = np.ascontiguousarray(run.outputs[p.reads[0].name][..., 0])
 
 
 assert TIMESTAMP_BYTES >= 16 * 2  # two timed slots of (begin, end) u64 pairs fit

@@ -56,6 +56,7 @@ HALF_FORMAT = "rgba16float"    # multisampled float colour: straight alpha witho
 MSAA_FORMATS = (COLOR_FORMAT, HALF_FORMAT)
 PLAN_CACHE_SIZE = 64
 AUX_SHADER = "aux.wgsl"       # the engine's normal/depth shader
+IDS_SHADER = "ids.wgsl"       # the engine's object-id shader
 
 
 @dataclass
@@ -290,6 +291,31 @@ class Renderer:
                 multisample={"count": 1}, fragment=fragment)
             self.counters["pipelines_created"] += 1
             self.counters["pipelines_created.aux"] += 1
+        return self._pipelines[key]
+
+    def ids_pipeline(self, color_format: str, cull_back_faces: bool = False):
+        """The object-id pipeline: ``wgsl/ids.wgsl`` (positions only; the id is the draw's
+        instance index) into an unsigned-integer target, single-sample, back faces culled
+        as the colour draw culls them."""
+        cull = bool(cull_back_faces)
+        key = ("ids", color_format, cull)
+        if key not in self._pipelines:
+            module = self.shader_module(IDS_SHADER)
+            fmt, stride = ATTRIBUTE_FORMATS["position"]
+            buffers = [{"array_stride": stride, "step_mode": "vertex",
+                        "attributes": [{"format": fmt, "offset": 0, "shader_location": 0}]}]
+            self._pipelines[key] = self.device.create_render_pipeline(
+                label="ids pipeline", layout=self._layouts["pipeline"]["aux"],
+                vertex={"module": module, "entry_point": "vs_main", "buffers": buffers},
+                primitive={"topology": "triangle-list", "front_face": "ccw",
+                           "cull_mode": "back" if cull else "none"},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                               "depth_compare": "less"},
+                multisample={"count": 1},
+                fragment={"module": module, "entry_point": "fs_main",
+                          "targets": [{"format": color_format}]})
+            self.counters["pipelines_created"] += 1
+            self.counters["pipelines_created.ids"] += 1
         return self._pipelines[key]
 
     def compute_pipeline(self, stage):
@@ -546,18 +572,19 @@ class Renderer:
         """``render`` up to the submit: the returned frame's ``result()`` is the image."""
         return self.render_outputs_submit(scene, ("color",), color_format, pick="color")
 
-    OUTPUTS = ("color", "coverage", "depth", "normal")
+    OUTPUTS = ("color", "coverage", "depth", "normal", "ids")
     HOST_IMAGES = {"color": "image", "coverage": "coverage", "depth": "linear_depth",
-                   "normal": "normals"}   # each output's host image in the graph
+                   "normal": "normals", "ids": "object_ids"}   # each output's host image
 
     @_gpu_faults
     def render_outputs(self, scene: Scene, outputs: Sequence[str] = ("color",),
                        color_format: str = COLOR_FORMAT) -> dict[str, np.ndarray]:
         """Render ``scene`` offscreen producing only ``outputs`` (any of color, coverage,
-        depth, normal); returns {name: array}: color (H, W, 4) uint8 (float32 with
+        depth, normal, ids); returns {name: array}: color (H, W, 4) uint8 (float32 with
         FLOAT_FORMAT; its alpha is the coverage when coverage is asked for), coverage
         (H, W) float32 in [0, 1], depth (H, W) float32 linear eye-space depth (inf where
-        empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty)."""
+        empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty), ids
+        (H, W) uint16: i + 1 where scene object i shows, 0 where none does."""
         return self.render_outputs_submit(scene, outputs, color_format).result()
 
     @_gpu_faults
@@ -576,7 +603,7 @@ class Renderer:
                                 f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
         output = Output(color_format, readback=True, color="color" in wanted,
                         coverage="coverage" in wanted, depth="depth" in wanted,
-                        normal="normal" in wanted)
+                        normal="normal" in wanted, ids="ids" in wanted)
         run = self._submit(scene, output, {})
         self.counters["frames"] += 1
         names = {name: self.HOST_IMAGES[name] for name in wanted}

@@ -17,7 +17,7 @@ from wgpu_tex.errors import BadInputError
 
 # bytes per pixel and numpy dtype of the colour formats an image can be read back from
 PIXEL = {"rgba8unorm": (4, np.uint8), "rgba16float": (8, np.float16),
-         "rgba32float": (16, np.float32)}
+         "rgba32float": (16, np.float32), "rgba16uint": (8, np.uint16)}
 TIMESTAMP_BYTES = 256
 
 

@@ -23,6 +23,8 @@ DEPTH_FORMAT = "depth32float"
 
 
 AUX_FORMAT = "rgba32float"   # the aux pass: camera-space normal (xyz), camera-aligned z (w)
+IDS_FORMAT = "rgba16uint"    # the ids pass: the object's id (r; 0 background), 16 bits
+MAX_IDS = 65535              # ids fit 16 bits: scene objects 1..MAX_IDS
 
 
 @dataclass(frozen=True)
@@ -39,6 +41,7 @@ class Output:
     coverage: bool = False
     depth: bool = False
     normal: bool = False
+    ids: bool = False        # per pixel, which object it shows: i + 1 for object i, 0 none
 
 
 def _texture_passes(name: str, label: str, dim: str, verb: str, kind: str, subject,
@@ -125,4 +128,34 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
                 res = HostImage(name, fmt, size)
                 passes.append(Pass(name, kind, reads=(aux_image,), writes=(res,)))
                 wanted.append(res)
+    if output.ids:
+        passes += _id_passes(scene, size, frame)
+        wanted.append(HostImage("object_ids", "r16uint", size))
     return passes, tuple(wanted)
+
+
+def _id_passes(scene, size, frame) -> list[Pass]:
+    """The object-id output: each visible object drawn into its own uint attachment with
+    its id (the engine's ids shader; an own depth), read back, its first channel kept."""
+    from wgpu_tex.errors import BadInputError
+    if len(scene.objects) > MAX_IDS:
+        raise BadInputError(f"object ids are 16-bit: a scene of {len(scene.objects)} objects "
+                            f"has more than {MAX_IDS}")
+    ids = Attachment("ids", IDS_FORMAT, size)
+    ids_depth = Attachment("ids_depth", DEPTH_FORMAT, size)
+    passes, drawn = [], False
+    for i, obj in enumerate(scene.objects):
+        if not obj.visible:
+            continue
+        geo = Geometry(f"geometry:{i}", techniques.get(obj.technique).attributes)
+        passes.append(Pass(f"ids:{i}:{obj.technique}", "draw-ids",
+                           reads=(geo, frame) + ((ids, ids_depth) if drawn else ()),
+                           writes=(ids, ids_depth), subject=i))
+        drawn = True
+    if not drawn:
+        passes.append(Pass("clear-ids", "clear", writes=(ids, ids_depth)))
+    raw = HostImage("ids_readback", IDS_FORMAT, size)
+    passes.append(Pass("readback:ids", "readback", reads=(ids,), writes=(raw,)))
+    passes.append(Pass("object_ids", "object-ids", reads=(raw,),
+                       writes=(HostImage("object_ids", "r16uint", size),)))
+    return passes
