@@ -20,10 +20,14 @@ msaa 4 (the command's default). One run:
    write (``io.save_image``: encode, temporary file, rename); then all the technique's
    jobs through the batch with their PNGs (a writer thread encodes and writes while the
    next job renders) and the floor's frame-then-PNG for the same jobs. Odd rounds take
-   the four per-job steps in the reverse order.
+   the four per-job steps in the reverse order. The target (:data:`TARGET`): per image,
+   the batch with its PNG within 1.15x of the floor's frame then PNG;
+3. worker memory over a long batch (``--memory-jobs``, small carve jobs on a dask
+   LocalCluster of two worker processes, every result sent back): each worker's RSS
+   sampled as the results come in, and its growth after the warm-up.
 
     PYTHONPATH=. .venv/bin/python bench/batch.py --views 20 --size 512 --model ../shared/data/models/bunny.t --json bench/batch_60.json
-    PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--json bench/batch.json]
+    PYTHONPATH=. .venv/bin/python bench/batch.py [--views 8] [--size 256] [--memory-jobs 400] [--json bench/batch.json --md bench/batch.md]
 """
 from __future__ import annotations
 
@@ -42,6 +46,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 TECHNIQUES = ("carve", "mirror", "torus")
+TARGET = 1.15     # per image: the batch with its PNG over the floor's frame then PNG
 
 
 def _env() -> dict:
@@ -183,7 +188,7 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
             assert rendered is not None, res.error
             mvps.append(_mvp(r))
             rotations.append(tuple(args.rotate))
-        obj = B.job_object(args)
+        (obj,) = B.job_objects(args)          # one object: these models are one part
         scene = scene_from_args(args, [obj])      # the renderer alone: the same frames
         fl, n_tri = _floor_for(floor_mod, r, obj, size)
         fl.set_mvp(mvps[-1])      # the floor covers the pixels the batch's last job did
@@ -247,7 +252,50 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
     return out
 
 
-def run(views: int, size: int, model: str | None, rounds: int, log=print) -> dict:
+def _rss() -> int:
+    import psutil
+    return psutil.Process().memory_info().rss
+
+
+def worker_memory(n_jobs: int, cwd: Path, sample_every: int = 50, size: int = 48,
+                  log=print) -> dict | None:
+    """Part 3: a long dask batch (``n_jobs`` small carve jobs on a LocalCluster of two
+    worker processes, images and --float arrays sent back and written here), each
+    worker's RSS sampled every ``sample_every`` results: the series (MiB), its growth
+    from the first sample after the warm-up to the last, and the seconds per image."""
+    try:
+        import distributed
+    except ImportError:
+        log("dask distributed not installed: no worker-memory run")
+        return None
+    from wgpu_tex.apps import batch as B
+    jobs = [["carve", "--size", str(size), "--msaa", "1", "--rotate", f"0,{i * 0.18:.2f},0",
+             "--float", str(cwd / "mem" / f"{i:05d}.npy"), "-o", str(cwd / "mem" / f"{i:05d}.png")]
+            for i in range(n_jobs)]
+    cl = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None)
+    try:
+        with distributed.Client(cl) as client:
+            samples, t0 = [], time.perf_counter()
+            for n, res in enumerate(B.batch(jobs, "dask", address=cl.scheduler_address), 1):
+                assert res.status == "ok", res.error
+                if n % sample_every == 0:
+                    samples.append(client.run(_rss))
+            secs = time.perf_counter() - t0
+    finally:
+        cl.close()
+    series = {f"worker {k}": [round(smp[a] / 2 ** 20, 1) for smp in samples if a in smp]
+              for k, a in enumerate(sorted(samples[0]))}
+    warm = min(2, len(samples) - 1)
+    growth = {w: round(v[-1] - v[warm], 1) for w, v in series.items()}
+    log(f"worker memory over {n_jobs} jobs: growth after sample {warm + 1}: {growth} MiB")
+    return {"jobs": n_jobs, "size": size, "sample_every": sample_every,
+            "rss_mib": series, "growth_after_warmup_mib": growth,
+            "s_per_image": round(secs / n_jobs, 4)}
+
+
+def run(views: int, size: int, model: str | None, rounds: int, log=print,
+        memory_jobs: int = 0) -> dict:
     from wgpu_tex.gpu.device import get_gpu
     res = {"adapter": get_gpu().summary(), "jobs": len(TECHNIQUES) * views, "size": size,
            "msaa": 4, "cpus": os.cpu_count(), "model": model or "built-in",
@@ -262,8 +310,50 @@ def run(views: int, size: int, model: str | None, rounds: int, log=print) -> dic
     floor_s = statistics.mean(p["floor_frame_then_png_block_ms"] for p in per.values()) / 1e3
     res["floor_bound_ratio_to_separate"] = round(res["separate_s_per_process"] / floor_s, 1)
     res["batch_s_per_image"] = round(res["seconds"]["batch"] / res["jobs"], 3)
+    # the target: per image, the batch (render, read back, PNG by its writer thread)
+    # within TARGET of the floor's frame then PNG, measured in the same run
+    ratios = {t: p["batch_with_png_over_floor_frame_then_png"] for t, p in per.items()}
+    res["target"] = {"batch_with_png_over_floor_frame_then_png": ratios, "limit": TARGET,
+                     "met": all(v <= TARGET for v in ratios.values())}
+    res["executors_s_per_image"] = {m: round(s / res["jobs"], 3)
+                                    for m, s in res["seconds"].items()}
+    if memory_jobs:
+        with tempfile.TemporaryDirectory() as tmp:
+            (Path(tmp) / "mem").mkdir()
+            res["worker_memory"] = worker_memory(memory_jobs, Path(tmp), log=log)
     res["load_average_end"] = _load()
     return res
+
+
+def markdown(res: dict) -> str:
+    """The results as the short table bench/batch.md keeps."""
+    lines = [f"# Batch per image ({res['adapter']}, {res['cpus']} CPUs)", "",
+             f"{res['jobs']} jobs at {res['size']} px, msaa {res['msaa']}, model "
+             f"{res['model']}; load average {res['load_average_start']} at the start.", "",
+             "## Per image against the floor (same run)", "",
+             "| technique | batch + PNG ms | floor frame + PNG ms | ratio | batch render ms "
+             "| floor frame ms |", "|---|---|---|---|---|---|"]
+    for t, p in res["per_image_ms"].items():
+        lines.append(f"| {t} | {p['batch_with_png_ms']} | {p['floor_frame_then_png_block_ms']} "
+                     f"| {p['batch_with_png_over_floor_frame_then_png']} | "
+                     f"{p['batch_render_ms']} | {p['floor_frame_ms']} |")
+    tgt = res["target"]
+    lines += ["", f"Target: ratio <= {tgt['limit']}: {'met' if tgt['met'] else 'NOT met'}.", "",
+              "## Executors (whole process, same jobs)", "",
+              "| mode | s | s per image | images equal separate renders |", "|---|---|---|---|"]
+    for m, sec in res["seconds"].items():
+        same = res["identical_to_separate"].get(m, "(reference)")
+        lines.append(f"| {m} | {sec} | {res['executors_s_per_image'][m]} | {same} |")
+    mem = res.get("worker_memory")
+    if mem:
+        lines += ["", f"## Worker memory over a long dask batch ({mem['jobs']} jobs at "
+                  f"{mem['size']} px, 2 worker processes)", "",
+                  f"RSS every {mem['sample_every']} results (MiB), "
+                  f"{mem['s_per_image']} s per image:", ""]
+        for w, v in mem["rss_mib"].items():
+            lines.append(f"- {w}: {' '.join(map(str, v))} (growth after the warm-up: "
+                         f"{mem['growth_after_warmup_mib'][w]} MiB)")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> int:
@@ -272,19 +362,28 @@ def main(argv=None) -> int:
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--model", default=None, help="mesh for carve and mirror (default: built-in)")
     p.add_argument("--rounds", type=int, default=2, help="interleaved rounds of part 2 (default 2)")
+    p.add_argument("--memory-jobs", type=int, default=400,
+                   help="jobs of the long dask batch whose worker memory is sampled "
+                        "(default 400; 0: none)")
     p.add_argument("--json", default=None, help="write the results here")
+    p.add_argument("--md", default=None, help="and a markdown summary here")
     a = p.parse_args(argv)
     model = os.path.abspath(a.model) if a.model else None
-    return report(run(a.views, a.size, model, a.rounds), a.json)
+    return report(run(a.views, a.size, model, a.rounds, memory_jobs=a.memory_jobs),
+                  a.json, a.md)
 
 
-def report(result: dict, path: str | None) -> int:
-    """Print ``result`` and write it (atomically) to ``path`` when given."""
+def report(result: dict, path: str | None, md: str | None = None) -> int:
+    """Print ``result`` and write it (atomically) to ``path`` (and its markdown summary
+    to ``md``) when given."""
     print(json.dumps(result, indent=1))
+    from wgpu_tex.io.atomic import write_text
     if path:
-        from wgpu_tex.io.atomic import write_text
         write_text(path, json.dumps(result, indent=1) + "\n")
         print(f"wrote {path}")
+    if md:
+        write_text(md, markdown(result))
+        print(f"wrote {md}")
     return 0
 
 

@@ -167,23 +167,28 @@ def test_workers_create_no_folder_and_send_every_output(cluster, here):
     before_other = _tree(other)
     argv = ["carve", "--model", "torus.ply", *TINY, "--rotate", "0,40,0"]
     extras = ["--depth", "deep/a/d.npy", "--normals", "deep/b/n.png",
-              "--coverage", "deep/c/c.png", "--float", "deep/f.npy"]
+              "--coverage", "deep/c/c.png", "--float", "deep/f.npy", "--ids", "deep/i.png"]
     (res,) = B.batch([[*argv, *extras, "-o", "deep/img/x.png"]], "dask",
                      address=client.scheduler.address)
     assert res.status == "ok", res.error
     assert _tree(other) == before_other, "a worker created something in its own folder"
     got = _tree(here / "deep")
-    for name in ("a/d.npy", "b/n.png", "c/c.png", "f.npy", "img/x.png"):
+    for name in ("a/d.npy", "b/n.png", "c/c.png", "f.npy", "i.png", "img/x.png"):
         assert name in got, got
     # the same files a local render writes
     (loc,) = B.batch([[*argv, "--depth", "ld.npy", "--normals", "ln.png", "--coverage",
-                       "lc.png", "--float", "lf.npy", "-o", "lx.png"]], "local", force=True)
+                       "lc.png", "--float", "lf.npy", "--ids", "li.png", "-o", "lx.png"]],
+                     "local", force=True)
     assert loc.status == "ok", loc.error
     assert np.array_equal(np.load(here / "deep/a/d.npy"), np.load(here / "ld.npy"))
     assert np.array_equal(np.load(here / "deep/f.npy"), np.load(here / "lf.npy"))
     assert np.array_equal(load_image(here / "deep/b/n.png"), load_image(here / "ln.png"))
     assert np.array_equal(load_image(here / "deep/c/c.png"), load_image(here / "lc.png"))
     assert np.array_equal(load_image(here / "deep/img/x.png"), load_image(here / "lx.png"))
+    import imageio.v3 as iio                         # 16-bit: read as written
+    ids = iio.imread(here / "deep/i.png")
+    assert ids.dtype == np.uint16 and np.array_equal(ids, iio.imread(here / "li.png"))
+    assert set(np.unique(ids)) == {0, 1}
 
 
 # -- 3. resources: one renderer per GPU -------------------------------------------------

@@ -5,11 +5,12 @@ command line uses, so a manifest row takes any render option without this module
 it: column ``technique`` is the positional, every other column ``foo_bar`` becomes
 ``--foo-bar VALUE`` (a flag when the option takes no value), ``views`` N turns the row
 into N rotations about y, ``views`` sphere:N / hemisphere:N / random:N into N sampled
-cameras (:mod:`wgpu_tex.apps.view_sampling`; ``{view}`` in its output paths). Rows come from a CSV or JSON-lines
-manifest or from the shorthand ``batch carve mirror --models 'm/*.obj' --views 8 -o ...``.
-A file a manifest cell names (model, texture, output, extra outputs) is relative to the
-manifest's folder unless absolute; paths on the command line (--set, --models, -o) are
-relative to the current folder.
+cameras (:mod:`wgpu_tex.apps.view_sampling`; ``{view}`` in its output paths). Rows come
+from a CSV or JSON-lines manifest or from the shorthand
+``batch carve mirror --models 'm/*.obj' --views 8 -o ...``. A file a manifest cell
+names (model, texture, output, extra outputs) is relative to the manifest's folder
+unless absolute; paths on the command line (--set, --models, -o) are relative to the
+current folder.
 
 Executors: ``local`` (this process, or ``--jobs N`` spawned worker processes fed from a
 queue, each with its own device) and ``dask`` (an existing scheduler at ``--address``, or
@@ -269,8 +270,10 @@ def _name(path) -> str:
 
 def expand_views(row: dict, row_no: int) -> list[dict]:
     """``views`` N: N copies of the row turned about y (after its ``rotate``; with ``up``,
-    y is the model's up axis, the up turn coming first), evenly
-    spaced; ``{model}``, ``{technique}``, ``{view}``, ``{row}`` in ``output`` filled in."""
+    y is the model's up axis, the up turn coming first), evenly spaced; ``views``
+    sphere:N, hemisphere:N, random:N...: N copies, each with a sampled camera (``view``,
+    ``distance``: :mod:`wgpu_tex.apps.view_sampling`); ``{model}``, ``{technique}``,
+    ``{view}``, ``{row}`` filled in in ``output`` and every other file the row writes."""
     from wgpu_tex.apps.options import triple
     from wgpu_tex.apps.turntable import turntable_rotations
     if None in row:   # csv.DictReader's key for cells past the header's columns
@@ -346,11 +349,9 @@ def orbit_cells(row: dict, spec) -> list[dict]:
     """Each sampled view's camera cells (``view``, ``distance``) for ``row``; a row that
     sets its own camera (view, look_at; distance when the spec gives one) is refused."""
     from wgpu_tex.apps.view_sampling import sample
-    own = [c for c in row if _action_for(c) is not None
-           and _action_for(c).dest in ("view", "look_at")
-           or (spec.distance is not None and _action_for(c) is not None
-               and _action_for(c).dest == "distance")]
-    own = [c for c in own if row[c] not in (None, "")]
+    taken = ("view", "look_at") + (("distance",) if spec.distance is not None else ())
+    own = [c for c, v in row.items() if v not in (None, "") and _action_for(c) is not None
+           and _action_for(c).dest in taken]
     if own:
         raise Refusal(f"views {spec.kind}:{spec.count} places each view's camera: the row's "
                       f"own {', '.join(own)} cannot go with it")
