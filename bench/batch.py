@@ -252,11 +252,6 @@ def in_process(views: int, size: int, model: str | None, cwd: Path, rounds: int,
     return out
 
 
-def _rss() -> int:
-    import psutil
-    return psutil.Process().memory_info().rss
-
-
 def worker_memory(n_jobs: int, cwd: Path, sample_every: int = 50, size: int = 48,
                   log=print) -> dict | None:
     """Part 3: a long dask batch (``n_jobs`` small carve jobs on a LocalCluster of two
@@ -269,6 +264,10 @@ def worker_memory(n_jobs: int, cwd: Path, sample_every: int = 50, size: int = 48
         log("dask distributed not installed: no worker-memory run")
         return None
     from wgpu_tex.apps import batch as B
+
+    def _rss() -> int:      # nested: sent to the workers by value, whatever imports this
+        import psutil
+        return psutil.Process().memory_info().rss
     jobs = [["carve", "--size", str(size), "--msaa", "1", "--rotate", f"0,{i * 0.18:.2f},0",
              "--float", str(cwd / "mem" / f"{i:05d}.npy"), "-o", str(cwd / "mem" / f"{i:05d}.png")]
             for i in range(n_jobs)]

@@ -4,6 +4,7 @@ benchmark hooks (GPU timestamps, skip_unchanged=False, the plan cache) leave ima
 they were."""
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -240,3 +241,33 @@ def test_mesh_error_measures_the_knobs_against_one_truth(gpu):
     md = me.markdown(rows, {"adapter": "a", "rotate": me.ROTATE, "samples": 4,
                             "timing_rounds_frames": me.TIMING, "load_average": [0.0]})
     assert md.count("| knot (built-in) | 48 |") == 4
+
+
+@pytest.mark.gpu
+def test_batch_bench_parts_run_and_report(tmp_path):
+    """bench/batch.py's per-image part and its worker-memory part on a tiny batch give
+    well-formed figures, and its markdown summary shows them (no timing judged)."""
+    sys.path.insert(0, str(REPO / "bench"))
+    try:
+        import batch as bench_batch
+    finally:
+        sys.path.pop(0)
+    per = bench_batch.in_process(1, 32, None, tmp_path, 1, log=lambda *a: None)
+    assert set(per) == set(bench_batch.TECHNIQUES)
+    for p in per.values():
+        assert _positive(float(p["batch_with_png_ms"])) and p["floor_covered_px_differing"] <= 2
+        assert _positive(float(p["batch_with_png_over_floor_frame_then_png"]))
+    res = {"adapter": "x", "cpus": 2, "jobs": 3, "size": 32, "msaa": 4, "model": "built-in",
+           "load_average_start": None, "per_image_ms": per,
+           "target": {"limit": 1.15, "met": True}, "seconds": {"separate": 3.0, "batch": 1.0},
+           "executors_s_per_image": {"separate": 1.0, "batch": 0.33},
+           "identical_to_separate": {"batch": True}}
+    pytest.importorskip("distributed")
+    (tmp_path / "mem").mkdir()
+    mem = res["worker_memory"] = bench_batch.worker_memory(12, tmp_path, sample_every=4,
+                                                           size=16, log=lambda *a: None)
+    assert len(os.listdir(tmp_path / "mem")) == 24           # 12 images, 12 float arrays
+    assert sorted(mem["rss_mib"]) == ["worker 0", "worker 1"]
+    assert all(len(v) == 3 and all(x > 10 for x in v) for v in mem["rss_mib"].values())
+    md = bench_batch.markdown(res)
+    assert "| carve |" in md and "Worker memory" in md and "worker 1:" in md
