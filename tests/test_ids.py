@@ -131,3 +131,26 @@ def test_batch_ids_column_with_views(tmp_path):
     for k in range(3):
         ids = np.load(tmp_path / "ids" / f"{k}.npy")
         assert np.array_equal(ids, (np.load(tmp_path / "cov" / f"{k}.npy") > 0).astype(np.uint16))
+
+
+@pytest.mark.parametrize("msaa", [1, 4])
+def test_a_cut_models_ids_are_where_the_cut_model_shows(renderer, msaa):
+    """A sphere cut in half, beside a whole one: no id where the cut removed the sphere
+    (the background shows there), the cut sphere's id on what is left of it; exactly the
+    covered pixels single-sampled."""
+    objs = layout_row([make_object("carve", "builtin:sphere"),    # the right one cut:
+                       make_object("carve", "builtin:sphere", cuts=[(1.0, 0.0, 0.0, 0.0)])],
+                      spacing=2.6)                    # its cap faces away from the eye
+    scene = make_scene(objs, size=(128, 56), msaa=msaa, camera={"view": (0, 10)})
+    got = renderer.render_outputs(scene, ("coverage", "ids"))
+    ids, cov = got["ids"], got["coverage"]
+    assert set(np.unique(ids)) == {0, 1, 2}
+    assert np.all(ids[cov == 1.0] > 0) and np.all(ids[cov == 0] == 0)
+    if msaa == 1:
+        assert np.array_equal(ids > 0, cov > 0)
+    whole, cut = (ids == 1).sum(), (ids == 2).sum()
+    # half a sphere is left (its right half gone, its cap turned away; seen from the
+    # left of it, 0.7 of a disc): the uncut mesh's ids would cover a whole disc
+    assert 0.35 * whole < cut < 0.8 * whole
+    cols = np.nonzero((ids == 2).any(axis=0))[0]
+    assert np.ptp(cols) < 0.85 * np.ptp(np.nonzero((ids == 1).any(axis=0))[0])

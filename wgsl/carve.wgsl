@@ -142,3 +142,16 @@ fn fs_cut_aux(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0)
     let n = (object.normal_mat * vec4f(surf.normal, 0.0)).xyz;
     return vec4f(safe_normalize(n, vec3f(0.0, 0.0, 1.0)), world.z);
 }
+
+// The object-id output of the cut model: the object's id (OBJECT_ID, which the renderer
+// sets per object) wherever the cut model shows, nothing where the cut removed it. Uses
+// no group 1 binding (drawn with the aux pipeline layout).
+override OBJECT_ID: u32 = 0u;
+
+@fragment
+fn fs_cut_ids(in: VertexOut) -> @location(0) vec4u {
+    if (removed(in.tc)) {
+        discard;
+    }
+    return vec4u(OBJECT_ID, 0u, 0u, 0u);
+}

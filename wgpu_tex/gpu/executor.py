@@ -381,8 +381,9 @@ def _normals(run, p, index):
 # -- the object-id output ------------------------------------------------------------
 @step("draw-ids")
 def _draw_ids(run, p, index):
-    """One object into the id attachment with the engine's ids shader: its draw's first
-    instance is its id (object i: i + 1), which the shader writes; positions only."""
+    """One object into the id attachment: its id (object i: i + 1) is its draw's first
+    instance, which the engine's ids shader writes (positions only), or the OBJECT_ID
+    override of its technique's ids entry points where it has them (a cut model)."""
     r = run.r
     obj = run.scene.objects[p.subject]
     tech = techniques.get(obj.technique)
@@ -393,14 +394,21 @@ def _draw_ids(run, p, index):
                                                       run.scene.light, (ov.rotation, ov.offset, ov.scale),
                                                       st.box, st.plan),
                     "object")
-    rp.set_pipeline(r.ids_pipeline(p.writes[0].format, _culls(run, p)))
+    own = tech.ids_entry_points(obj.params) if tech.ids_entry_points else None
+    if own:      # the technique's own: where its draw discards (a cut), so do its ids
+        constants = {**tech.constants_for(obj.params), "OBJECT_ID": p.subject + 1}
+        pipeline = r.ids_pipeline(p.writes[0].format, _culls(run, p), tech, own, constants)
+    else:
+        pipeline = r.ids_pipeline(p.writes[0].format, _culls(run, p))
+    rp.set_pipeline(pipeline)
     rp.set_bind_group(0, r.frame_uniforms.bind_group)
     rp.set_bind_group(1, r.empty_bind_group)
     rp.set_bind_group(2, st.uniform.bind_group)
-    if "position" not in st.buffers:
-        raise BadInputError(f"object ids need per-vertex positions, which object {p.subject} "
-                            f"({tech.name}) lacks")
-    rp.set_vertex_buffer(0, st.buffers["position"])
+    for loc, attr in enumerate(AUX_ATTRIBUTES if own else ("position",)):
+        if attr not in st.buffers:
+            raise BadInputError(f"object ids need per-vertex {attr}s, which object "
+                                f"{p.subject} ({tech.name}) lacks")
+        rp.set_vertex_buffer(loc, st.buffers[attr])
     rp.set_index_buffer(st.buffers["index"], "uint32")
     rp.draw_indexed(st.index_count, 1, 0, 0, p.subject + 1)
     r.counters["draws.ids"] += 1

@@ -293,27 +293,37 @@ class Renderer:
             self.counters["pipelines_created.aux"] += 1
         return self._pipelines[key]
 
-    def ids_pipeline(self, color_format: str, cull_back_faces: bool = False):
-        """The object-id pipeline: ``wgsl/ids.wgsl`` (positions only; the id is the draw's
-        instance index) into an unsigned-integer target, single-sample, back faces culled
-        as the colour draw culls them."""
+    def ids_pipeline(self, color_format: str, cull_back_faces: bool = False, tech=None,
+                     entry_points=None, constants: dict | None = None):
+        """The object-id pipeline into an unsigned-integer target, single-sample, back
+        faces culled as the colour draw culls them: ``wgsl/ids.wgsl`` (positions only; the
+        id is the draw's instance index), or ``tech``'s shader with its ids
+        ``entry_points`` (position and normal; the id in ``constants``' OBJECT_ID)."""
         cull = bool(cull_back_faces)
-        key = ("ids", color_format, cull)
+        constants = dict(constants or {})
+        key = ("ids", color_format, cull) if tech is None else (
+            "ids", color_format, tech.name, tech.shader, tuple(entry_points),
+            tuple(sorted(constants.items())), cull)
         if key not in self._pipelines:
-            module = self.shader_module(IDS_SHADER)
-            fmt, stride = ATTRIBUTE_FORMATS["position"]
-            buffers = [{"array_stride": stride, "step_mode": "vertex",
-                        "attributes": [{"format": fmt, "offset": 0, "shader_location": 0}]}]
+            module = self.shader_module(IDS_SHADER if tech is None else tech.shader)
+            vs, fs = entry_points or ("vs_main", "fs_main")
+            attributes = ("position",) if tech is None else ("position", "normal")
+            buffers = [{"array_stride": ATTRIBUTE_FORMATS[a][1], "step_mode": "vertex",
+                        "attributes": [{"format": ATTRIBUTE_FORMATS[a][0], "offset": 0,
+                                        "shader_location": loc}]}
+                       for loc, a in enumerate(attributes)]
+            vertex = {"module": module, "entry_point": vs, "buffers": buffers}
+            fragment = {"module": module, "entry_point": fs,
+                        "targets": [{"format": color_format}]}
+            if constants:
+                vertex["constants"] = fragment["constants"] = constants
             self._pipelines[key] = self.device.create_render_pipeline(
                 label="ids pipeline", layout=self._layouts["pipeline"]["aux"],
-                vertex={"module": module, "entry_point": "vs_main", "buffers": buffers},
-                primitive={"topology": "triangle-list", "front_face": "ccw",
-                           "cull_mode": "back" if cull else "none"},
+                vertex=vertex, primitive={"topology": "triangle-list", "front_face": "ccw",
+                                          "cull_mode": "back" if cull else "none"},
                 depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
                                "depth_compare": "less"},
-                multisample={"count": 1},
-                fragment={"module": module, "entry_point": "fs_main",
-                          "targets": [{"format": color_format}]})
+                multisample={"count": 1}, fragment=fragment)
             self.counters["pipelines_created"] += 1
             self.counters["pipelines_created.ids"] += 1
         return self._pipelines[key]

@@ -144,6 +144,12 @@ class Technique:
     # (depth, normals) for an object's params, in aux.wgsl's output layout and binding no
     # group 1; None (or returning None): the engine's aux shader
     aux_entry_points: Callable[[dict], tuple[str, str] | None] | None = None
+    # (vertex, fragment) entry points of this technique's shader drawing the object-id
+    # output for an object's params (where its draw discards fragments): the vertex stage
+    # takes aux.wgsl's attributes (position, normal), the fragment binds no group 1 and
+    # returns vec4u(OBJECT_ID, 0, 0, 0), an override the renderer sets to the object's id;
+    # None (or returning None): the engine's ids shader
+    ids_entry_points: Callable[[dict], tuple[str, str] | None] | None = None
     # Object.params (up to 16 floats, zero-padded) for an object's params; None: zeros.
     # With box_params it is called as shader_params(params, box): box is the object's
     # model-unit bounding box (lo, hi) as uploaded, or None for generated geometry. With

@@ -104,6 +104,11 @@ def aux_entry_points(params: dict):
     return ("vs_main", "fs_cut_aux") if params.get("cuts") else None
 
 
+def ids_entry_points(params: dict):
+    """A cut model's ids are where the cut model shows (its removed part has none)."""
+    return ("vs_main", "fs_cut_ids") if params.get("cuts") else None
+
+
 def planes_in_unit_box(cuts, box) -> np.ndarray:
     """The model-frame planes (unit n, d) in texture-coordinate space, tc = (p - lo) / E
     with E the largest extent of the uncut box: n.p > d  <=>  n.tc > (d - n.lo) / E."""
@@ -201,6 +206,7 @@ TECHNIQUE = Technique(
     lighting_space="unit_box",
     entry_points=entry_points,
     aux_entry_points=aux_entry_points,
+    ids_entry_points=ids_entry_points,
     shader_params=shader_params,
     box_params=True,
     constants=constants,
