@@ -155,3 +155,21 @@ def test_sampled_views_cameras_reproject_onto_the_box(tmp_path, models, spec):  
             assert eye[1] > 0
         if "distance" in cells[k]:
             assert np.linalg.norm(eye) == pytest.approx(float(cells[k]["distance"]), rel=1e-9)
+
+
+@pytest.mark.gpu
+def test_hemisphere_views_are_above_the_models_up_axis(tmp_path, models):  # noqa: F811
+    """With ``up`` z, the hemisphere is the one above the model's z axis, in its file's
+    frame: each eye's height along z is sin(elevation) of its distance."""
+    rows = [{"technique": "carve", "model": str(models / "box.ply"), "size": "16",
+             "up": "z", "views": "hemisphere:6", "output": "img/{view}.png",
+             "camera": "cams/{view}.json"}]
+    (tmp_path / "rows.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["-q", "batch", str(tmp_path / "rows.jsonl")]) == 0
+    cells = vs.sample(vs.parse_views("hemisphere:6", MAX_VIEWS))
+    for k, cell in enumerate(cells):
+        cam = json.loads((tmp_path / "cams" / f"{k}.json").read_text())
+        eye = np.array(cam["camera_to_world_gl"])[:3, 3] - CENTRE
+        el = np.radians(float(cell["view"].split(",")[1]))
+        assert eye[2] > 0
+        assert eye[2] == pytest.approx(np.sin(el) * np.linalg.norm(eye), rel=1e-9)
