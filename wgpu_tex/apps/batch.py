@@ -4,11 +4,13 @@ A job is the argument list of the ``render`` subcommand, parsed by the same pars
 command line uses, so a manifest row takes any render option without this module naming
 it: column ``technique`` is the positional, every other column ``foo_bar`` becomes
 ``--foo-bar VALUE`` (a flag when the option takes no value), ``views`` N turns the row
-into N rotations about y (``{view}`` in its output). Rows come from a CSV or JSON-lines
-manifest or from the shorthand ``batch carve mirror --models 'm/*.obj' --views 8 -o ...``.
-A file a manifest cell names (model, texture, output, extra outputs) is relative to the
-manifest's folder unless absolute; paths on the command line (--set, --models, -o) are
-relative to the current folder.
+into N rotations about y, ``views`` sphere:N / hemisphere:N / random:N into N sampled
+cameras (:mod:`wgpu_tex.apps.view_sampling`; ``{view}`` in its output paths). Rows come
+from a CSV or JSON-lines manifest or from the shorthand
+``batch carve mirror --models 'm/*.obj' --views 8 -o ...``. A file a manifest cell
+names (model, texture, output, extra outputs) is relative to the manifest's folder
+unless absolute; paths on the command line (--set, --models, -o) are relative to the
+current folder.
 
 Executors: ``local`` (this process, or ``--jobs N`` spawned worker processes fed from a
 queue, each with its own device) and ``dask`` (an existing scheduler at ``--address``, or
@@ -68,8 +70,10 @@ from wgpu_tex.errors import BadInputError
 EXECUTORS = ("local", "dask")
 TRUE = ("1", "true", "yes", "y", "on")
 FALSE = ("", "0", "false", "no", "n", "off")
-OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float", "--camera")
-OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image", "camera")   # files written
+OUTPUT_PATHS = ("--output", "--model", "--depth", "--normals", "--coverage", "--float", "--camera",
+                "--ids")
+OUTPUT_DESTS = ("output", "depth", "normals", "coverage", "float_image", "camera",
+                "ids")   # files written
 FIELDS = ("model", "technique", "view", "row")   # an output template's placeholders
 MAX_WIDTH = 32           # the widest format width a template field may ask for
 MAX_VIEWS = 100_000      # views per row (manifest column or --views)
@@ -266,18 +270,25 @@ def _name(path) -> str:
 
 def expand_views(row: dict, row_no: int) -> list[dict]:
     """``views`` N: N copies of the row turned about y (after its ``rotate``; with ``up``,
-    y is the model's up axis, the up turn coming first), evenly
-    spaced; ``{model}``, ``{technique}``, ``{view}``, ``{row}`` in ``output`` filled in."""
+    y is the model's up axis, the up turn coming first), evenly spaced; ``views``
+    sphere:N, hemisphere:N, random:N...: N copies, each with a sampled camera (``view``,
+    ``distance``: :mod:`wgpu_tex.apps.view_sampling`); ``{model}``, ``{technique}``,
+    ``{view}``, ``{row}`` filled in in ``output`` and every other file the row writes."""
     from wgpu_tex.apps.options import triple
     from wgpu_tex.apps.turntable import turntable_rotations
     if None in row:   # csv.DictReader's key for cells past the header's columns
         raise BadInputError(f"more cells than columns: {row[None]!r} past the last column")
     row = dict(row)
     views = row.pop("views", None)
-    n = check_views(views) if views not in (None, "") else 0
-    if isinstance(row.get("output"), str):
-        check_template(row["output"])
+    spec = view_spec(views, row.pop("views_seed", None), row.pop("views_distance", None))
+    n = spec.count if spec is not None and not spec.orbits else 0
+    templates = _template_columns(row)
+    for column in templates:
+        check_template(row[column], "output" if column == "output" else column)
     rots = [None]
+    cameras = orbit_cells(row, spec) if spec is not None and spec.orbits else None
+    if cameras is not None:
+        rots = [None] * len(cameras)
     if n:
         base = row.get("rotate")
         base = (triple(",".join(map(str, base)) if isinstance(base, (list, tuple)) else base)
@@ -288,16 +299,63 @@ def expand_views(row: dict, row_no: int) -> list[dict]:
         r = dict(row)
         if rot is not None:
             r["rotate"] = ",".join(repr(float(a)) for a in rot)
-        if isinstance(r.get("output"), str):
-            fields = {"model": _name(row.get("model")) or "default",
-                      "technique": row.get("technique"), "view": i, "row": row_no}
+        if cameras is not None:
+            r.update(cameras[i])
+        fields = {"model": _name(row.get("model")) or "default",
+                  "technique": row.get("technique"), "view": i, "row": row_no}
+        for column in templates:
             try:
-                r["output"] = r["output"].format(**fields)
+                r[column] = r[column].format(**fields)
             except (KeyError, IndexError, ValueError) as exc:
-                raise BadInputError(f"output {r['output']!r}: cannot fill in {exc} "
+                raise BadInputError(f"{column} {r[column]!r}: cannot fill in {exc} "
                                     "(fields: model, technique, view, row)") from None
         out.append(r)
     return out
+
+
+def _template_columns(row: dict) -> list[str]:
+    """The cells of ``row`` that name a file it writes (output, depth, normals, camera,
+    ids, ...): each is a template with the fields of :data:`FIELDS`."""
+    out = []
+    for column, value in row.items():
+        action = _action_for(column) if column != "output" else None
+        if isinstance(value, str) and (column == "output" or (
+                action is not None and action.dest in OUTPUT_DESTS)):
+            out.append(column)
+    return out
+
+
+def view_spec(views, seed=None, distance=None, what: str = "views"):
+    """A row's ``views`` cell (and its ``views_seed`` / ``views_distance`` cells) as a
+    :class:`wgpu_tex.apps.view_sampling.ViewSpec`; None when the row has none. A bad
+    spec is a :class:`Refusal` (nothing runs)."""
+    from wgpu_tex.apps.view_sampling import ViewSpec, parse_views
+    if views not in (None, "") and ":" not in str(views) and seed in (None, "") \
+            and distance in (None, ""):
+        return ViewSpec("turn", check_views(views, what))     # N: turns, as before
+    if views in (None, ""):
+        if any(v not in (None, "") for v in (seed, distance)):
+            raise Refusal("views_seed / views_distance need a views column (e.g. random:N)")
+        return None
+    try:
+        return parse_views(views, MAX_VIEWS, what, seed=seed, distance=distance)
+    except Refusal:
+        raise
+    except BadInputError as exc:
+        raise Refusal(str(exc)) from None
+
+
+def orbit_cells(row: dict, spec) -> list[dict]:
+    """Each sampled view's camera cells (``view``, ``distance``) for ``row``; a row that
+    sets its own camera (view, look_at; distance when the spec gives one) is refused."""
+    from wgpu_tex.apps.view_sampling import sample
+    taken = ("view", "look_at") + (("distance",) if spec.distance is not None else ())
+    own = [c for c, v in row.items() if v not in (None, "") and _action_for(c) is not None
+           and _action_for(c).dest in taken]
+    if own:
+        raise Refusal(f"views {spec.kind}:{spec.count} places each view's camera: the row's "
+                      f"own {', '.join(own)} cannot go with it")
+    return sample(spec)
 
 
 def relative_to(row: dict, base) -> dict:
@@ -485,7 +543,7 @@ def _manifest_text(path: Path) -> str:
                             path) from None
 
 
-def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[int, str, dict]]:
+def shorthand_rows(techniques, models, views, output: str) -> list[tuple[int, str, dict]]:
     """Every technique x model (techniques that make their own geometry once) x view."""
     from wgpu_tex import techniques as registry
     paths = []
@@ -498,7 +556,9 @@ def shorthand_rows(techniques, models, views: int, output: str) -> list[tuple[in
     for tech in techniques:
         generated = registry.get(tech).compute is not None
         for model in ([None] if generated or not paths else paths):
-            row = {"technique": tech, "output": output, "views": views}
+            row = {"technique": tech, "output": output}
+            if views is not None:     # None: the --set value
+                row["views"] = views
             if model:
                 row["model"] = model
             rows.append((len(rows) + 1, f"{tech} {model or ''}".strip(), row))
@@ -566,7 +626,7 @@ def shared_inputs(args) -> argparse.Namespace:
 
 
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
-NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image", "camera")
+NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image", "camera", "ids")
 OBJECT_CACHE_SIZE = 16
 _objects: collections.OrderedDict = collections.OrderedDict()   # key -> (object, warnings)
 
@@ -1234,9 +1294,13 @@ def collect_jobs(args) -> list[Job]:
         raise BadInputError(f"nothing to render: give a manifest or techniques ({', '.join(TECHNIQUES)})")
     if not args.output:
         raise BadInputError("the shorthand needs -o, e.g. 'out/{model}_{technique}_{view}.png'")
-    check_views(args.views, "--views")
+    views = args.views           # --views, else a --set views=..., else one view
+    if views is None and "views" not in defaults:
+        views = "1"
+    if views is not None:
+        view_spec(views, what="--views")
     check_template(args.output, "-o")
-    return _rows_to_jobs(shorthand_rows(techs, args.models, args.views, args.output), defaults)
+    return _rows_to_jobs(shorthand_rows(techs, args.models, views, args.output), defaults)
 
 
 def summary(counts: dict, total: int, seconds: float, failures: list[Result]) -> dict:
@@ -1304,13 +1368,17 @@ def add_commands(sub, add_common, add_technique_options):
                     "JSON-lines manifest (one job per row: column 'technique', and any "
                     "render option as a column, e.g. model, texture, rotate, size, output, "
                     "no_light; 'views' N renders N turns about y, the model's up axis "
-                    "with --up), or techniques, with "
+                    "with --up; sphere:N, hemisphere:N or random:N sample cameras, see "
+                    "--views), or techniques, with "
                     "--models and --views. Outputs that exist are skipped; exit status 1 "
                     "when a job failed.")
     b.add_argument("items", nargs="+", metavar="ITEMS", help="a manifest, or techniques")
     b.add_argument("--models", nargs="+", metavar="GLOB", help="shorthand: mesh files (globs)")
-    b.add_argument("--views", type=int, default=1,
-                   help=f"shorthand: turns about y per model, 1 to {MAX_VIEWS} (default 1)")
+    b.add_argument("--views", default=None, metavar="SPEC",
+                   help=f"shorthand: views per model (counts 1 to {MAX_VIEWS}): N turns about "
+                        "the up axis (default 1); sphere:N or hemisphere:N cameras spread "
+                        "evenly (Fibonacci); random:N[:seed=S][:distance=A..B][:hemisphere] "
+                        "seeded random cameras; sphere/hemisphere take :distance=D")
     b.add_argument("-o", "--output",
                    help="shorthand: output name with {model} {technique} {view} {row} "
                         f"(formats like {{view:03d}}, width at most {MAX_WIDTH})")

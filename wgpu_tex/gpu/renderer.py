@@ -56,6 +56,7 @@ HALF_FORMAT = "rgba16float"    # multisampled float colour: straight alpha witho
 MSAA_FORMATS = (COLOR_FORMAT, HALF_FORMAT)
 PLAN_CACHE_SIZE = 64
 AUX_SHADER = "aux.wgsl"       # the engine's normal/depth shader
+IDS_SHADER = "ids.wgsl"       # the engine's object-id shader
 
 
 @dataclass
@@ -290,6 +291,41 @@ class Renderer:
                 multisample={"count": 1}, fragment=fragment)
             self.counters["pipelines_created"] += 1
             self.counters["pipelines_created.aux"] += 1
+        return self._pipelines[key]
+
+    def ids_pipeline(self, color_format: str, cull_back_faces: bool = False, tech=None,
+                     entry_points=None, constants: dict | None = None):
+        """The object-id pipeline into an unsigned-integer target, single-sample, back
+        faces culled as the colour draw culls them: ``wgsl/ids.wgsl`` (positions only; the
+        id is the draw's instance index), or ``tech``'s shader with its ids
+        ``entry_points`` (position and normal; the id in ``constants``' OBJECT_ID)."""
+        cull = bool(cull_back_faces)
+        constants = dict(constants or {})
+        key = ("ids", color_format, cull) if tech is None else (
+            "ids", color_format, tech.name, tech.shader, tuple(entry_points),
+            tuple(sorted(constants.items())), cull)
+        if key not in self._pipelines:
+            module = self.shader_module(IDS_SHADER if tech is None else tech.shader)
+            vs, fs = entry_points or ("vs_main", "fs_main")
+            attributes = ("position",) if tech is None else ("position", "normal")
+            buffers = [{"array_stride": ATTRIBUTE_FORMATS[a][1], "step_mode": "vertex",
+                        "attributes": [{"format": ATTRIBUTE_FORMATS[a][0], "offset": 0,
+                                        "shader_location": loc}]}
+                       for loc, a in enumerate(attributes)]
+            vertex = {"module": module, "entry_point": vs, "buffers": buffers}
+            fragment = {"module": module, "entry_point": fs,
+                        "targets": [{"format": color_format}]}
+            if constants:
+                vertex["constants"] = fragment["constants"] = constants
+            self._pipelines[key] = self.device.create_render_pipeline(
+                label="ids pipeline", layout=self._layouts["pipeline"]["aux"],
+                vertex=vertex, primitive={"topology": "triangle-list", "front_face": "ccw",
+                                          "cull_mode": "back" if cull else "none"},
+                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                               "depth_compare": "less"},
+                multisample={"count": 1}, fragment=fragment)
+            self.counters["pipelines_created"] += 1
+            self.counters["pipelines_created.ids"] += 1
         return self._pipelines[key]
 
     def compute_pipeline(self, stage):
@@ -546,18 +582,19 @@ class Renderer:
         """``render`` up to the submit: the returned frame's ``result()`` is the image."""
         return self.render_outputs_submit(scene, ("color",), color_format, pick="color")
 
-    OUTPUTS = ("color", "coverage", "depth", "normal")
+    OUTPUTS = ("color", "coverage", "depth", "normal", "ids")
     HOST_IMAGES = {"color": "image", "coverage": "coverage", "depth": "linear_depth",
-                   "normal": "normals"}   # each output's host image in the graph
+                   "normal": "normals", "ids": "object_ids"}   # each output's host image
 
     @_gpu_faults
     def render_outputs(self, scene: Scene, outputs: Sequence[str] = ("color",),
                        color_format: str = COLOR_FORMAT) -> dict[str, np.ndarray]:
         """Render ``scene`` offscreen producing only ``outputs`` (any of color, coverage,
-        depth, normal); returns {name: array}: color (H, W, 4) uint8 (float32 with
+        depth, normal, ids); returns {name: array}: color (H, W, 4) uint8 (float32 with
         FLOAT_FORMAT; its alpha is the coverage when coverage is asked for), coverage
         (H, W) float32 in [0, 1], depth (H, W) float32 linear eye-space depth (inf where
-        empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty)."""
+        empty), normal (H, W, 3) float32 camera-space unit normals (0 where empty), ids
+        (H, W) uint16: i + 1 where scene object i shows, 0 where none does."""
         return self.render_outputs_submit(scene, outputs, color_format).result()
 
     @_gpu_faults
@@ -576,7 +613,7 @@ class Renderer:
                                 f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
         output = Output(color_format, readback=True, color="color" in wanted,
                         coverage="coverage" in wanted, depth="depth" in wanted,
-                        normal="normal" in wanted)
+                        normal="normal" in wanted, ids="ids" in wanted)
         run = self._submit(scene, output, {})
         self.counters["frames"] += 1
         names = {name: self.HOST_IMAGES[name] for name in wanted}

@@ -272,6 +272,10 @@ def cases() -> list[Case]:
         # bounds before work
         Case("--views 1e9", "bounds", ("batch", "carve", "--views", "1000000000",
                                        "-o", "v{view}.png"), check=_says("--views")),
+        Case("--set views=1e9", "bounds", ("batch", "carve", "--set", "views=1000000000",
+                                           "-o", "v{view}.png"), check=_absent("v0.png")),
+        Case("--views sphere:1e9", "bounds", ("batch", "carve", "--views", "sphere:1000000000",
+                                              "-o", "v{view}.png"), check=_absent("v0.png")),
         Case("manifest views 1e9", "bounds", ("batch", "jobs.csv"),
              setup=_manifest("technique,views,output\ncarve,1000000000,v{view}.png\n"),
              expect=(1, 2)),
