@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
-from wgpu_tex.api import RenderResult, make_object, make_objects, make_scene, render
+from wgpu_tex.api import (RenderResult, export_html, make_object, make_objects, make_scene,
+                          render)
 from wgpu_tex.display import inline, show, view
 from wgpu_tex.errors import BadInputError, GPUError
 from wgpu_tex.scene import CameraSpec, Light
@@ -15,7 +16,7 @@ if TYPE_CHECKING:
     from wgpu_tex.apps.batch import Result
     from wgpu_tex.gpu.renderer import Renderer
 
-__all__ = ["render", "batch", "make_object", "make_objects", "make_scene", "RenderResult", "show",
+__all__ = ["render", "export_html", "batch", "make_object", "make_objects", "make_scene", "RenderResult", "show",
            "inline", "view", "Renderer", "CameraSpec",
            "Light", "BadInputError", "GPUError", "Mesh", "Texture", "Texture2D", "Texture3D"]
 __version__ = "0.1.0"

@@ -584,3 +584,44 @@ def layout_row(objects: Sequence[SceneObject], spacing: float = 2.1) -> list[Sce
         obj.scale = 1.0 / object_radius(obj)
         obj.offset = ((k - (n - 1) / 2.0) * spacing, 0.0, 0.0)
     return list(objects)
+
+
+PAGE_SUFFIXES = (".html", ".htm")
+DEFAULT_PAGE_MB = 64.0     # embedded data a page takes unless max_mb says otherwise
+
+
+def export_html(path: str | os.PathLike[str], technique: str | Sequence[SceneObject],
+                model: ModelLike = None, texture: TextureLike = None, *,
+                renderer: Renderer | None = None, max_mb: float = DEFAULT_PAGE_MB,
+                title: str | None = None, **options: Any) -> int:
+    """Write one self-contained HTML page (no network, opens from ``file://``) that draws
+    the scene :func:`render` would draw with the browser's WebGPU, from the same WGSL,
+    the same compiled plan and the same textures, and turns it with the mouse
+    (trackball, wheel zoom). ``technique`` and ``model``, ``texture``, ``options``: as
+    :func:`render`; or ``technique`` is a list of SceneObject (e.g. :func:`layout_row`)
+    and ``options`` the scene settings. ``max_mb``: the most data (MiB, before base64)
+    the page may embed; a bigger scene is refused with its size. Returns the page's
+    size in bytes."""
+    from wgpu_tex.gpu.renderer import default_renderer
+    from wgpu_tex.gpu.webplan import web_plan
+    from wgpu_tex.io.atomic import check_output_path
+    from wgpu_tex.web.page import TITLE, write_page
+    check_options(options, "export_html")
+    check_output_path(path, PAGE_SUFFIXES, "output page")
+    if isinstance(max_mb, bool) or not isinstance(max_mb, (int, float)) or \
+            not (np.isfinite(max_mb) and max_mb > 0):
+        raise BadInputError(f"max_mb must be a positive number of MiB, got {max_mb!r}")
+    opts = dict(options)
+    settings = SceneSettings.pick(opts)
+    if isinstance(technique, str):
+        objs = make_objects(technique, model, texture, **opts)
+        name = technique
+    else:
+        if model is not None or texture is not None or opts:
+            raise BadInputError("export_html with a list of objects takes scene settings "
+                                f"only, not model, texture or {', '.join(opts) or 'options'}")
+        objs = list(technique)
+        name = "+".join(dict.fromkeys(getattr(o, "technique", "?") for o in objs))
+    scene = settings.scene(objs)
+    doc, blob = web_plan(renderer or default_renderer(), scene, int(max_mb * 2 ** 20))
+    return write_page(path, doc, blob.base64(), title or f"{TITLE}: {name}")

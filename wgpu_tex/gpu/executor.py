@@ -18,7 +18,7 @@ import numpy as np
 
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError, GPUError
-from wgpu_tex.gpu import uniforms
+from wgpu_tex.gpu import descriptors, uniforms
 from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image, start_map
 from wgpu_tex.scene import geometry
 
@@ -284,10 +284,7 @@ def _draw(run, p, index):
     obj = scene.objects[p.subject]
     tech = techniques.get(obj.technique)
     texture = next(res for res in p.reads if res.name in run.textures)
-    constants = tech.constants_for(obj.params)
-    if tech.lit:   # unlit scenes get a pipeline with the lighting compiled out
-        constants["LIGHTING"] = 1 if scene.light.enabled else 0
-        constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
+    constants = descriptors.draw_constants(tech, obj.params, scene.light)
     color = p.writes[0]
     pipeline = run.r.pipeline(tech, color.samples, constants, color.format,
                               tech.entry_points_for(obj.params),

@@ -36,15 +36,14 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError, GPUError
 from wgpu_tex.graph import Plan, compile_graph
-from wgpu_tex.graph.frame import DEPTH_FORMAT, Output, frame_passes
-from wgpu_tex.gpu import executor, texgen
+from wgpu_tex.graph.frame import Output, frame_passes
+from wgpu_tex.gpu import descriptors, executor, texgen
 from wgpu_tex.gpu.device import get_gpu
 from wgpu_tex.gpu.shaders import shader_source, wgsl_dir  # noqa: F401 (re-exported)
 from wgpu_tex.gpu.targets import PIXEL, Targets
 from wgpu_tex.gpu.timers import PassTimer
 from wgpu_tex.gpu.uploads import upload
 from wgpu_tex.scene.view import FrameView, frame_view
-from wgpu_tex.techniques import ATTRIBUTE_FORMATS
 
 if TYPE_CHECKING:
     import wgpu
@@ -185,27 +184,25 @@ class Renderer:
 
     # -- layouts, shaders, pipelines ----------------------------------------------
     def _make_layouts(self) -> dict:
-        import wgpu
-        S = wgpu.ShaderStage
         dev = self.device
-        uniform = {"type": "uniform"}
-        frame = dev.create_bind_group_layout(entries=[
-            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
-        obj = dev.create_bind_group_layout(entries=[
-            {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform}])
-        tex = {}
-        for dim in ("2d", "3d"):
-            tex[dim] = dev.create_bind_group_layout(entries=[
-                {"binding": 0, "visibility": S.VERTEX | S.FRAGMENT, "buffer": uniform},
-                {"binding": 1, "visibility": S.FRAGMENT,
-                 "texture": {"sample_type": "float", "view_dimension": dim}},
-                {"binding": 2, "visibility": S.FRAGMENT, "sampler": {"type": "filtering"}}])
-        pl = {dim: dev.create_pipeline_layout(bind_group_layouts=[frame, tex[dim], obj])
-              for dim in ("2d", "3d")}
-        empty = dev.create_bind_group_layout(entries=[])
-        self.empty_bind_group = dev.create_bind_group(layout=empty, entries=[])
-        pl["aux"] = dev.create_pipeline_layout(bind_group_layouts=[frame, empty, obj])
-        return {"frame": frame, "object": obj, "texture": tex, "pipeline": pl}
+        groups = {name: dev.create_bind_group_layout(entries=entries)
+                  for name, entries in descriptors.BIND_GROUP_LAYOUTS.items()}
+        pl = {key: dev.create_pipeline_layout(bind_group_layouts=[groups[g] for g in names])
+              for key, names in descriptors.PIPELINE_LAYOUTS.items()}
+        self.empty_bind_group = dev.create_bind_group(layout=groups["empty"], entries=[])
+        return {"frame": groups["frame"], "object": groups["object"],
+                "texture": {dim: groups[f"texture_{dim}"] for dim in ("2d", "3d")},
+                "pipeline": pl}
+
+    def _render_pipeline(self, desc: dict):
+        """A wgpu render pipeline from a plain descriptor of ``wgpu_tex.gpu.descriptors``
+        (its shader named by file, its layout by key)."""
+        desc = dict(desc)
+        module = self.shader_module(desc["vertex"]["module"])
+        desc["vertex"] = {**desc["vertex"], "module": module}
+        desc["fragment"] = {**desc["fragment"], "module": module}
+        desc["layout"] = self._layouts["pipeline"][desc["layout"]]
+        return self.device.create_render_pipeline(**desc)
 
     def shader_module(self, name: str, with_common: bool = True):
         key = (name, with_common)
@@ -228,29 +225,12 @@ class Renderer:
                tuple(entry_points), bool(cull_back_faces))
         if key in self._pipelines:
             return self._pipelines[key]
-        module = self.shader_module(tech.shader)
-        buffers = []
-        for loc, attr in enumerate(tech.attributes):
-            fmt, stride = ATTRIBUTE_FORMATS[attr]
-            buffers.append({"array_stride": stride, "step_mode": "vertex",
-                            "attributes": [{"format": fmt, "offset": 0, "shader_location": loc}]})
-        vertex = {"module": module, "entry_point": entry_points[0], "buffers": buffers}
-        fragment = {"module": module, "entry_point": entry_points[1],
-                    "targets": [{"format": color_format}]}
-        if constants:
-            vertex["constants"] = dict(constants)
-            fragment["constants"] = dict(constants)
+        desc = descriptors.draw_pipeline(tech, msaa, constants, color_format, entry_points,
+                                         cull_back_faces)
         try:
-            pipe = self.device.create_render_pipeline(
-                label=f"{tech.name} pipeline",
-                layout=self._layouts["pipeline"][tech.texture.dimension],
-                vertex=vertex,
-                primitive={"topology": "triangle-list", "front_face": "ccw",
-                           "cull_mode": "back" if cull_back_faces else "none"},
-                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
-                               "depth_compare": "less"},
-                multisample={"count": msaa},
-                fragment=fragment)
+            pipe = self._render_pipeline(desc)
+        except GPUError:
+            raise
         except Exception as exc:
             raise GPUError(f"could not build the {tech.name} pipeline: {exc}") from None
         self._pipelines[key] = pipe
@@ -270,27 +250,21 @@ class Renderer:
             "aux", color_format, tech.name, tech.shader, tuple(entry_points),
             tuple(sorted(constants.items())), cull)
         if key not in self._pipelines:
-            module = self.shader_module(AUX_SHADER if tech is None else tech.shader)
-            vs, fs = entry_points or ("vs_main", "fs_main")
-            buffers = [{"array_stride": ATTRIBUTE_FORMATS[a][1], "step_mode": "vertex",
-                        "attributes": [{"format": ATTRIBUTE_FORMATS[a][0], "offset": 0,
-                                        "shader_location": loc}]}
-                       for loc, a in enumerate(("position", "normal"))]
-            vertex = {"module": module, "entry_point": vs, "buffers": buffers}
-            fragment = {"module": module, "entry_point": fs,
-                        "targets": [{"format": color_format}]}
-            if constants:
-                vertex["constants"] = fragment["constants"] = constants
-            self._pipelines[key] = self.device.create_render_pipeline(
-                label="aux pipeline", layout=self._layouts["pipeline"]["aux"],
-                vertex=vertex, primitive={"topology": "triangle-list", "front_face": "ccw",
-                                          "cull_mode": "back" if cull else "none"},
-                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
-                               "depth_compare": "less"},
-                multisample={"count": 1}, fragment=fragment)
+            self._pipelines[key] = self._render_pipeline(self.aux_pipeline_descriptor(
+                color_format, tech, entry_points, constants, cull))
             self.counters["pipelines_created"] += 1
             self.counters["pipelines_created.aux"] += 1
         return self._pipelines[key]
+
+    @staticmethod
+    def aux_pipeline_descriptor(color_format: str, tech=None, entry_points=None,
+                                constants: dict | None = None,
+                                cull_back_faces: bool = False) -> dict:
+        """The plain descriptor of :meth:`aux_pipeline`."""
+        return descriptors.render_pipeline(
+            AUX_SHADER if tech is None else tech.shader, "aux", ("position", "normal"), 1,
+            dict(constants or {}), color_format, entry_points or ("vs_main", "fs_main"),
+            bool(cull_back_faces), "aux pipeline")
 
     def compute_pipeline(self, stage):
         key = ("compute", stage.shader, stage.entry_point)
@@ -356,10 +330,7 @@ class Renderer:
                        levels > 1 and (gen is not None or tex.gpu_mips()))
         else:
             gtex, size, levels, pending = st.texture, st.size, st.levels, st.mips_pending
-        scale, offset = tex.coord_transform()
-        params = np.zeros(8, np.float32)
-        params[:3], params[4:7] = scale, offset
-        pbuf = self.buffer(params, wgpu.BufferUsage.UNIFORM)
+        pbuf = self.buffer(descriptors.texture_params(tex), wgpu.BufferUsage.UNIFORM)
         bg = self.device.create_bind_group(
             layout=self._layouts["texture"][tex.dimension],
             entries=[{"binding": 0, "resource": {"buffer": pbuf}},

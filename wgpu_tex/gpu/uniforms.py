@@ -14,6 +14,18 @@ import numpy as np
 from wgpu_tex.scene.camera import Camera, rotation_matrix
 
 
+# The structs' fields as (name, byte offset, WGSL type), in member order: what a page
+# repacking the bytes (the web export) reads; tests check them against the bytes.
+FRAME_FIELDS = (("view_proj", 0, "mat4x4f"), ("eye", 64, "vec4f"), ("view_dir", 80, "vec4f"),
+                ("ambient", 96, "vec4f"), ("diffuse", 112, "vec4f"),
+                ("specular", 128, "vec4f"))
+FRAME_BYTES = 144
+OBJECT_FIELDS = (("model", 0, "mat4x4f"), ("normal_mat", 64, "mat4x4f"),
+                 ("unit_box", 128, "vec4f"), ("params", 144, "array<vec4f, 4>"),
+                 ("lit_eye", 208, "vec4f"), ("lit_light", 224, "vec4f"))
+OBJECT_BYTES = 240
+
+
 def shininess_constant(light) -> int:
     """The SHININESS override for ``light``: its exponent when a whole number 1..255
     (evaluated by repeated squaring), else 0 (pow() with the frame's exponent)."""
