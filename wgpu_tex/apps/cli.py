@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 
-from wgpu_tex.apps import batch, export, export_cut, outputs, turntable, window
+from wgpu_tex.apps import batch, export, export_cut, export_html, outputs, turntable, window
 from wgpu_tex.apps.options import (add_camera_light_outputs, add_common, allow_negative_values,
                                    add_technique_options, check_output,
                                    objects_from_args, positive_int, save, say,
@@ -427,7 +427,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_json(i, "print the adapters and the one selected as one JSON document")
     i.set_defaults(func=cmd_info)
 
-    for module in (export, export_cut, turntable, window, benchmark, batch):
+    for module in (export, export_cut, export_html, turntable, window, benchmark, batch):
         module.add_commands(sub, add_common, add_technique_options)
 
     c = sub.add_parser("completion", help="print a shell completion script (bash, zsh, fish, "

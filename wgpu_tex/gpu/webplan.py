@@ -38,20 +38,28 @@ class Blob:
     def __init__(self, max_bytes: int):
         self.parts: list[bytes] = []
         self.size = 0
+        self.over: str | None = None     # what first crossed the limit
         self.max_bytes = int(max_bytes)
 
     def add(self, data, what: str) -> dict:
+        """Append ``data`` (bytes or an array); past the limit only its size is counted
+        (:meth:`check` then refuses the page, naming the whole size)."""
         raw = np.ascontiguousarray(data).tobytes() if not isinstance(data, bytes) else data
-        if self.size + len(raw) > self.max_bytes:
-            raise BadInputError(
-                f"the page would embed over {(self.size + len(raw)) / 2 ** 20:.1f} MiB "
-                f"(at {what}), over its limit of {self.max_bytes / 2 ** 20:g} MiB: use a "
-                "smaller model or texture, or raise the limit (--max-page-mb)")
         ref = {"offset": self.size, "length": len(raw)}
         pad = (-len(raw)) % 4
-        self.parts.append(raw + b"\0" * pad)
+        if self.size + len(raw) > self.max_bytes:
+            self.over = self.over or what
+        if not self.over:
+            self.parts.append(raw + b"\0" * pad)
         self.size += len(raw) + pad
         return ref
+
+    def check(self) -> None:
+        if self.over:
+            raise BadInputError(
+                f"the page would embed {self.size / 2 ** 20:.1f} MiB of data ({self.over} "
+                f"crosses the limit), over its limit of {self.max_bytes / 2 ** 20:g} MiB: use "
+                "a smaller model or texture, or raise the limit (--max-page-mb, max_mb=)")
 
     def base64(self) -> str:
         return base64.b64encode(b"".join(self.parts)).decode("ascii")
@@ -142,6 +150,7 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
     ``renderer.render(scene)`` draws it."""
     view = frame_view(scene)
     plan = renderer.plan(scene, Output("rgba8unorm"))
+    renderer.last_plan, renderer.last_view = plan, view
     wr = _Writer(renderer, scene, view, Blob(max_bytes))
     states, geometries = {}, {}
     for p in plan.order:
@@ -180,6 +189,7 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
                    "halfHeight": float(cam.frame_radius * cam.margin / cam.zoom)},
         "light": {"direction": [float(v) for v in scene.light.unit_direction()]},
         "outputs": [getattr(o, "name", o) for o in plan.outputs]})
+    wr.blob.check()
     return wr.doc, wr.blob
 
 
