@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing for wgpu_tex on Debian/Ubuntu: a Vulkan driver (Mesa lavapipe,
-# the software renderer) when none is present, the window-test tools when asked, and a
+# the software renderer) when none is present, the window-test tools (and Chromium for
+# the web page's test) when asked, and a
 # virtual environment in .venv with the package (editable) and its dependencies.
 # Usage: scripts/setup.sh [--with-window-tools]
 set -euo pipefail
@@ -40,6 +41,9 @@ have_vulkan_driver || need+=(mesa-vulkan-drivers libvulkan1)
 if [ "${1:-}" = "--with-window-tools" ]; then
   command -v Xvfb >/dev/null 2>&1 || need+=(xvfb)
   command -v xdotool >/dev/null 2>&1 || need+=(xdotool)
+  # tests/test_web.py: the exported page in a real browser (Debian's chromium, driven by
+  # the playwright package of the test extra; no browser download)
+  command -v chromium >/dev/null 2>&1 || need+=(chromium)
   # the glfw wheel loads these X libraries
   for lib in libX11.so.6:libx11-6 libXrandr.so.2:libxrandr2 libXcursor.so.1:libxcursor1 \
              libXi.so.6:libxi6 libXinerama.so.1:libxinerama1 libXext.so.6:libxext6 \

@@ -142,7 +142,7 @@ def test_page_draws_the_offscreen_frame(browser, gpu, tmp_path, technique):
         assert (worst <= NEAR_LEVELS).mean() >= NEAR_SHARE
     assert [u for u in asked if not u.startswith("file://")] == []     # no network
     if technique == "carve" and os.environ.get(SCREENSHOT_ENV):
-        page.screenshot(path=os.environ[SCREENSHOT_ENV])
+        page.locator("main").screenshot(path=os.environ[SCREENSHOT_ENV])
     page.close()
 
 
