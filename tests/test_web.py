@@ -169,25 +169,30 @@ def _rotation(rx, ry, rz):
 
 
 @pytest.mark.gpu
-def test_repacked_uniforms_follow_the_layout(browser, gpu, tmp_path):
+@pytest.mark.parametrize("camera", [{}, {"projection": "ortho"}, {"camera": {"distance": 4.0}},
+                                    {"zoom": 0.5}], ids=["fit", "ortho", "fixed", "far"])
+def test_repacked_uniforms_follow_the_layout(browser, gpu, tmp_path, camera):
     """The page's uniforms for a turned and zoomed view, repacked from the layouts the
-    export describes, equal the Python packing of that view; unturned, the export's."""
+    export describes, equal the Python packing of that view (the camera fitted, ortho, at
+    a fixed distance, zoomed out to where zooming in stops at the bounding sphere);
+    unturned, the export's."""
     from wgpu_tex.api import SceneSettings, make_objects
     from wgpu_tex.gpu import uniforms
     from wgpu_tex.scene import geometry
     from wgpu_tex.scene.view import frame_view
     path = tmp_path / "carve.html"
-    options = dict(size=SIZE, msaa=4, rotate=(20.0, -30.0, 0.0))
+    options = dict(size=SIZE, msaa=4, rotate=(20.0, -30.0, 0.0), **camera)
     wgpu_tex.export_html(path, "carve", **options)
     page, _ = _open(browser, path)
     _ready(page)
     exported = page.evaluate("wgpuTex.uniforms()")
-    Q, zoom = _rotation(0.0, 35.0, 10.0), 1.3
+    Q, zoom = _rotation(0.0, 35.0, 10.0), 1.3 if "zoom" not in camera else 40.0
     page.evaluate(f"wgpuTex.setView({json.dumps(Q.tolist())}, {zoom})")
     turned = {u["pass"]: np.frombuffer(base64.b64decode(u["bytes"]), np.float32)
               for u in page.evaluate("wgpuTex.uniforms()")}
-    settings = SceneSettings.pick(dict(options))
-    scene = settings.scene(make_objects("carve", rotate=options["rotate"]))
+    rest = dict(options)
+    settings = SceneSettings.pick(rest)
+    scene = settings.scene(make_objects("carve", **rest))
     view = frame_view(scene)
     obj, ov = scene.objects[0], view.objects[0]
     prep = geometry.prepared(obj.mesh)

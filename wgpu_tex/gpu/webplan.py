@@ -175,22 +175,35 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
         elif p.kind not in ("mip-chain", "clear", "resolve", "readback"):
             raise BadInputError(f"pass {p.name!r} ({p.kind}) has no web export")
         wr.doc["passes"].append(entry)
-    cam = view.gpu_camera
-    near, far = cam.near_far()
     wr.doc.update({
         "size": [int(s) for s in scene.size], "msaa": int(scene.msaa),
         "layouts": {"frame": _fields(uniforms.FRAME_FIELDS),
                     "object": _fields(uniforms.OBJECT_FIELDS)},
         "bindGroupLayouts": {k: camel(v) for k, v in descriptors.BIND_GROUP_LAYOUTS.items()},
         "pipelineLayouts": {k: list(v) for k, v in descriptors.PIPELINE_LAYOUTS.items()},
-        "camera": {"projection": cam.projection, "fovy": float(cam.fovy),
-                   "aspect": float(cam.aspect), "radius": float(cam.radius),
-                   "distance": float(cam.distance), "near": float(near), "far": float(far),
-                   "halfHeight": float(cam.frame_radius * cam.margin / cam.zoom)},
+        "camera": _camera(view.gpu_camera),
         "light": {"direction": [float(v) for v in scene.light.unit_direction()]},
         "outputs": [getattr(o, "name", o) for o in plan.outputs]})
     wr.blob.check()
     return wr.doc, wr.blob
+
+
+def _camera(cam) -> dict:
+    """The GPU camera as the page rebuilds it when zoomed by z: ``Camera.distance`` and
+    ``Camera.proj`` of the camera with its zoom times z. ``distance``: "fixed" (an eye
+    distance given: ``distance`` / z), "ortho" (``distance``), "fit" (max(``fit`` / z,
+    1.001 ``radius``)); near and far enclose the radius about the centre."""
+    if cam.eye_distance is not None:
+        rule, fit = "fixed", None
+    elif cam.projection == "ortho":
+        rule, fit = "ortho", None
+    else:
+        rule = "fit"
+        fit = float(cam.frame_radius * cam.margin / np.sin(np.radians(cam.fovy) / 2.0)
+                    / cam.zoom)
+    return {"projection": cam.projection, "fovy": float(cam.fovy), "aspect": float(cam.aspect),
+            "radius": float(cam.radius), "distance": float(cam.distance), "rule": rule,
+            "fit": fit, "halfHeight": float(cam.frame_radius * cam.margin / cam.zoom)}
 
 
 def _draw(wr, p, obj, states, geometries) -> dict:

@@ -185,9 +185,9 @@
     camera() {
       const cam = this.plan.camera, z = this.view.zoom;
       const ortho = cam.projection === "ortho";
-      let d = cam.distance / z;
-      if (!ortho && z !== 1) d = Math.max(d, cam.radius * 1.001);
-      if (ortho) d = cam.distance;
+      // Camera.distance of the exported camera with its zoom times z
+      const d = cam.rule === "fixed" ? cam.distance / z
+        : cam.rule === "ortho" ? cam.distance : Math.max(cam.fit / z, cam.radius * 1.001);
       const hh = cam.halfHeight / z;
       const V = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, -d], [0, 0, 0, 1]];
       return { projection: cam.projection, distance: d, viewProj: matmul(projection(cam, d, hh), V),
