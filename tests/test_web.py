@@ -388,3 +388,22 @@ def test_drag_turns_wheel_zooms_r_resets(browser, gpu, tmp_path):
     page.keyboard.press("r")
     assert np.array_equal(_frame(page, "wgpuTex.readFrame()"), first)
     page.close()
+
+
+@pytest.mark.gpu
+def test_the_page_shows_the_frame_it_read_back(browser, gpu, tmp_path):
+    """What is on screen (the canvas's screenshot) is the first frame, pixel for pixel,
+    whichever way the page displays it (here: headless, the 2D canvas fallback)."""
+    import io
+    from PIL import Image
+    path = tmp_path / "mirror.html"
+    wgpu_tex.export_html(path, "mirror", size=(160, 120), msaa=4)
+    page, _ = _open(browser, path)
+    _ready(page)
+    assert page.evaluate("wgpuTex.display") in ("2d-canvas", "webgpu-canvas")
+    shot = np.asarray(Image.open(io.BytesIO(page.locator("#wgpu-tex-canvas").screenshot()))
+                      .convert("RGBA"))
+    first = _frame(page)
+    assert shot.shape == first.shape == (120, 160, 4)
+    np.testing.assert_array_equal(shot[..., :3], first[..., :3])
+    page.close()

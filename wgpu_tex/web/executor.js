@@ -85,7 +85,7 @@
     constructor(device, plan, blob) {
       this.device = device; this.plan = plan; this.blob = blob;
       this.modules = {}; this.groupLayouts = {}; this.pipelineLayouts = {};
-      this.textures = {}; this.geometries = {}; this.targets = {}; this.draws = {};
+      this.textures = {}; this.geometries = {}; this.targets = {}; this.cache = {};   // cache: uniform slots and pipelines by pass
       this.frameUniform = null;
       this.view = { rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]], zoom: 1, changed: false };
     }
@@ -228,10 +228,10 @@
         model: columnMajor(model), normal_mat: columnMajor(normal), lit_eye: eye, lit_light: light });
     }
     uniformSlot(key, layoutName, data) {
-      let slot = this.draws[key];
+      let slot = this.cache[key];
       if (!slot) {
         const buffer = this.device.createBuffer({ size: data.byteLength, usage: GPUBufferUsage.UNIFORM | GPUBufferUsage.COPY_DST });
-        slot = this.draws[key] = { buffer, group: this.device.createBindGroup({
+        slot = this.cache[key] = { buffer, group: this.device.createBindGroup({
           layout: this.groupLayout(layoutName), entries: [{ binding: 0, resource: { buffer } }] }) };
       }
       this.device.queue.writeBuffer(slot.buffer, 0, data);
@@ -278,7 +278,7 @@
     "draw"(run, p) {
       const rp = this.renderPass(run, p);
       const slot = this.uniformSlot(p.name, p.uniform.layout, this.objectBytes(p));
-      let d = this.draws[p.name + ":pipeline"];
+      let d = this.cache[p.name + ":pipeline"];
       if (!d) {
         const desc = structuredClone(p.pipeline);
         desc.vertex.module = this.module(desc.vertex.module);
@@ -286,7 +286,7 @@
         const layoutKey = desc.layout;
         desc.layout = this.pipelineLayout(layoutKey);
         const tex = this.textures[p.texture];
-        d = this.draws[p.name + ":pipeline"] = {
+        d = this.cache[p.name + ":pipeline"] = {
           pipeline: this.device.createRenderPipeline(desc),
           texGroup: this.device.createBindGroup({
             layout: this.groupLayout(this.plan.pipelineLayouts[layoutKey][1]),
@@ -400,7 +400,7 @@
       device.queue.submit([run.enc.finish()]);
       if (context) {
         const err = await device.popErrorScope();
-        if (err) useFallback();
+        if (err) { useFallback(); if (!run.copies.length) redraw(); }
       }
       let pixels = null;
       if (run.copies.length) pixels = await readPixels(run.copies[0]);
