@@ -34,11 +34,11 @@ CHROMIUM_ARGS = ["--no-sandbox", "--enable-unsafe-webgpu", "--disable-background
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
 MEAN_LEVELS, NEAR_LEVELS, NEAR_SHARE = 1.0, 8, 0.999
 
-# SwiftShader against lavapipe on the edges, measured (scripts in the issue 34 report):
-# both place the 4 samples at the standard positions and shade at the pixel centre, with
-# per-sample depth, but SwiftShader snaps vertices to 1/16 px where lavapipe keeps 1/256
-# (a sample within 1/32 px of an edge can land on the other side: one sample of four, up
-# to a quarter of the edge's contrast), and where a face meets an edge-on back face drawn
+# SwiftShader against lavapipe on the edges, measured (bench/web_raster.py): both place
+# the 4 samples at the standard positions and shade at the pixel centre, with per-sample
+# depth, but SwiftShader snaps vertices to 1/16 px where lavapipe keeps 1/256 (a sample
+# within 1/32 px of an edge can land on the other side: one sample of four, up to a
+# quarter of the edge's contrast), and where a face meets an edge-on back face drawn
 # behind it (the uv crate's sides: its mesh is not found closed, so nothing is culled),
 # SwiftShader lets the back face win samples at the silhouette. Culling back faces in
 # the page brings the crate to within 2 levels everywhere (test_uv_edges_are_back_faces).
