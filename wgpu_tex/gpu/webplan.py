@@ -113,9 +113,10 @@ class _Writer:
         prep = geometry.prepared(obj.mesh)
         arrays = {"position": prep.positions_rel, "normal": prep.normals,
                   "uv": prep.uvs, "color": prep.colors}
+        wanted = techniques.get(obj.technique).attributes    # what its draw binds
         buffers = {a: {"data": self.blob.add(np.asarray(v, np.float32), f"object {index}'s {a}s"),
                        "usage": ["vertex"]}
-                   for a, v in arrays.items() if v is not None}
+                   for a, v in arrays.items() if v is not None and a in wanted}
         tris = np.asarray(prep.triangles, np.uint32)
         buffers["index"] = {"data": self.blob.add(tris, f"object {index}'s triangles"),
                             "usage": ["index"]}
@@ -152,7 +153,7 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
     plan = renderer.plan(scene, Output("rgba8unorm"))
     renderer.last_plan, renderer.last_view = plan, view
     wr = _Writer(renderer, scene, view, Blob(max_bytes))
-    states, geometries = {}, {}
+    geometries = {}     # object index -> ("mesh", None) or ("compute", its dispatch)
     for p in plan.order:
         entry = {"name": p.name, "kind": p.kind,
                  "reads": [wr.attachment(r) for r in p.reads],
@@ -171,7 +172,7 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
             entry["uniform"] = {"data": wr.blob.add(uniforms.frame_bytes(
                 view.gpu_camera, scene.light), "frame uniforms"), "layout": p.writes[0].name}
         elif p.kind == "draw":
-            entry.update(_draw(wr, p, obj, states, geometries))
+            entry.update(_draw(wr, p, obj, geometries))
         elif p.kind not in ("mip-chain", "clear", "resolve", "readback"):
             raise BadInputError(f"pass {p.name!r} ({p.kind}) has no web export")
         wr.doc["passes"].append(entry)
@@ -206,7 +207,7 @@ def _camera(cam) -> dict:
             "fit": fit, "halfHeight": float(cam.frame_radius * cam.margin / cam.zoom)}
 
 
-def _draw(wr, p, obj, states, geometries) -> dict:
+def _draw(wr, p, obj, geometries) -> dict:
     """A draw's pipeline, bindings and Object uniform (with what repacking it takes)."""
     r, scene, view = wr.r, wr.scene, wr.view
     tech = techniques.get(obj.technique)
