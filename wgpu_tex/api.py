@@ -599,7 +599,7 @@ def export_html(path: str | os.PathLike[str], technique: str | Sequence[SceneObj
     the same compiled plan and the same textures, and turns it with the mouse
     (trackball, wheel zoom). ``technique`` and ``model``, ``texture``, ``options``: as
     :func:`render`; or ``technique`` is a list of SceneObject (e.g. :func:`layout_row`)
-    and ``options`` the scene settings. ``max_mb``: the most data (MiB, before base64)
+    and ``options`` the scene settings. ``max_mb``: the most data (MiB, uncompressed)
     the page may embed; a bigger scene is refused with its size. Returns the page's
     size in bytes."""
     from wgpu_tex.gpu.renderer import default_renderer

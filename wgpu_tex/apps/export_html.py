@@ -52,7 +52,7 @@ def add_commands(sub, add_common, add_technique_options):
     p.add_argument("-o", "--output", required=True, help="output page (.html)")
     p.add_argument("--max-page-mb", type=in_range(0.0, 4096.0, open_hi=False),
                    default=DEFAULT_PAGE_MB, metavar="MB",
-                   help=f"the most data the page may embed, MiB before base64 (default "
+                   help=f"the most data the page may embed, MiB uncompressed (default "
                         f"{DEFAULT_PAGE_MB:g}); a bigger scene is refused")
     p.add_argument("--title", default=None, help="the page's title (default: wgpu-tex: TECHNIQUE)")
     add_technique_options(p)

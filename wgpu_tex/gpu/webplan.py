@@ -8,13 +8,15 @@ geometry (its shader, uniform, output sizes and dispatch: the browser runs it), 
 draws' render pipelines (``wgpu_tex.gpu.descriptors``, the very dicts the renderer
 builds its pipelines from) and the uniform bytes with the layout of their fields, the
 attachments, the resolve and the readback. Binary data goes into one blob (offsets,
-4-byte aligned); the document is JSON with WebGPU's camelCase keys. Nothing here names a
-technique: the techniques' declared fields say what to write.
+4-byte aligned; zlib-compressed in the page); the document is JSON with WebGPU's
+camelCase keys. Nothing here names a technique: the techniques' declared fields say what
+to write.
 """
 from __future__ import annotations
 
 import base64
 import re
+import zlib
 
 import numpy as np
 
@@ -62,7 +64,9 @@ class Blob:
                 "a smaller model or texture, or raise the limit (--max-page-mb, max_mb=)")
 
     def base64(self) -> str:
-        return base64.b64encode(b"".join(self.parts)).decode("ascii")
+        """The blob zlib-compressed (the page inflates it with DecompressionStream
+        "deflate", which every browser with WebGPU has), in base64."""
+        return base64.b64encode(zlib.compress(b"".join(self.parts), 6)).decode("ascii")
 
 
 def camel(value, keep=("constants",)):
@@ -184,7 +188,8 @@ def web_plan(renderer, scene, max_bytes: int = DEFAULT_MAX_BYTES) -> tuple[dict,
         "pipelineLayouts": {k: list(v) for k, v in descriptors.PIPELINE_LAYOUTS.items()},
         "camera": _camera(view.gpu_camera),
         "light": {"direction": [float(v) for v in scene.light.unit_direction()]},
-        "outputs": [getattr(o, "name", o) for o in plan.outputs]})
+        "outputs": [getattr(o, "name", o) for o in plan.outputs],
+        "blob": {"encoding": "deflate", "bytes": wr.blob.size}})
     wr.blob.check()
     return wr.doc, wr.blob
 

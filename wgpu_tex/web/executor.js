@@ -361,12 +361,17 @@
 
   async function start() {
     const plan = JSON.parse(document.getElementById("wgpu-tex-plan").textContent);
-    const blob = decodeBase64(document.getElementById("wgpu-tex-data").textContent.trim());
     api.plan = plan;
     if (!navigator.gpu) {
       fail("This page needs WebGPU, which this browser does not offer (see the wgpu-tex docs for browsers that do).");
       return;
     }
+    let blob = decodeBase64(document.getElementById("wgpu-tex-data").textContent.trim());
+    if (plan.blob && plan.blob.encoding === "deflate") {
+      const inflated = new Blob([blob]).stream().pipeThrough(new DecompressionStream("deflate"));
+      blob = new Uint8Array(await new Response(inflated).arrayBuffer());
+    }
+    if (plan.blob && blob.length !== plan.blob.bytes) throw new Error(`the page's data is damaged (${blob.length} bytes, not ${plan.blob.bytes})`);
     const [w, h] = plan.size;
     let canvas = document.getElementById("wgpu-tex-canvas");
     // a WebGPU canvas where it works (headless Chromium loses the device at the first
