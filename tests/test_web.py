@@ -29,7 +29,7 @@ from wgpu_tex.errors import BadInputError
 
 SIZE = 256
 ROOT = Path(__file__).resolve().parents[1]
-SCREENSHOT_ENV = "WGPU_TEX_WEB_SCREENSHOT"   # a path: the carve page's screenshot goes there
+SCREENSHOT_ENV = "WGPU_TEX_WEB_SCREENSHOT"   # a path: the row page's screenshot goes there
 CHROMIUM_ARGS = ["--no-sandbox", "--enable-unsafe-webgpu", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync", "--no-first-run"]
 MEAN_LEVELS, NEAR_LEVELS, NEAR_SHARE = 1.0, 8, 0.999
@@ -70,10 +70,10 @@ def browser():
     pw.stop()
 
 
-def _open(browser, path, init_script: str | None = None):
+def _open(browser, path, init_script: str | None = None, viewport=None):
     """The page at ``path`` once it says it is ready ("1") or failed ("error"), and the
     URLs it asked for."""
-    page = browser.new_page()
+    page = browser.new_page(viewport=viewport) if viewport else browser.new_page()
     asked = []
     page.on("request", lambda req: asked.append(req.url))
     if init_script:
@@ -141,8 +141,6 @@ def test_page_draws_the_offscreen_frame(browser, gpu, tmp_path, technique):
     else:
         assert (worst <= NEAR_LEVELS).mean() >= NEAR_SHARE
     assert [u for u in asked if not u.startswith("file://")] == []     # no network
-    if technique == "carve" and os.environ.get(SCREENSHOT_ENV):
-        page.locator("main").screenshot(path=os.environ[SCREENSHOT_ENV])
     page.close()
 
 
@@ -304,6 +302,26 @@ def test_a_row_of_objects(browser, gpu, tmp_path):
     d = _diff(got, ref)
     assert d.mean() <= MEAN_LEVELS
     assert (d.max(-1) <= NEAR_LEVELS).mean() >= NEAR_SHARE
+    page.close()
+
+
+@pytest.mark.gpu
+def test_the_three_in_a_row(browser, gpu, tmp_path):
+    """The documentation's page: carve, mirror and torus side by side (its screenshot,
+    with WGPU_TEX_WEB_SCREENSHOT=docs/img/export_html.png, is the one docs/web.md shows)."""
+    from wgpu_tex.api import layout_row, make_object
+    objs = layout_row([make_object(t) for t in ("carve", "mirror", "torus")])
+    path = tmp_path / "row.html"
+    wgpu_tex.export_html(path, objs, size=(600, 220), msaa=4)
+    page, asked = _open(browser, path, viewport=dict(width=700, height=300))
+    _ready(page)
+    from wgpu_tex.gpu.renderer import default_renderer
+    ref = default_renderer().render(wgpu_tex.make_scene(objs, size=(600, 220), msaa=4))
+    d = _diff(_frame(page), ref)
+    assert d.mean() <= MEAN_LEVELS
+    assert [u for u in asked if not u.startswith("file://")] == []
+    if os.environ.get(SCREENSHOT_ENV):
+        page.screenshot(path=os.environ[SCREENSHOT_ENV])
     page.close()
 
 
