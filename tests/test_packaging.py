@@ -53,6 +53,7 @@ def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
         assert f"wgpu_tex/wgsl/{shader.name}" in names
     assert "wgpu_tex/py.typed" in names          # type hints are part of the API
     assert "wgpu_tex/data/error_model.json" in names   # the budget mode's measured table
+    assert "wgpu_tex/web/executor.js" in names         # the web page's executor
     assert not any(n.startswith("wgpu_tex/bench/") for n in names)   # renamed wgpu_tex/harness
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
@@ -61,6 +62,8 @@ def test_wheel_contains_shaders_and_renders(wheel, tmp_path):
             f"assert str(r.wgsl_dir()).startswith({str(target)!r}), r.wgsl_dir();"
             "img = wgpu_tex.render('carve', size=32, msaa=1);"
             "assert img.shape == (32, 32, 4) and len(set(map(tuple, img.reshape(-1, 4)))) > 10;"
+            "wgpu_tex.export_html('page.html', 'torus', size=32, msaa=1);"
+            "assert 'class Executor' in open('page.html').read();"
             "print('ok', wgpu_tex.__file__)")
     env = dict(os.environ, PYTHONPATH=str(target))
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
