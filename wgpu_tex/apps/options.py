@@ -39,7 +39,7 @@ def add_camera_light_outputs(p: argparse.ArgumentParser):
     g.add_argument("--view", type=pair, default=None, metavar="AZ,EL",
                    help="orbit the camera: azimuth (from +z toward +x) and elevation, degrees, "
                         "about the scene's centre")
-    g.add_argument("--distance", type=in_range(0.0, 1e9, open_hi=False), default=None,
+    g.add_argument("--distance", type=in_range(0.0, 1e300), default=None,
                    help="eye distance from the centre, with or without --view (default: fit)")
     g.add_argument("--look-at", type=triple, nargs=3, default=None,
                    metavar=("EX,EY,EZ", "TX,TY,TZ", "UX,UY,UZ"),

@@ -18,6 +18,9 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 
 
+# the farthest eye, in bounding radii: beyond it near and far round together in float32
+MAX_DISTANCE_RATIO = 1e9
+
 def rotation_matrix(rx: float = 0.0, ry: float = 0.0, rz: float = 0.0) -> np.ndarray:
     """3x3 rotation: Rz @ Ry @ Rx, angles in degrees."""
     ax, ay, az = np.radians([rx, ry, rz])
@@ -99,6 +102,13 @@ class Camera:
             raise BadInputError(f"zoom must be positive and finite, got {self.zoom}")
         if not (0.1 <= self.fovy <= 170.0):
             raise BadInputError(f"field of view must be in [0.1, 170] degrees, got {self.fovy}")
+        if self.eye_distance is not None and not (
+                self.eye_distance / self.zoom <= MAX_DISTANCE_RATIO * self.radius):
+            raise BadInputError(
+                f"the camera is {self.eye_distance / self.zoom:.3g} from the centre, more than "
+                f"{MAX_DISTANCE_RATIO:g} times the scene's radius {self.radius:.3g}: its depth "
+                "range would round away (a smaller --distance, or --zoom for a smaller image "
+                "of the model)")
 
     @property
     def frame_radius(self) -> float:

@@ -11,10 +11,6 @@ from wgpu_tex.scene.mesh import Mesh
 from wgpu_tex.scene.textures import Texture
 
 
-# the farthest eye (model units): beyond it near and far round to one float64 value
-MAX_CAMERA_DISTANCE = 1e9
-
-
 @dataclass
 class Light:
     """A directional light (no attenuation) and the Phong terms it lights with.
@@ -115,18 +111,13 @@ class CameraSpec:
                 raise BadInputError("camera look_at: the eye and the target coincide")
             if not np.linalg.norm(up) > 0:
                 raise BadInputError("camera look_at: the up vector is zero")
-            if not np.linalg.norm(np.subtract(eye, target)) <= MAX_CAMERA_DISTANCE:
-                raise BadInputError(f"camera look_at: the eye is more than "
-                                    f"{MAX_CAMERA_DISTANCE:g} from the target (the depth "
-                                    f"range would round away)")
             self.look_at = (tuple(eye), tuple(target), tuple(up))
         for name in ("distance", "radius"):
             v = getattr(self, name)
             if v is not None:
                 v = float(_finite(v, name, 1)[0])
-                if not 0 < v <= MAX_CAMERA_DISTANCE:
-                    raise BadInputError(f"camera {name} must be in (0, {MAX_CAMERA_DISTANCE:g}] "
-                                        f"(the model's units), got {v!r}")
+                if not v > 0:
+                    raise BadInputError(f"camera {name} must be > 0, got {v!r}")
                 setattr(self, name, v)
 
     def transform(self):
