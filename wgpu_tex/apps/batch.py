@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from wgpu_tex.apps import outputs
+from wgpu_tex.apps.object_cache import ByteLRU, WeakMemo, resources_of
 from wgpu_tex.io import save_image
 from wgpu_tex.io.atomic import TEMP_GLOBS, host_tag, temp_owner
 from wgpu_tex.errors import BadInputError
@@ -486,14 +487,14 @@ def _file_key(path: str):
         return os.getcwd(), None
 
 
-@functools.lru_cache(maxsize=64)
+@WeakMemo
 def _mesh(spec: str, file_key=None, technique=None):
     from wgpu_tex import techniques
     from wgpu_tex.api import _mesh as load
     return load(spec, techniques.get(technique).load_model if technique else None)
 
 
-@functools.lru_cache(maxsize=16)
+@WeakMemo
 def _texture(technique: str, path: str, file_key, volume_size, wrap, filter, border,
              seed=None):
     from wgpu_tex import techniques
@@ -524,8 +525,10 @@ def shared_inputs(args) -> argparse.Namespace:
 
 _render_lock = threading.Lock()    # one renderer per process; a threaded worker queues
 NOT_OBJECT = ("rotate", "output", "depth", "normals", "coverage", "float_image", "camera")
-OBJECT_CACHE_SIZE = 16
-_objects: collections.OrderedDict = collections.OrderedDict()   # key -> (object, warnings)
+# key -> (objects, warnings), bounded by the bytes of their meshes and textures (budget:
+# WGPU_TEX_BATCH_CACHE, default 512 MiB; wgpu_tex.apps.object_cache)
+object_cache = ByteLRU()
+_objects: collections.OrderedDict = object_cache.entries
 
 
 def _hashable(value):
@@ -550,16 +553,13 @@ def job_objects(args) -> list:
     the one new objects give."""
     from wgpu_tex.apps.options import objects_from_args
     key = _object_key(args)
-    hit = _objects.get(key)
+    hit = object_cache.get(key)
     if hit is None:
         buf = io.StringIO()
         with contextlib.redirect_stderr(buf):
             objs = objects_from_args(shared_inputs(args), args.technique)
-        hit = _objects[key] = (objs, buf.getvalue())
-        while len(_objects) > OBJECT_CACHE_SIZE:
-            _objects.popitem(last=False)
-    else:
-        _objects.move_to_end(key)
+        hit = (objs, buf.getvalue())
+        object_cache.put(key, hit, resources_of(objs))
     objs, warned = hit
     if warned:
         sys.stderr.write(warned)

@@ -166,8 +166,9 @@ def validate_mesh(mesh: Mesh, path) -> Mesh:
     """Refuse what cannot be drawn, naming ``path``: no triangles, indices out of range,
     non-finite or overflowing coordinates, no triangle of non-zero area. The checks are
     those of normalising the mesh for the GPU, so the mesh is prepared here, once
-    (:func:`~wgpu_tex.scene.geometry.prepared` keeps the result for drawing it)."""
-    from wgpu_tex.scene.geometry import prepared
+    (:func:`~wgpu_tex.scene.geometry.prepared` keeps the result for drawing it); its
+    closedness check starts on a worker thread."""
+    from wgpu_tex.scene.geometry import closed_outward_soon, prepared
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", path)
     bad = (mesh.triangles < 0) | (mesh.triangles >= mesh.n_vertices)
@@ -176,6 +177,7 @@ def validate_mesh(mesh: Mesh, path) -> Mesh:
         raise BadInputError(f"triangle {t} has an index out of range [0, {mesh.n_vertices})",
                             path)
     prepared(mesh, path)
+    closed_outward_soon(mesh)   # the culling decision, while the device opens
     return mesh
 
 

@@ -5,7 +5,9 @@ All arithmetic is vectorised float64 numpy; only PreparedMesh holds float32 arra
 """
 from __future__ import annotations
 
+import concurrent.futures
 import math
+import threading
 import weakref
 import operator
 from dataclasses import dataclass, field
@@ -168,20 +170,61 @@ def is_closed_oriented(triangles) -> bool:
 
 
 _closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
+_pending: "weakref.WeakKeyDictionary[Mesh, concurrent.futures.Future]" = \
+    weakref.WeakKeyDictionary()
+
+
+def _closed_outward_of(prep: PreparedMesh, triangles: np.ndarray) -> bool:
+    return bool(is_closed_oriented(triangles) and prep.volume_positive())
 
 
 def closed_outward(mesh: Mesh) -> bool:
     """Whether ``mesh`` as drawn (:func:`prepared`: wound counter-clockwise from outside
     when its volume says so) is closed and consistently wound with a positive volume: from
-    outside, then, no back face can show. Computed once per mesh."""
+    outside, then, no back face can show. Computed once per mesh (or started earlier by
+    :func:`closed_outward_soon`, and waited for here)."""
     found = _closed.get(mesh)
     if found is None:
-        prep = prepared(mesh)
-        found = is_closed_oriented(prep.triangles)
-        if found:
-            found = prep.volume_positive()
+        pending = _pending.pop(mesh, None)
+        if pending is not None:
+            found = pending.result()
+        else:
+            prep = prepared(mesh)
+            found = _closed_outward_of(prep, prep.triangles)
         _closed[mesh] = found
     return found
+
+
+def closed_outward_soon(mesh: Mesh) -> None:
+    """Start :func:`closed_outward` of ``mesh`` on a worker thread (its sorts release the
+    GIL), so that it runs while the device opens, the pipelines build and the arrays
+    upload; the same answer, :func:`closed_outward` waits for it. Meshes below
+    ``SOON_MIN_TRIANGLES`` are checked in line when asked (a thread costs more)."""
+    if mesh in _closed or mesh in _pending or mesh.n_triangles < SOON_MIN_TRIANGLES:
+        return
+    prep = prepared(mesh)
+    _pending[mesh] = _checker().submit(_closed_outward_of, prep, prep.triangles)
+
+
+SOON_MIN_TRIANGLES = 200_000
+
+
+def _checker():
+    """A one-call executor on a daemon thread (a pool's idle workers would hold up the
+    CLI's quick exit, which joins every non-daemon thread)."""
+    class _Daemon:
+        @staticmethod
+        def submit(fn, *args):
+            fut: concurrent.futures.Future = concurrent.futures.Future()
+
+            def work():
+                try:
+                    fut.set_result(fn(*args))
+                except BaseException as exc:       # handed to the waiter
+                    fut.set_exception(exc)
+            threading.Thread(target=work, daemon=True, name="closed-check").start()
+            return fut
+    return _Daemon
 
 
 def orient_outward(mesh: Mesh) -> Mesh:
