@@ -95,16 +95,34 @@ def _print_json(doc) -> None:
 
 
 def cmd_render(args):
+    from wgpu_tex.apps import tiles
     from wgpu_tex.gpu.renderer import default_renderer
     to_stdout = _stdout_image(args)
+    args.tile_side = tiles.tile_side(args)
     _check_outputs(args, to_stdout)
     scene = scene_from_args(args, objects_from_args(args, args.technique))
+    if args.tile_side:
+        _render_tiled(args, scene, default_renderer())
+        return
     if args.verify and args.max_error is None:
         raise BadInputError("--verify checks an error budget: give --max-error E too")
     if args.max_error is not None:
         _render_budget(args, scene, default_renderer(), to_stdout)
         return
     _render_and_save(args, scene, default_renderer(), to_stdout)
+
+
+def _render_tiled(args, scene, r) -> None:
+    """``render`` in tiles (apps.tiles): progress per tile on a terminal."""
+    from wgpu_tex.apps import tiles
+    from wgpu_tex.apps.options import note
+    w, h = scene.size
+    side = args.tile_side
+    n = tiles.render_png(scene, r, args.output, side,
+                         lambda done, total: note(f"tile {done}/{total}"))
+    say(f"wrote {args.output} ({w}x{h}, {n} tiles of up to {side}x{side})")
+    if getattr(args, "json", False):
+        _print_json({"written": _written(args, False)})
 
 
 def _measured_line(entry: dict) -> str:
@@ -376,6 +394,10 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
     add_render_arguments(r)
+    r.add_argument("--tile-size", type=positive_int, default=None, metavar="N",
+                   help="draw the image in N x N pixel tiles, written to the PNG a band at "
+                        "a time (a size over the device's texture limit or --max-memory "
+                        "tiles by itself; the colour image only)")
     _add_json(r, "print one JSON document on stdout: the files written and, with "
                  "--explain, the plan (each pass, why it ran or was culled) or the budget's "
                  "choice")

@@ -174,7 +174,7 @@ def check_render_size(size, msaa: int = 4, outputs=("color",), transparent: bool
 def check_size(args) -> None:
     """:func:`check_render_size` for what the flags ask for."""
     size = getattr(args, "size", None)
-    if size is None:
+    if size is None or getattr(args, "tile_side", None):   # tiled: apps.tiles checked a tile
         return
     check_render_size(size, getattr(args, "msaa", 4) or 4, requested(args),
                       bool(getattr(args, "transparent", False)),

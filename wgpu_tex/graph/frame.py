@@ -56,7 +56,8 @@ def _texture_passes(name: str, label: str, dim: str, verb: str, kind: str, subje
 
 def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     """The passes of a frame of ``scene`` (before culling), and the requested outputs."""
-    size = tuple(int(s) for s in scene.size)
+    tile = getattr(scene, "tile", None)     # a tile's target: the tile's size
+    size = tuple(int(s) for s in (scene.size if tile is None else tile[2:]))
     passes: list[Pass] = []
     for name, slot in techniques.default_textures().items():
         passes += _texture_passes(f"default:{name}", name, slot.dimension, "make",

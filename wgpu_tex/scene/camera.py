@@ -89,6 +89,8 @@ class Camera:
     aspect: float = 1.0
     frame: float | None = None   # half-height to fit in view (default: radius)
     eye_distance: float | None = None   # fixed eye distance (before zoom); None: fit
+    # a tile of the image: NDC (sx, sy, tx, ty), x' = sx x + tx (tile_window); None: whole
+    window: tuple | None = None
 
     def __post_init__(self):
         if self.projection not in ("perspective", "ortho"):
@@ -136,8 +138,15 @@ class Camera:
         near, far = self.near_far()
         if self.projection == "ortho":
             hh = self.frame_radius * self.margin / self.zoom
-            return orthographic(hh * self.aspect, hh, near, far)
-        return perspective(self.fovy, self.aspect, near, far)
+            P = orthographic(hh * self.aspect, hh, near, far)
+        else:
+            P = perspective(self.fovy, self.aspect, near, far)
+        if self.window is not None:
+            sx, sy, tx, ty = self.window
+            W = np.eye(4)
+            W[0, 0], W[1, 1], W[0, 3], W[1, 3] = sx, sy, tx, ty
+            P = W @ P
+        return P
 
     def view_proj(self) -> np.ndarray:
         return self.proj() @ self.view()
@@ -157,6 +166,16 @@ class Camera:
         d = b - a
         d /= np.linalg.norm(d, axis=-1, keepdims=True)
         return a, d
+
+
+def tile_window(size, tile) -> tuple[float, float, float, float]:
+    """The NDC scale and offset (sx, sy, tx, ty) that draw the pixels ``tile`` = (x0, y0,
+    tw, th) (row 0 at the top) of an image of ``size`` (W, H) into a tw x th target:
+    x' = sx x + tx, y' = sy y + ty, with sx = W / tw, sy = H / th."""
+    W, H = (int(v) for v in size)
+    x0, y0, tw, th = (int(v) for v in tile)
+    sx, sy = W / tw, H / th
+    return (sx, sy, sx - 1.0 - 2.0 * x0 / tw, 1.0 - sy + 2.0 * y0 / th)
 
 
 def pixels_per_unit(camera, height: int, centre=(0.0, 0.0, 0.0), radius: float = 0.0) -> float:

@@ -186,6 +186,9 @@ class Scene:
     msaa: int = 4
     camera: CameraSpec | None = None
     fit: str = "sphere"
+    # draw only these pixels (x0, y0, width, height; row 0 at the top) of the size x size
+    # image, into a target of the tile's size (wgpu_tex.apps.tiles); None: all of it
+    tile: tuple | None = None
 
     def __post_init__(self):
         if self.fit not in FITS:

@@ -18,7 +18,7 @@ import numpy as np
 from wgpu_tex import techniques
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene import geometry
-from wgpu_tex.scene.camera import Camera, pixels_per_unit, rotation_matrix
+from wgpu_tex.scene.camera import Camera, pixels_per_unit, rotation_matrix, tile_window
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,6 +175,10 @@ def frame_view(scene) -> FrameView:
     if drawn and getattr(scene, "fit", "sphere") == "box":
         cam = box_fit(cam, scene, [object_corners(o, r0, place) for o, r0, place
                                    in zip(scene.objects, radii, places) if r0 is not None])
+    tile = getattr(scene, "tile", None)
+    if tile is not None:        # the same camera, its projection narrowed to the tile
+        from dataclasses import replace
+        cam = replace(cam, window=tile_window(scene.size, tile))
     views = []
     gcam = gpu_camera(cam)
     w = cam.radius / gcam.radius               # world units per GPU unit (a power of two)
