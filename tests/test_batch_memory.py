@@ -2,8 +2,7 @@
 cache (wgpu_tex.apps.object_cache) keeps the least recently used objects within its
 budget, counting an array shared by several objects once; models and textures are kept
 only while an object holds them; a batch over more models than fit keeps at most one
-model beyond the budget, and what it evicts is freed. And the closedness check started on
-a worker thread at load gives the in-line answer."""
+model beyond the budget, and what it evicts is freed."""
 import gc
 import weakref
 
@@ -13,7 +12,6 @@ import trimesh
 
 from wgpu_tex.apps import batch as B
 from wgpu_tex.apps.object_cache import GPU_COPIES, ByteLRU, WeakMemo, resources_of
-from wgpu_tex.scene import geometry
 from wgpu_tex.scene.mesh import Mesh
 
 
@@ -114,21 +112,3 @@ def test_a_batch_over_more_models_than_fit_stays_within_its_budget(tmp_path, mon
     from wgpu_tex.io import load_image
     for r, s in zip(rows, again):
         assert np.array_equal(load_image(tmp_path / r[-1]), load_image(tmp_path / s[-1]))
-
-
-def test_the_closedness_check_started_at_load_gives_the_inline_answer(monkeypatch):
-    from wgpu_tex.io.meshes import validate_mesh
-    monkeypatch.setattr(geometry, "SOON_MIN_TRIANGLES", 0)
-    sphere = trimesh.creation.icosphere(3)
-    cases = {"closed": sphere.faces, "inward": sphere.faces[:, ::-1],
-             "holed": sphere.faces[:-1],
-             "one flipped": np.concatenate([sphere.faces[:1, ::-1], sphere.faces[1:]])}
-    for name, faces in cases.items():
-        mesh = validate_mesh(Mesh(sphere.vertices, faces, name=name), name)
-        assert mesh in geometry._pending, name
-        inline = Mesh(sphere.vertices, faces, name=name)
-        prep = geometry.prepared(inline)
-        expect = geometry.is_closed_oriented(prep.triangles) and prep.volume_positive()
-        assert geometry.closed_outward(mesh) == expect, name
-        assert mesh not in geometry._pending
-    assert geometry.closed_outward(validate_mesh(Mesh(sphere.vertices, sphere.faces), "x"))

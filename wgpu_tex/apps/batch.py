@@ -33,7 +33,9 @@ or a format other than ``[[fill]align][0][width][d|s]`` with width at most
 temporaries (:func:`remove_stale_temporaries`); a worker process dies with its driver.
 
 In one process the jobs share more than the renderer: each model and texture file is
-loaded once, each distinct scene object is made once and turned to each job's rotation
+loaded once while an object drawing it is kept (the objects are kept least recently used
+first out within a byte budget, ``WGPU_TEX_BATCH_CACHE``, default 512 MiB:
+:mod:`wgpu_tex.apps.object_cache`), each distinct scene object is made once and turned to each job's rotation
 (its GPU state stays), a mesh is uploaded once for all the objects drawing it (the
 renderer's cache), the next job's frame is encoded and submitted before this one's
 pixels are read back (``IN_FLIGHT``), and a writer thread encodes and writes each PNG

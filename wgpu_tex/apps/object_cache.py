@@ -3,10 +3,11 @@ count, and the models and textures they share kept only while an object holds th
 
 - :class:`ByteLRU`: entries (a job's scene objects) in least-recently-used order, each
   with the resources it holds (meshes, textures). Each numpy array of a resource is
-  counted once, however many entries (or texture copies) share it, and twice over (once
-  more for the GPU's copy of it: host memory too on lavapipe). Past the budget the oldest entries go, down to the
+  counted once, however many entries (or texture copies) share it, ``GPU_COPIES`` (3)
+  times over: the GPU's copy of it (host memory on lavapipe) and the allocator's slack. Past the budget the oldest entries go, down to the
   newest one, which stays whatever its size (the job needs it). So what the cache keeps
-  alive is at most ``max(budget, the largest single model)``, whatever the number of models.
+  alive is at most ``max(budget, the largest single model)``, whatever the number of models;
+  after an eviction the heap's free pages go back to the system (:func:`give_back_memory`).
 - :class:`WeakMemo`: one load per argument tuple while its result lives (a weak
   reference): two objects of one model share one Mesh (and one GPU upload) while either is
   cached, and nothing is kept after the last of them is dropped.
@@ -25,7 +26,10 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 
 DEFAULT_BUDGET = 512 << 20
-GPU_COPIES = 2        # the host arrays, and the GPU's copy of them (an upper bound)
+# bytes of RSS per byte of a resource's host arrays: the arrays, the GPU's copy of them
+# (host memory on lavapipe) and the allocator's slack; measured 2.8 on lavapipe (a batch
+# over 0.4 M-triangle models: 40 MiB of RSS each for 14.4 MiB of arrays)
+GPU_COPIES = 3
 
 
 def budget() -> int:
@@ -99,9 +103,13 @@ class ByteLRU:
             ids.append(id(arr))
         self._of[key] = ids
         limit = self.limit()
+        dropped = False
         while self.total > limit and len(self.entries) > 1:
             self._drop(next(iter(self.entries)))
             self.evictions += 1
+            dropped = True
+        if dropped:
+            give_back_memory()
 
     def _drop(self, key) -> None:
         del self.entries[key]
@@ -117,6 +125,24 @@ class ByteLRU:
         self._held.clear()
         self._of.clear()
         self.total = 0
+
+
+def give_back_memory() -> None:
+    """Hand the heap's free pages back to the system (glibc's ``malloc_trim``; nothing
+    elsewhere): a model's arrays of a few MiB live in the heap, not in pages of their own,
+    and without it the freed models' pages stay counted in the process's RSS."""
+    global _trim
+    if _trim is None:
+        try:
+            import ctypes
+            _trim = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):
+            _trim = False
+    if _trim:
+        _trim(0)
+
+
+_trim = None
 
 
 CacheInfo = collections.namedtuple("CacheInfo", "hits misses maxsize currsize")

@@ -34,7 +34,14 @@ def grey_or_rgb(text: str):
 
 
 def add_camera_light_outputs(p: argparse.ArgumentParser):
-    """Camera, light and extra-output options (render, scene, turntable, batch)."""
+    """Camera, light and extra-output options (render, scene, batch)."""
+    add_camera_light(p)
+    add_outputs(p)
+
+
+def add_camera_light(p: argparse.ArgumentParser):
+    """Camera and light options (render, scene, batch, and turntable and view, which write
+    or show no extra outputs)."""
     g = p.add_argument_group("camera (default: the course's, on +z, framing the scene)")
     g.add_argument("--view", type=pair, default=None, metavar="AZ,EL",
                    help="orbit the camera: azimuth (from +z toward +x) and elevation, degrees, "
@@ -63,6 +70,10 @@ def add_camera_light_outputs(p: argparse.ArgumentParser):
                    help="specular term (default 0.35)")
     g.add_argument("--shininess", type=in_range(0.0, 1e30, open_lo=False), default=None,
                    help="specular exponent, >= 0 (default 32)")
+
+
+def add_outputs(p: argparse.ArgumentParser):
+    """The extra outputs (render, scene, batch)."""
     g = p.add_argument_group("outputs besides the image (each made only when asked for)")
     g.add_argument("--transparent", action="store_true",
                    help="alpha 0 where nothing is drawn, coverage on the edges (straight alpha)")

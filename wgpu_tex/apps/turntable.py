@@ -180,4 +180,6 @@ def add_commands(sub, add_common, add_technique_options):
                    help="length of one turn (default 3)")
     add_technique_options(t)
     add_common(t)
+    from wgpu_tex.apps.options import add_camera_light
+    add_camera_light(t)         # --fit, --view, --look-at, --light-dir ... as render has them
     t.set_defaults(func=cmd_turntable)

@@ -365,6 +365,8 @@ def add_commands(sub, add_common, add_technique_options):
     _viewer_options(v)
     add_technique_options(v)
     add_common(v)
+    from wgpu_tex.apps.options import add_camera_light
+    add_camera_light(v)         # the starting camera and light, as render takes them
     v.set_defaults(func=cmd_view)
 
     c = sub.add_parser("course", help="the course's program: input.t, envmap.ppm, tilable.ppm, "

@@ -166,9 +166,8 @@ def validate_mesh(mesh: Mesh, path) -> Mesh:
     """Refuse what cannot be drawn, naming ``path``: no triangles, indices out of range,
     non-finite or overflowing coordinates, no triangle of non-zero area. The checks are
     those of normalising the mesh for the GPU, so the mesh is prepared here, once
-    (:func:`~wgpu_tex.scene.geometry.prepared` keeps the result for drawing it); its
-    closedness check starts on a worker thread."""
-    from wgpu_tex.scene.geometry import closed_outward_soon, prepared
+    (:func:`~wgpu_tex.scene.geometry.prepared` keeps the result for drawing it)."""
+    from wgpu_tex.scene.geometry import prepared
     if mesh.n_triangles == 0:
         raise BadInputError("the mesh has no triangles", path)
     bad = (mesh.triangles < 0) | (mesh.triangles >= mesh.n_vertices)
@@ -177,7 +176,6 @@ def validate_mesh(mesh: Mesh, path) -> Mesh:
         raise BadInputError(f"triangle {t} has an index out of range [0, {mesh.n_vertices})",
                             path)
     prepared(mesh, path)
-    closed_outward_soon(mesh)   # the culling decision, while the device opens
     return mesh
 
 
@@ -522,6 +520,8 @@ def _load_trimesh(path: Path) -> Mesh:
         mesh = mesh_from_trimesh(loaded, path, path.stem, supplied)
     except BadInputError as exc:
         raise BadInputError(f"read as {fmt}: {exc.detail}", path) from None
+    # the file's bytes and trimesh's own arrays go before the mesh is prepared (its peak)
+    data = kw = parts = loaded = g = None   # noqa: F841
     return validate_mesh(mesh, path)
 
 

@@ -5,9 +5,7 @@ All arithmetic is vectorised float64 numpy; only PreparedMesh holds float32 arra
 """
 from __future__ import annotations
 
-import concurrent.futures
 import math
-import threading
 import weakref
 import operator
 from dataclasses import dataclass, field
@@ -148,83 +146,60 @@ def is_closed_oriented(triangles) -> bool:
     and so does its reverse (b, a): closed, and every pair of neighbours wound alike
     (False if empty, or with a degenerate edge).
 
-    Linear-time rejections first (a vertex whose edges leave it more often than they
-    arrive; as many edges running up in index as down), then one sort of each half:
-    the edges (a, b) with a < b, and the reversed (b, a) of those with a > b, must be the
-    same strictly increasing keys."""
-    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    A linear-time rejection first (as many edges running up in index as down), then one
+    in-place sort of each half: the edges (a, b) with a < b, and the reversed (b, a) of
+    those with a > b, must be the same strictly increasing keys a * n + b. Made column
+    pair by column pair from the triangles as they are (no int64 copy of the whole array,
+    no gathered copy of its edges): the memory is the two halves' keys."""
+    t = np.asarray(triangles)
+    if t.dtype.kind not in "iu":
+        t = t.astype(np.int64)
+    t = t.reshape(-1, 3)
     if len(t) == 0 or int(t.max()) >= 2**31 or int(t.min()) < 0:
         return False
-    a, b = t.reshape(-1), t[:, [1, 2, 0]].reshape(-1)
-    up = a < b
-    n_up = int(np.count_nonzero(up))
-    if 2 * n_up != len(a) or np.any(a == b):
-        return False
     n = int(t.max()) + 1
-    if not np.array_equal(np.bincount(a, minlength=n), np.bincount(b, minlength=n)):
+    cols = [t[:, 0], t[:, 1], t[:, 2]]
+    pairs = [(cols[0], cols[1]), (cols[1], cols[2]), (cols[2], cols[0])]
+    ups = [x < y for x, y in pairs]
+    n_up = sum(int(np.count_nonzero(u)) for u in ups)
+    if 2 * n_up != 3 * len(t) or any(np.any(x == y) for x, y in pairs):
         return False
-    forward = np.sort(a[up] * n + b[up])
-    down = ~up
-    backward = np.sort(b[down] * n + a[down])
-    return bool(np.all(forward[1:] != forward[:-1]) and np.array_equal(forward, backward))
+
+    def keys(lo_first: bool) -> np.ndarray:
+        out = np.empty(n_up, np.int64)
+        at = 0
+        for (x, y), up in zip(pairs, ups):
+            sel = up if lo_first else ~up
+            lo, hi = (x[sel], y[sel]) if lo_first else (y[sel], x[sel])
+            k = len(lo)
+            seg = out[at:at + k]
+            np.multiply(lo, n, out=seg, dtype=np.int64, casting="unsafe")
+            seg += hi
+            at += k
+        out.sort()
+        return out
+
+    forward = keys(True)
+    if not np.all(forward[1:] != forward[:-1]):
+        return False
+    return bool(np.array_equal(forward, keys(False)))
 
 
 _closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
-_pending: "weakref.WeakKeyDictionary[Mesh, concurrent.futures.Future]" = \
-    weakref.WeakKeyDictionary()
-
-
-def _closed_outward_of(prep: PreparedMesh, triangles: np.ndarray) -> bool:
-    return bool(is_closed_oriented(triangles) and prep.volume_positive())
 
 
 def closed_outward(mesh: Mesh) -> bool:
     """Whether ``mesh`` as drawn (:func:`prepared`: wound counter-clockwise from outside
     when its volume says so) is closed and consistently wound with a positive volume: from
-    outside, then, no back face can show. Computed once per mesh (or started earlier by
-    :func:`closed_outward_soon`, and waited for here)."""
+    outside, then, no back face can show. Computed once per mesh."""
     found = _closed.get(mesh)
     if found is None:
-        pending = _pending.pop(mesh, None)
-        if pending is not None:
-            found = pending.result()
-        else:
-            prep = prepared(mesh)
-            found = _closed_outward_of(prep, prep.triangles)
+        prep = prepared(mesh)
+        found = is_closed_oriented(prep.triangles)
+        if found:
+            found = prep.volume_positive()
         _closed[mesh] = found
     return found
-
-
-def closed_outward_soon(mesh: Mesh) -> None:
-    """Start :func:`closed_outward` of ``mesh`` on a worker thread (its sorts release the
-    GIL), so that it runs while the device opens, the pipelines build and the arrays
-    upload; the same answer, :func:`closed_outward` waits for it. Meshes below
-    ``SOON_MIN_TRIANGLES`` are checked in line when asked (a thread costs more)."""
-    if mesh in _closed or mesh in _pending or mesh.n_triangles < SOON_MIN_TRIANGLES:
-        return
-    prep = prepared(mesh)
-    _pending[mesh] = _checker().submit(_closed_outward_of, prep, prep.triangles)
-
-
-SOON_MIN_TRIANGLES = 200_000
-
-
-def _checker():
-    """A one-call executor on a daemon thread (a pool's idle workers would hold up the
-    CLI's quick exit, which joins every non-daemon thread)."""
-    class _Daemon:
-        @staticmethod
-        def submit(fn, *args):
-            fut: concurrent.futures.Future = concurrent.futures.Future()
-
-            def work():
-                try:
-                    fut.set_result(fn(*args))
-                except BaseException as exc:       # handed to the waiter
-                    fut.set_exception(exc)
-            threading.Thread(target=work, daemon=True, name="closed-check").start()
-            return fut
-    return _Daemon
 
 
 def orient_outward(mesh: Mesh) -> Mesh:
