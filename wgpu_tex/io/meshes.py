@@ -208,12 +208,15 @@ def _describe(obj) -> str:
     return f"a {type(obj).__name__}"
 
 
-def mesh_from_trimesh(obj, where=None, name="mesh", supplied_normals=()) -> Mesh:
+def mesh_from_trimesh(obj, where=None, name="mesh", supplied_normals=(),
+                      copy: bool = True) -> Mesh:
     """A Mesh from a ``trimesh.Trimesh`` or ``trimesh.Scene``: a scene's geometry is
     flattened with each node's transform (normals by the inverse transpose). Normals are
     taken only for the geometry names in ``supplied_normals`` (what a file supplied:
     trimesh otherwise computes them); uvs from a texture visual. BadInputError (naming
-    ``where``) for point clouds, paths and meshes without faces."""
+    ``where``) for point clouds, paths and meshes without faces. ``copy=False`` (the
+    loader, which owns ``obj``): a single untransformed geometry's arrays are used as
+    they are, not copied."""
     import trimesh
     if isinstance(obj, trimesh.Trimesh):
         scene = trimesh.Scene()
@@ -239,6 +242,9 @@ def mesh_from_trimesh(obj, where=None, name="mesh", supplied_normals=()) -> Mesh
     if not parts:
         found = ", ".join(sorted({_describe(g) for g in skipped})) or "no geometry"
         raise BadInputError(f"no triangles to draw: found {found}", where)
+    if len(parts) == 1 and not copy:
+        verts, faces, normals, uvs = parts[0]
+        return Mesh(verts, faces, normals=normals, uvs=uvs, name=name)
     offsets = np.cumsum([0] + [len(p[0]) for p in parts])
     normals = uvs = None
     if all(p[2] is not None for p in parts):
@@ -517,7 +523,7 @@ def _load_trimesh(path: Path) -> Mesh:
         raise BadInputError(f"cannot read as {fmt} (the format its suffix names): "
                             f"{_failure(exc, fmt)}", path) from None
     try:
-        mesh = mesh_from_trimesh(loaded, path, path.stem, supplied)
+        mesh = mesh_from_trimesh(loaded, path, path.stem, supplied, copy=False)
     except BadInputError as exc:
         raise BadInputError(f"read as {fmt}: {exc.detail}", path) from None
     # the file's bytes and trimesh's own arrays go before the mesh is prepared (its peak)
