@@ -140,15 +140,20 @@ def _env(src: Path | None) -> dict:
 
 
 def _child(code: str, args, src: Path | None = None) -> dict:
+    import resource
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
                           text=True, env=_env(src), cwd=str(src or ROOT))
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("SCALE ")]
     if proc.returncode != 0 or not lines:
         raise RuntimeError(f"child failed ({proc.returncode}): {proc.stderr[-2000:]}")
     out = json.loads(lines[-1][6:])
     out["wall_s"] = wall
+    out["cpu_s"] = cpu
     return out
 
 
@@ -172,7 +177,7 @@ def one_shot(sizes, repeats, tmp: Path, peers: bool) -> list:
             for kind in (kinds if r % 2 == 0 else kinds[::-1]):
                 code = {"render": RENDER, "load": LOAD, "pyvista": PYVISTA}[kind]
                 runs[kind].append(_child(code, [ply, tmp / f"out_{kind}.png"]))
-        med = {k: {f: statistics.median(x[f] for x in v) for f in ("wall_s", "rss_mib")}
+        med = {k: {f: statistics.median(x[f] for x in v) for f in ("wall_s", "cpu_s", "rss_mib")}
                for k, v in runs.items()}
         rows.append({"millions": size, "triangles": n_tris, "file_bytes": ply.stat().st_size,
                      **med})
@@ -330,7 +335,18 @@ def markdown(results, args) -> str:
                 f"{ld['rss_mib']:.0f} | {_fmt(pv and pv['rss_mib'], '.0f')} | "
                 f"{rd['rss_mib'] / ld['rss_mib']:.2f} | "
                 f"{_fmt(pv and rd['rss_mib'] / pv['rss_mib'])} |")
-        lines.append("")
+        if all("cpu_s" in r["render"] for r in rows):
+            lines += ["CPU time (user + system, all threads: lavapipe draws on every core) of "
+                      "the same runs, less moved by the other jobs on the machine than wall "
+                      "time:", "",
+                      "| triangles | render CPU s | load CPU s | PyVista CPU s | render / load "
+                      "| render / PyVista |", "|" + "---:|" * 6]
+            for r in rows:
+                rd, ld, pv = r["render"], r["load"], r.get("pyvista")
+                lines.append(f"| {r['triangles']:,} | {rd['cpu_s']:.2f} | {ld['cpu_s']:.2f} | "
+                             f"{_fmt(pv and pv['cpu_s'])} | {rd['cpu_s'] / ld['cpu_s']:.2f} | "
+                             f"{_fmt(pv and rd['cpu_s'] / pv['cpu_s'])} |")
+            lines.append("")
     frames = results.get("per_frame", [])
     if frames:
         lines += ["## Per frame", "",
