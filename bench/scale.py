@@ -230,7 +230,8 @@ def batch_memory(n_models, n_jobs, triangles, budget, tmp: Path, baseline: Path 
     models = []
     for k in range(n_models):
         name = f"m{k:02d}.ply"
-        n = torus_ply(folder / name, triangles * (0.75 + 0.5 * k / max(1, n_models - 1)),
+        mix = ((k * 7) % n_models) / max(1, n_models - 1)     # sizes shuffled, no trend
+        n = torus_ply(folder / name, triangles * (0.75 + 0.5 * mix),
                       tube=0.2 + 0.3 * k / max(1, n_models - 1))
         models.append((name, n))
     per = max(1, n_jobs // n_models)
