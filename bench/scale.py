@@ -309,9 +309,13 @@ def _fmt(x, spec=".2f"):
 
 
 def markdown(results, args) -> str:
+    def cmd(part):
+        return ("`.venv/bin/python bench/scale.py "
+                f"{' '.join(results.get('argv_' + part, args.argv))}`")
+
     lines = ["# Scale: big meshes, one shot and per frame, against trimesh and PyVista; a "
              "batch's memory", "",
-             f"`.venv/bin/python bench/scale.py {' '.join(args.argv)}` on "
+             f"Made by `bench/scale.py` (each part's command under its heading) on "
              f"{results.get('adapter', 'llvmpipe')}, 2 shared CPU cores (other renders "
              "running beside it: the ratios, each measured in the same run, are what to "
              "read). Every number is the median of the repeats, each run in a fresh process, "
@@ -322,7 +326,7 @@ def markdown(results, args) -> str:
              "with the `peers` extra: `pip install -e .[peers]`).", ""]
     rows = results.get("one_shot", [])
     if rows:
-        lines += ["## One shot", "",
+        lines += ["## One shot", "", cmd("oneshot"), "",
                   "| triangles | file MB | render s | load s | PyVista s | render / load | "
                   "render / PyVista | render MiB | load MiB | PyVista MiB | MiB / load | "
                   "MiB / PyVista |", "|" + "---:|" * 12]
@@ -336,6 +340,7 @@ def markdown(results, args) -> str:
                 f"{ld['rss_mib']:.0f} | {_fmt(pv and pv['rss_mib'], '.0f')} | "
                 f"{rd['rss_mib'] / ld['rss_mib']:.2f} | "
                 f"{_fmt(pv and rd['rss_mib'] / pv['rss_mib'])} |")
+        lines.append("")
         if all("cpu_s" in r["render"] for r in rows):
             lines += ["CPU time (user + system, all threads: lavapipe draws on every core) of "
                       "the same runs, less moved by the other jobs on the machine than wall "
@@ -350,7 +355,7 @@ def markdown(results, args) -> str:
             lines.append("")
     frames = results.get("per_frame", [])
     if frames:
-        lines += ["## Per frame", "",
+        lines += ["## Per frame", "", cmd("frames"), "",
                   f"One process per renderer and size, the model loaded once, {args.frames} "
                   "frames at 512x512 each turned 10 degrees about y and read back to a host "
                   "array; the median frame after the first (the first: its own column).", "",
@@ -365,13 +370,15 @@ def markdown(results, args) -> str:
         lines.append("")
     b = results.get("batch")
     if b:
-        lines += ["## A batch's memory", "",
+        lines += ["## A batch's memory", "", cmd("batch"), "",
                   f"{b['jobs']} jobs (`carve`, 128x128, msaa 1) over {b['models']} torus "
                   f"models of {min(b['triangles']):,} to {max(b['triangles']):,} triangles "
                   f"({sum(b['triangles']):,} in all), model after model, in one `wgpu-tex "
                   f"batch` process; WGPU_TEX_BATCH_CACHE={b['budget']}. RSS sampled every "
-                  "0.2 s. The budget bounds what the object cache keeps alive: at most "
-                  "start-up + budget (+ the one model in use when it alone is larger).", "",
+                  "0.2 s. The budget bounds what the object cache keeps alive (3 bytes "
+                  "per byte of a model's arrays, wgpu_tex.apps.object_cache); the job in "
+                  "hand adds its own working set on top (its model's load and lavapipe's "
+                  "draw), and the freed models' heap pages go back after each eviction.", "",
                   "| run | wall s | images | RSS after start-up MiB | peak RSS MiB | "
                   "start-up + budget MiB |", "|---|---:|---:|---:|---:|---:|"]
         for label, run in b["runs"].items():
@@ -417,9 +424,12 @@ def main(argv=None) -> int:
         tmp = Path(tmp)
         if "oneshot" not in skip:
             results["one_shot"] = one_shot(sizes, args.repeats, tmp, peers)
+            results["argv_oneshot"] = args.argv
         if "frames" not in skip:
             results["per_frame"] = per_frame(frame_sizes, args.frames, tmp, peers)
+            results["argv_frames"] = args.argv
         if "batch" not in skip:
+            results["argv_batch"] = args.argv
             from wgpu_tex.io.limits import parse_bytes
             b = batch_memory(args.batch_models, args.batch_jobs, args.batch_triangles,
                              args.batch_budget, tmp, args.baseline_src)
