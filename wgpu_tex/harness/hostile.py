@@ -208,6 +208,26 @@ print(f"{len(workers)} workers, none left 20 s after the parent's SIGKILL")
 """
 
 
+def _png_of(name: str, width: int, height: int) -> Callable[[Path, dict], str | None]:
+    """``name`` is a whole PNG of ``width`` x ``height`` (its header and its last chunk)."""
+    import struct
+
+    def check(folder: Path, run: dict) -> str | None:
+        path = folder / name
+        if not path.is_file():
+            return f"{name} was not written"
+        with open(path, "rb") as f:
+            head = f.read(24)
+            f.seek(-12, os.SEEK_END)
+            tail = f.read()
+        if head[:8] != b"\x89PNG\r\n\x1a\n" or tail[4:8] != b"IEND":
+            return f"{name} is not a whole PNG"
+        if struct.unpack(">II", head[16:24]) != (width, height):
+            return f"{name} is {struct.unpack('>II', head[16:24])}, not {(width, height)}"
+        return None
+    return check
+
+
 def _manifest(rows: str, name: str = "jobs.csv") -> Callable[[Path], None]:
     return lambda folder: _write(folder, name, rows)
 
@@ -293,9 +313,9 @@ def cases() -> list[Case]:
         Case("--jobs 0", "accepted nonsense", ("batch", "carve", "--jobs", "0", "-o", "j.png")),
         Case("--jobs -1", "accepted nonsense", ("batch", "carve", "--jobs", "-1", "-o", "j.png")),
         # memory from tiny inputs
-        Case("--size 16384 --msaa 1", "memory", ("render", "carve", "--size", "16384",
-                                                 "--msaa", "1", "-o", "big.png"),
-             expect=(2, 4), check=_absent("big.png"), timeout=120),
+        Case("--size 16384 --msaa 1 (drawn in tiles, under the memory budget)", "memory",
+             ("render", "carve", "--size", "16384", "--msaa", "1", "-o", "big.png"),
+             expect=(0,), check=_png_of("big.png", 16384, 16384), timeout=300),
         Case("a 20000^2 PNG of 100 kB", "memory",
              ("render", "torus", "--texture", "bomb.png", "--size", "32", "-o", "o.png"),
              setup=lambda f: _write(f, "bomb.png", _png_header(20000, 20000)),
