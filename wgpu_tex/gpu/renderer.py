@@ -37,7 +37,7 @@ import numpy as np
 from wgpu_tex.errors import BadInputError, GPUError
 from wgpu_tex.graph import Plan, compile_graph
 from wgpu_tex.graph.frame import DEPTH_FORMAT, Output, frame_passes
-from wgpu_tex.gpu import executor, texgen
+from wgpu_tex.gpu import executor, reshade, texgen
 from wgpu_tex.gpu.device import get_gpu
 from wgpu_tex.gpu.shaders import shader_source, wgsl_dir  # noqa: F401 (re-exported)
 from wgpu_tex.gpu.targets import PIXEL, Targets
@@ -221,11 +221,14 @@ class Renderer:
         return self._shaders[key]
 
     def pipeline(self, tech, msaa: int, constants: dict, color_format: str = COLOR_FORMAT,
-                 entry_points=("vs_main", "fs_main"), cull_back_faces: bool = False):
+                 entry_points=("vs_main", "fs_main"), cull_back_faces: bool = False,
+                 stencil: bool = False):
         """The render pipeline of ``tech`` for these samples, constants, colour format,
-        entry points and face culling (built once, then cached by exactly those)."""
+        entry points and face culling (built once, then cached by exactly those).
+        ``stencil``: for selective shading's redraw (``wgpu_tex.gpu.reshade``): a
+        depth-stencil attachment whose stencil test passes only at the marked pixels."""
         key = (tech.name, tech.shader, msaa, tuple(sorted(constants.items())), color_format,
-               tuple(entry_points), bool(cull_back_faces))
+               tuple(entry_points), bool(cull_back_faces)) + (("stencil",) if stencil else ())
         if key in self._pipelines:
             return self._pipelines[key]
         module = self.shader_module(tech.shader)
@@ -247,8 +250,9 @@ class Renderer:
                 vertex=vertex,
                 primitive={"topology": "triangle-list", "front_face": "ccw",
                            "cull_mode": "back" if cull_back_faces else "none"},
-                depth_stencil={"format": DEPTH_FORMAT, "depth_write_enabled": True,
-                               "depth_compare": "less"},
+                depth_stencil=(reshade.stencil_state() if stencil else
+                               {"format": DEPTH_FORMAT, "depth_write_enabled": True,
+                                "depth_compare": "less"}),
                 multisample={"count": msaa},
                 fragment=fragment)
         except Exception as exc:
@@ -548,7 +552,11 @@ class Renderer:
 
     OUTPUTS = ("color", "coverage", "depth", "normal")
     HOST_IMAGES = {"color": "image", "coverage": "coverage", "depth": "linear_depth",
-                   "normal": "normals"}   # each output's host image in the graph
+                   "normal": "normals", "marks": "reshade_marks"}   # each output's host image
+    # diagnostics beside OUTPUTS: "marks", selective shading's marked pixels ((H, W, 4)
+    # uint8: r 255 where marked, g the MSAA samples' spread, b the departure from the
+    # neighbours, 0..1 as 0..255), for a scene with selective shading on
+    DIAGNOSTICS = ("marks",)
 
     @_gpu_faults
     def render_outputs(self, scene: Scene, outputs: Sequence[str] = ("color",),
@@ -567,7 +575,9 @@ class Renderer:
         """``render_outputs`` up to the submit: the returned frame's ``result()`` is the
         {name: array} dict (only output ``pick`` when given)."""
         wanted = tuple(outputs)
-        unknown = [o for o in wanted if o not in self.OUTPUTS]
+        unknown = [o for o in wanted if o not in self.OUTPUTS + self.DIAGNOSTICS]
+        if "marks" in wanted and not getattr(scene, "selective", 0):
+            raise BadInputError("output marks: the scene has selective shading off")
         if unknown or not wanted:
             raise BadInputError(f"outputs must be some of {', '.join(self.OUTPUTS)}, got "
                                 f"{', '.join(map(repr, unknown)) or 'none'}")
@@ -576,7 +586,7 @@ class Renderer:
                                 f"{' or '.join(MSAA_FORMATS)}, or {FLOAT_FORMAT} with msaa 1")
         output = Output(color_format, readback=True, color="color" in wanted,
                         coverage="coverage" in wanted, depth="depth" in wanted,
-                        normal="normal" in wanted)
+                        normal="normal" in wanted, marks="marks" in wanted)
         run = self._submit(scene, output, {})
         self.counters["frames"] += 1
         names = {name: self.HOST_IMAGES[name] for name in wanted}

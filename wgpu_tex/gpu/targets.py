@@ -19,6 +19,7 @@ from wgpu_tex.errors import BadInputError
 PIXEL = {"rgba8unorm": (4, np.uint8), "rgba16float": (8, np.float16),
          "rgba32float": (16, np.float32)}
 TIMESTAMP_BYTES = 256
+STORAGE_FORMATS = ("rgba8unorm",)   # attachments a compute pass may write too
 
 
 class Targets:
@@ -42,6 +43,9 @@ class Targets:
                                 "pixels per side")
         U = wgpu.TextureUsage
         usage = U.RENDER_ATTACHMENT | (U.COPY_SRC if att.samples == 1 else 0)
+        usage |= U.TEXTURE_BINDING      # read by a later pass (selective shading's marking)
+        if att.samples == 1 and att.format in STORAGE_FORMATS:
+            usage |= U.STORAGE_BINDING
         tex = self.device.create_texture(label=att.name, size=(w, h, 1), format=att.format,
                                          sample_count=att.samples, usage=usage)
         view = tex.create_view()

@@ -129,17 +129,20 @@ def compile_graph(passes: list[Pass], outputs: tuple[str, ...] | list[str]) -> P
         if p.name not in keep:
             culled[p.name] = "no requested output depends on it"
 
-    # Order: a pass runs after every writer of what it reads; among writers of one
-    # resource (read-modify-write chains such as several draws into one target) the
-    # declaration order is kept.
+    # Order: a pass runs after every writer of what it reads that is declared before it
+    # (after every writer when none is); among writers of one resource
+    # (read-modify-write chains such as several draws into one target) the declaration
+    # order is kept.
     kept = [p for p in live if p.name in keep]
     index = {p.name: i for i, p in enumerate(kept)}
     deps: dict[str, set[str]] = {p.name: set() for p in kept}
     for p in kept:
         for r in p.reads:
+            earlier = _declared_before(writers[r], keep, index, p)
             for w in writers[r]:
                 if w.name in keep and w.name != p.name and (
-                        r not in p.writes or index[w.name] < index[p.name]):
+                        r not in p.writes or index[w.name] < index[p.name]) and (
+                        w in earlier or not earlier):
                     deps[p.name].add(w.name)
         for r in p.writes:
             for w in writers[r]:
@@ -158,3 +161,10 @@ def compile_graph(passes: list[Pass], outputs: tuple[str, ...] | list[str]) -> P
         done.add(p.name)
         pending.remove(p)
     return Plan(order=order, culled=culled, outputs=outputs)
+
+
+def _declared_before(ws, keep, index, p) -> list:
+    """The kept writers of a resource declared before reader ``p``: a reader runs after
+    those (a later writer changes the resource after it was read, as a pass refining
+    the colour after another pass looked at it); with none declared before, after all."""
+    return [w for w in ws if w.name in keep and index[w.name] < index[p.name]]

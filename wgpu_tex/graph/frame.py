@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from wgpu_tex import techniques
 from wgpu_tex.graph.compile import Pass
+from wgpu_tex.graph.reshade import MASK_FORMAT, reshade_passes
 from wgpu_tex.graph.resources import (Attachment, FrameUniforms, Geometry, HostImage,
                                       SampledTexture)
 
@@ -39,6 +40,7 @@ class Output:
     coverage: bool = False
     depth: bool = False
     normal: bool = False
+    marks: bool = False     # selective shading's marked pixels (wgpu_tex.graph.reshade)
 
 
 def _texture_passes(name: str, label: str, dim: str, verb: str, kind: str, subject,
@@ -104,6 +106,8 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     passes += draws or [Pass("clear", "clear", writes=(target, depth))]
     if scene.msaa > 1:
         passes.append(Pass("resolve", "resolve", reads=(target,), writes=(color,)))
+    reshade = reshade_passes(scene, target, color, draws)
+    passes += reshade
     if not output.readback:
         return passes, (color,)
     wanted = []
@@ -115,6 +119,11 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
         coverage = HostImage("coverage", "r32float", size)
         passes.append(Pass("coverage", "coverage", reads=(image,), writes=(coverage,)))
         wanted.append(coverage)
+    if output.marks and reshade:
+        marks = HostImage("reshade_marks", MASK_FORMAT, size)
+        passes.append(Pass("readback:marks", "readback", reads=(reshade[0].writes[0],),
+                           writes=(marks,)))
+        wanted.append(marks)
     if output.depth or output.normal:
         passes += aux_draws or [Pass("clear-aux", "clear", writes=(aux, aux_depth))]
         aux_image = HostImage("aux_readback", AUX_FORMAT, size)

@@ -186,8 +186,15 @@ class Scene:
     msaa: int = 4
     camera: CameraSpec | None = None
     fit: str = "sphere"
+    # selective shading (wgpu_tex.graph.reshade): 0 off, else the k of the k x k
+    # sub-pixel positions the marked pixels are shaded again at; the marking thresholds
+    # (8-bit levels: MSAA samples' spread, the colour's departure from its neighbours')
+    selective: int = 0
+    selective_levels: tuple = (6.0, 4.0)
 
     def __post_init__(self):
+        if self.selective not in (0, 2, 3, 4):
+            raise BadInputError(f"selective must be 0 (off), 2, 3 or 4, got {self.selective!r}")
         if self.fit not in FITS:
             raise BadInputError(f"fit must be one of {', '.join(FITS)}, got {self.fit!r}")
         w, h = self.size
