@@ -345,7 +345,9 @@ class SceneSettings:
     :class:`CameraSpec` or a dict of its fields; ``fit``: how the default camera frames
     the objects, "sphere" (their bounding spheres: the default) or "box" (their rotated
     bounding boxes projected, tightly: an elongated model fills the frame; see
-    :func:`wgpu_tex.scene.view.box_fit`)."""
+    :func:`wgpu_tex.scene.view.box_fit`); ``quality``: "fast" (one shading sample per
+    pixel), "selective" or "selective4" (the pixels the frame under-sampled shaded again
+    at 2 x 2 or 4 x 4 sub-pixel positions: :mod:`wgpu_tex.graph.reshade`)."""
 
     size: Size = 512
     projection: str = "perspective"
@@ -356,6 +358,7 @@ class SceneSettings:
     msaa: int = 4
     camera: CameraSpec | Mapping[str, Any] | None = None
     fit: str = "sphere"
+    quality: str = "fast"
 
     def __post_init__(self) -> None:
         """Refuse a wrong type or value, naming the setting (a bool is not a number)."""
@@ -400,6 +403,10 @@ class SceneSettings:
         from wgpu_tex.scene.objects import FITS
         if self.fit not in FITS:
             raise BadInputError(f"fit must be one of {', '.join(FITS)}, got {self.fit!r}")
+        from wgpu_tex.scene.objects import QUALITIES
+        if self.quality not in QUALITIES:
+            raise BadInputError(f"quality must be one of {', '.join(QUALITIES)}, got "
+                                f"{self.quality!r}")
         if not (self.camera is None or isinstance(self.camera, (CameraSpec, Mapping))):
             raise BadInputError(f"camera must be a CameraSpec, a dict of its fields or None, "
                                 f"not {type(self.camera).__name__}")
@@ -428,12 +435,17 @@ class SceneSettings:
         return Scene(objects, size=tuple(int(s) for s in size), projection=self.projection,
                      fovy=self.fovy, zoom=self.zoom, background=self.background,
                      light=_light(self.light), msaa=self.msaa, camera=_camera(self.camera),
-                     fit=self.fit)
+                     fit=self.fit, selective=_selective(self.quality))
+
+
+def _selective(quality: str) -> int:
+    from wgpu_tex.scene.objects import QUALITIES
+    return QUALITIES[quality]
 
 
 def make_scene(objects: Sequence[SceneObject], **settings: Any) -> Scene:
     """A scene of ``objects`` with the :class:`SceneSettings` given as keywords (size,
-    projection, fovy, zoom, light, background, msaa, camera, fit)."""
+    projection, fovy, zoom, light, background, msaa, camera, fit, quality)."""
     unknown = set(settings) - set(SceneSettings.names())
     if unknown:
         raise BadInputError(f"make_scene: unknown setting {', '.join(sorted(unknown))}; "

@@ -1,16 +1,28 @@
-// Selective shading (wgpu_tex/graph/reshade.py): mark the under-sampled pixels, turn the
-// marks into a stencil, and average the pixels' re-shaded sub-pixel samples into the
-// colour. (common.wgsl is not prepended.) Each entry point has its own layout ("auto").
+// Selective shading (wgpu_tex/graph/reshade.py): mark the under-sampled pixels (and
+// their fine fragments in the stencil), and average the marked pixels' re-shaded
+// sub-pixel samples into the colour. (common.wgsl is not prepended.) Each pipeline has
+// its own layout ("auto").
+
+struct Args {            // the indirect draw of the listed pixels' quads
+    vertex_count: atomic<u32>,
+    instance_count: atomic<u32>,
+    first_vertex: u32,
+    first_instance: u32,
+};
 
 struct Mark {
+    size: vec4f,     // xy: the image's size in pixels
     levels: vec4f,   // x: MSAA samples' spread, y: departure from the neighbours' mean
-                     // (both in 0..1 colour units); z: the number of samples (MSAA)
+                     // (both in 0..1 colour units); z: the number of samples (MSAA);
+                     // w: k, the fine targets' size over the image's
 };
 
 @group(0) @binding(0) var<uniform> mk: Mark;
 @group(0) @binding(1) var frame_ms: texture_multisampled_2d<f32>;
 @group(0) @binding(2) var frame_1: texture_2d<f32>;
 @group(0) @binding(3) var marks: texture_storage_2d<rgba8unorm, write>;
+@group(0) @binding(7) var<storage, read_write> args: Args;
+@group(0) @binding(8) var<storage, read_write> listed: array<u32>;
 
 fn biggest(v: vec3f) -> f32 {
     return max(v.x, max(v.y, v.z));
@@ -30,9 +42,19 @@ fn neighbours(p: vec2i, dims: vec2i) -> array<vec2i, 4> {
                            max(p - vec2i(0, 1), vec2i(0)), min(p + vec2i(0, 1), dims - 1));
 }
 
-fn store_mark(p: vec2i, spread: f32, departure: f32) {
+// One thread per image pixel: the mark, from the MSAA samples when the frame has them;
+// a marked pixel is appended to the list (its index y * width + x), counted in the
+// indirect draw's instances.
+fn mark(p: vec2i, dims: vec2i, spread: f32, departure: f32) {
     let on = spread > mk.levels.x || departure > mk.levels.y;
     textureStore(marks, p, vec4f(select(0.0, 1.0, on), spread, departure, 1.0));
+    if (on) {
+        let i = atomicAdd(&args.instance_count, 1u);
+        listed[i] = u32(p.y) * u32(dims.x) + u32(p.x);
+    }
+    if (p.x == 0 && p.y == 0) {
+        atomicStore(&args.vertex_count, 6u);
+    }
 }
 
 @compute @workgroup_size(8, 8)
@@ -51,7 +73,7 @@ fn mark_ms(@builtin(global_invocation_id) id: vec3u) {
     let c = resolved_ms(p);
     let q = neighbours(p, dims);
     let mean = (resolved_ms(q[0]) + resolved_ms(q[1]) + resolved_ms(q[2]) + resolved_ms(q[3])) * 0.25;
-    store_mark(p, spread, biggest(abs(c - mean)));
+    mark(p, dims, spread, biggest(abs(c - mean)));
 }
 
 @compute @workgroup_size(8, 8)
@@ -65,40 +87,35 @@ fn mark_1(@builtin(global_invocation_id) id: vec3u) {
     let q = neighbours(p, dims);
     let mean = (textureLoad(frame_1, q[0], 0).rgb + textureLoad(frame_1, q[1], 0).rgb +
                 textureLoad(frame_1, q[2], 0).rgb + textureLoad(frame_1, q[3], 0).rgb) * 0.25;
-    store_mark(p, 0.0, biggest(abs(c - mean)));
+    mark(p, dims, 0.0, biggest(abs(c - mean)));
 }
 
-// A triangle covering the viewport.
+// One quad per listed pixel (instance): the pixel's square in the image, which is its
+// k x k block of fine fragments in a target k times the size.
+@group(0) @binding(9) var<storage, read> marked: array<u32>;
+
 @vertex
-fn vs_full(@builtin(vertex_index) i: u32) -> @builtin(position) vec4f {
-    let uv = vec2f(f32((i << 1u) & 2u), f32(i & 2u));
-    return vec4f(uv * 2.0 - 1.0, 0.0, 1.0);
+fn vs_pixel(@builtin(vertex_index) v: u32, @builtin(instance_index) i: u32) -> @builtin(position) vec4f {
+    let w = u32(mk.size.x);
+    let idx = marked[i];
+    let corner = array<vec2f, 6>(vec2f(0.0, 0.0), vec2f(1.0, 0.0), vec2f(0.0, 1.0),
+                                 vec2f(0.0, 1.0), vec2f(1.0, 0.0), vec2f(1.0, 1.0))[v];
+    let px = (vec2f(f32(idx % w), f32(idx / w)) + corner) / mk.size.xy;
+    return vec4f(px.x * 2.0 - 1.0, 1.0 - px.y * 2.0, 0.0, 1.0);
 }
 
-struct Fine {
-    k: vec4u,   // x: the factor between the fine targets and the image
-};
-
-@group(0) @binding(4) var mark_in: texture_2d<f32>;
-@group(0) @binding(6) var<uniform> fine: Fine;
-
-// Only the marked pixels' k x k blocks pass (and the stencil writes its reference there).
+// The stencil pass's fragments: nothing but the stencil reference.
 @fragment
-fn fs_stencil(@builtin(position) pos: vec4f) {
-    if (textureLoad(mark_in, vec2i(pos.xy) / i32(fine.k.x), 0).r < 0.5) {
-        discard;
-    }
+fn fs_stencil() -> @location(0) vec4f {
+    return vec4f(0.0);
 }
 
 @group(0) @binding(5) var block: texture_2d<f32>;
 
-// The mean of a marked pixel's k x k fine samples; the other pixels are left as they are.
+// The mean of a listed pixel's k x k fine samples (drawn at the listed pixels only).
 @fragment
 fn fs_composite(@builtin(position) pos: vec4f) -> @location(0) vec4f {
-    if (textureLoad(mark_in, vec2i(pos.xy), 0).r < 0.5) {
-        discard;
-    }
-    let k = i32(fine.k.x);
+    let k = i32(mk.levels.w);
     let base = vec2i(pos.xy) * k;
     var sum = vec4f(0.0);
     for (var y = 0; y < k; y++) {

@@ -181,6 +181,10 @@ def add_common(p: argparse.ArgumentParser, size=(512, 512)):
     g.add_argument("--background", type=colour, default=(0.1, 0.1, 0.12), metavar="R,G,B",
                    help="background colour, values in [0,1] (default 0.1,0.1,0.12)")
     g.add_argument("--msaa", type=int, choices=(1, 4), default=4, help="samples per pixel (default 4)")
+    g.add_argument("--quality", choices=("fast", "selective", "selective4"), default="fast",
+                   help="fast: one shading sample per pixel (default); selective: the "
+                        "under-sampled pixels (outlines, creases, many triangles, fast-varying "
+                        "shading) shaded again at 2x2 sub-pixel positions; selective4: at 4x4")
     g.add_argument("--explain", action="store_true", help="print the compiled render plan")
 
 
@@ -311,7 +315,8 @@ def settings_from_args(args):
                          zoom=args.zoom, light=light_from_args(args),
                          background=args.background, msaa=args.msaa,
                          camera=camera_from_args(args),
-                         fit=getattr(args, "fit", None) or "sphere")
+                         fit=getattr(args, "fit", None) or "sphere",
+                         quality=getattr(args, "quality", None) or "fast")
 
 
 def scene_from_args(args, objects):

@@ -1,5 +1,6 @@
 """Selective shading on the GPU: the executor's steps for the passes of
-``wgpu_tex.graph.reshade`` (mark, stencil, redraw at k times the size, composite).
+``wgpu_tex.graph.reshade``: the marking (a compute pass listing the marked pixels for
+indirect draws), the redraw at k times the size behind their stencil, the composite.
 
 Owns ``wgsl/reshade.wgsl``'s pipelines and uniforms and the stencil state the redraw
 pipelines test. The redraw of an object uses its technique's own pipeline (the renderer's
@@ -12,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from wgpu_tex import techniques
-from wgpu_tex.graph.reshade import STENCIL_FORMAT
+from wgpu_tex.graph.reshade import STENCIL_FORMAT, PixelList
 from wgpu_tex.gpu import uniforms
 from wgpu_tex.gpu.executor import _culls, step
 
@@ -48,29 +49,57 @@ def _pipeline(r, key, make):
     return st["pipelines"][key]
 
 
+def _mark_uniform(r, levels, target, k: int):
+    """The Mark block (the marking's, the quads' and the composite's): the image's size,
+    the thresholds, the samples per pixel, k."""
+    import wgpu
+    st = _state(r)
+    if st["mark_buffer"] is None:
+        st["mark_buffer"] = r.device.create_buffer(
+            size=32, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
+    spread, departure = levels
+    w, h = target.size
+    data = np.array([w, h, 0, 0, spread / 255.0, departure / 255.0, float(target.samples),
+                     float(k)], np.float32).tobytes()
+    if st.get("mark_data") != data:
+        r.device.queue.write_buffer(st["mark_buffer"], 0, data)
+        st["mark_data"] = data
+    return st["mark_buffer"]
+
+
+def _list_buffers(r, size):
+    """(indirect draw arguments, pixel list) for an image of ``size``, kept while it stays."""
+    import wgpu
+    st = _state(r)
+    key = tuple(size)
+    if st.get("lists", (None,))[0] != key:
+        B = wgpu.BufferUsage
+        args = r.device.create_buffer(size=16, usage=B.STORAGE | B.INDIRECT | B.COPY_DST)
+        listed = r.device.create_buffer(size=4 * size[0] * size[1], usage=B.STORAGE)
+        st["lists"] = (key, args, listed)
+    return st["lists"][1:]
+
+
 @step("reshade-mark")
 def _mark(run, p, index):
-    """One thread per pixel: the mark, from the MSAA samples when the frame has them."""
-    import wgpu
+    """One thread per pixel: the mark (from the MSAA samples when the frame has them), the
+    marked pixels listed and counted for the indirect draws."""
     r = run.r
     target, color = p.reads
-    mask = p.writes[0]
+    mask, listed = p.writes
     ms = target.samples > 1
     entry = "mark_ms" if ms else "mark_1"
     pipe = _pipeline(r, ("mark", entry), lambda m: r.device.create_compute_pipeline(
         label="reshade mark", layout="auto", compute={"module": m, "entry_point": entry}))
-    st = _state(r)
-    if st["mark_buffer"] is None:
-        st["mark_buffer"] = r.device.create_buffer(
-            size=16, usage=wgpu.BufferUsage.UNIFORM | wgpu.BufferUsage.COPY_DST)
-    spread, departure = p.subject
-    r.device.queue.write_buffer(st["mark_buffer"], 0, np.array(
-        [spread / 255.0, departure / 255.0, float(target.samples), 0.0], np.float32).tobytes())
-    source = run.view_of(target if ms else color)
+    args, pixels = _list_buffers(r, listed.size)
+    k = next(q.subject for q in run.plan.find("reshade-composite"))
     group = r.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
-        {"binding": 0, "resource": {"buffer": st["mark_buffer"]}},
-        {"binding": 1 if ms else 2, "resource": source},
-        {"binding": 3, "resource": run.view_of(mask)}])
+        {"binding": 0, "resource": {"buffer": _mark_uniform(r, p.subject, target, k)}},
+        {"binding": 1 if ms else 2, "resource": run.view_of(target if ms else color)},
+        {"binding": 3, "resource": run.view_of(mask)},
+        {"binding": 7, "resource": {"buffer": args}},
+        {"binding": 8, "resource": {"buffer": pixels}}])
+    run.encoder.clear_buffer(args)
     cp = run.encoder.begin_compute_pass()
     cp.set_pipeline(pipe)
     cp.set_bind_group(0, group)
@@ -79,61 +108,49 @@ def _mark(run, p, index):
     cp.end()
 
 
-def _fine_buffer(r, k: int):
-    """The uniform holding k for the stencil and composite shaders (one per k)."""
-    import wgpu
-    bufs = _state(r).setdefault("fine", {})
-    if k not in bufs:
-        bufs[k] = r.device.create_buffer_with_data(
-            data=np.array([k, 0, 0, 0], np.uint32).tobytes(), usage=wgpu.BufferUsage.UNIFORM)
-    return bufs[k]
-
-
-@step("reshade-stencil")
-def _stencil(run, p, index):
-    """A full-screen triangle over the fine stencil writing the reference in the k x k
-    block of every marked pixel."""
-    r = run.r
-    mask, stencil = p.reads[0], p.writes[0]
-    pipe = _pipeline(r, ("stencil",), lambda m: r.device.create_render_pipeline(
-        label="reshade stencil", layout="auto",
-        vertex={"module": m, "entry_point": "vs_full", "buffers": []},
-        primitive={"topology": "triangle-list"}, depth_stencil=stencil_state(write=True),
+def _quads(r, run, p, key, fragment, fmt, depth_stencil, extra=()):
+    """The pipeline and bind group drawing one quad per listed pixel."""
+    pipe = _pipeline(r, (key, fmt), lambda m: r.device.create_render_pipeline(
+        label=f"reshade {key}", layout="auto",
+        vertex={"module": m, "entry_point": "vs_pixel", "buffers": []},
+        primitive={"topology": "triangle-list"}, depth_stencil=depth_stencil,
         multisample={"count": 1},
-        fragment={"module": m, "entry_point": "fs_stencil", "targets": []}))
+        fragment={"module": m, "entry_point": fragment,
+                  "targets": [{"format": fmt, "write_mask": 0 if key == "stencil" else 0xF}]}))
+    listed = next(res for res in p.reads if isinstance(res, PixelList))
+    args, pixels = _list_buffers(r, listed.size)
     group = r.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
-        {"binding": 4, "resource": run.view_of(mask)},
-        {"binding": 6, "resource": {"buffer": _fine_buffer(r, p.subject)}}])
-    rp = run.encoder.begin_render_pass(color_attachments=[], depth_stencil_attachment={
-        "view": run.view_of(stencil), "depth_clear_value": 1.0, "depth_load_op": "clear",
-        "depth_store_op": "store", "stencil_clear_value": 0, "stencil_load_op": "clear",
-        "stencil_store_op": "store"})
-    rp.set_pipeline(pipe)
-    rp.set_bind_group(0, group)
-    rp.set_stencil_reference(MARKED)
-    rp.draw(3)
-    rp.end()
-    r.counters["passes_encoded"] += 1
+        {"binding": 0, "resource": {"buffer": _state(r)["mark_buffer"]}},
+        {"binding": 9, "resource": {"buffer": pixels}}, *extra])
+    return pipe, group, args
 
 
 @step("reshade-draw")
 def _redraw(run, p, index):
-    """Every visible object again at k times the size, single-sample; the stencil test
-    lets only the marked pixels' blocks shade."""
+    """One render pass at k times the size: a quad per listed pixel writes the stencil
+    reference in its fine fragments, then every visible object is drawn again,
+    single-sample, the stencil test letting only those fragments shade."""
+    r = run.r
     k, subjects = p.subject
-    stencil, samples = p.reads[0], p.writes[0]
-    draws = [d for d in run.plan.find("draw") if d.subject in subjects]
+    samples, stencil = p.writes
+    pipe, group, args = _quads(r, run, p, "stencil", "fs_stencil", samples.format,
+                               stencil_state(write=True))
     rp = run.encoder.begin_render_pass(
         color_attachments=[{"view": run.view_of(samples), "clear_value": samples.clear,
                             "load_op": "clear", "store_op": "store"}],
-        depth_stencil_attachment={"view": run.view_of(stencil), "depth_load_op": "load",
-                                  "depth_store_op": "discard", "stencil_load_op": "load",
+        depth_stencil_attachment={"view": run.view_of(stencil), "depth_clear_value": 1.0,
+                                  "depth_load_op": "clear", "depth_store_op": "discard",
+                                  "stencil_clear_value": 0, "stencil_load_op": "clear",
                                   "stencil_store_op": "discard"})
     rp.set_stencil_reference(MARKED)
-    for d in draws:
-        _draw_again(run, d, rp, samples.format)
+    rp.set_pipeline(pipe)
+    rp.set_bind_group(0, group)
+    rp.draw_indirect(args, 0)
+    for d in run.plan.find("draw"):
+        if d.subject in subjects:
+            _draw_again(run, d, rp, samples.format)
     rp.end()
-    run.r.counters["passes_encoded"] += 1
+    r.counters["passes_encoded"] += 1
 
 
 def _draw_again(run, d, rp, color_format):
@@ -164,23 +181,15 @@ def _draw_again(run, d, rp, color_format):
 
 @step("reshade-composite")
 def _composite(run, p, index):
-    """Each marked pixel's k x k block's mean into the colour; the others untouched."""
+    """A quad per listed pixel into the colour: the mean of its k x k block."""
     r = run.r
-    samples, mask, color = p.reads
-    fmt = color.format
-    pipe = _pipeline(r, ("composite", fmt), lambda m: r.device.create_render_pipeline(
-        label="reshade composite", layout="auto",
-        vertex={"module": m, "entry_point": "vs_full", "buffers": []},
-        primitive={"topology": "triangle-list"}, multisample={"count": 1},
-        fragment={"module": m, "entry_point": "fs_composite", "targets": [{"format": fmt}]}))
-    group = r.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
-        {"binding": 4, "resource": run.view_of(mask)},
-        {"binding": 5, "resource": run.view_of(samples)},
-        {"binding": 6, "resource": {"buffer": _fine_buffer(r, p.subject)}}])
+    samples, _, color = p.reads
+    pipe, group, args = _quads(r, run, p, "composite", "fs_composite", color.format, None,
+                               ({"binding": 5, "resource": run.view_of(samples)},))
     rp = run.encoder.begin_render_pass(
         color_attachments=[{"view": run.view_of(color), "load_op": "load", "store_op": "store"}])
     rp.set_pipeline(pipe)
     rp.set_bind_group(0, group)
-    rp.draw(3)
+    rp.draw_indirect(args, 0)
     rp.end()
     r.counters["passes_encoded"] += 1

@@ -29,7 +29,8 @@ class Pass:
     from its level 0), "upload-mesh", "compute" (a technique's
     compute stage writes an object's geometry), "frame-uniforms", "draw" (one object into
     the colour and depth attachments), "clear", "resolve" (MSAA to single-sample),
-    "readback" (colour to the host). ``reads`` and ``writes`` are typed resources
+    "readback" (colour to the host); selective shading's "reshade-mark", "reshade-draw"
+    and "reshade-composite" (``wgpu_tex.graph.reshade``). ``reads`` and ``writes`` are typed resources
     (``wgpu_tex.graph.resources``); ``subject`` is what the pass works on: a scene
     object's index, or a default texture's name. ``needed`` is false when the scene does
     not need it (a hidden object). Hashable, so plans can be cached by their passes."""

@@ -1,21 +1,23 @@
 """Selective shading's passes, as plain data for the render graph.
 
-After a frame's draws (and its MSAA resolve) four passes shade the pixels the frame
-under-sampled again, at k x k sub-pixel positions, and put the average in their place:
+After a frame's draws (and its MSAA resolve) three passes shade the pixels the frame
+under-sampled again, k x k times each, and put the average in their place:
 
-- ``reshade:mark`` (kind "reshade-mark", a compute pass over the image) marks a pixel
-  where its MSAA samples disagree (an outline, a crease, several triangles in the pixel)
-  or where its colour departs from its neighbours' mean (fast-varying shading: a
+- ``reshade:mark`` (kind "reshade-mark", a compute pass, a thread per pixel) marks a
+  pixel where its MSAA samples disagree (an outline, a crease, several triangles in the
+  pixel) or where its colour departs from its neighbours' mean (fast-varying shading: a
   reflection, a highlight, fine texture), each by more than a threshold in 8-bit levels;
-- ``reshade:stencil`` ("reshade-stencil") writes the marks into a stencil k times the
-  image's size (each marked pixel a k x k block);
-- ``reshade:draw`` ("reshade-draw") draws every visible object again, single-sample, into
-  ``reshade_samples`` at k times the size (k x k shading samples per pixel, their
-  derivatives, so their texture footprints, those of the finer grid, as uniform k x k
-  supersampling has them), the stencil test passing only at marked pixels: only those
-  shade, so the cost grows with the marked pixels;
-- ``reshade:composite`` ("reshade-composite") writes each marked pixel's k x k block's
-  mean into the colour; the others keep the frame's values, bit for bit.
+  it writes ``reshade_mask`` (readable back: output "marks") and appends each marked
+  pixel to ``reshade_list``, counted in an indirect draw's instances;
+- ``reshade:draw`` ("reshade-draw") is one render pass at k times the image's size,
+  single-sample: one quad per listed pixel writes the stencil reference in its k x k
+  fine fragments, then every visible object is drawn again into ``reshade_samples``,
+  the stencil test passing only there. Only the marked pixels shade, so the cost grows
+  with them; the finer grid gives the samples the derivatives (the texture footprints)
+  uniform k x k supersampling has;
+- ``reshade:composite`` ("reshade-composite") draws one quad per listed pixel into the
+  colour: the mean of its k x k block. The other pixels keep the frame's values, bit for
+  bit.
 
 Each object is drawn with its own technique's pipeline, through the same hooks as its
 first draw: no technique is named here. ``Scene.selective`` is k (0: off, and none of
@@ -23,11 +25,26 @@ these passes exist); ``Scene.selective_levels`` the two thresholds.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from wgpu_tex.graph.compile import Pass
 from wgpu_tex.graph.resources import Attachment
 
 MASK_FORMAT = "rgba8unorm"           # r: 1 where marked (a storage texture; readable back)
 STENCIL_FORMAT = "depth24plus-stencil8"
+
+
+@dataclass(frozen=True)
+class PixelList:
+    """The marked pixels of an image of ``size``: their indices, and an indirect draw of
+    one quad each (its instance count the number marked)."""
+
+    name: str
+    size: tuple
+
+    def describe(self) -> str:
+        w, h = self.size
+        return f"{self.name} (marked pixels of {w}x{h}, indirect draw)"
 
 
 def reshade_passes(scene, target, color, draws) -> list[Pass]:
@@ -44,12 +61,12 @@ def reshade_passes(scene, target, color, draws) -> list[Pass]:
     levels = tuple(float(v) for v in scene.selective_levels)
     inputs = tuple(dict.fromkeys(r for d in draws for r in d.reads
                                  if not isinstance(r, Attachment)))
+    listed = PixelList("reshade_list", size)
     return [
-        Pass("reshade:mark", "reshade-mark", reads=(target, color), writes=(mask,),
+        Pass("reshade:mark", "reshade-mark", reads=(target, color), writes=(mask, listed),
              subject=levels),
-        Pass("reshade:stencil", "reshade-stencil", reads=(mask,), writes=(stencil,), subject=k),
-        Pass("reshade:draw", "reshade-draw", reads=(stencil,) + inputs, writes=(samples,),
-             subject=(k, tuple(d.subject for d in draws))),
-        Pass("reshade:composite", "reshade-composite", reads=(samples, mask, color),
+        Pass("reshade:draw", "reshade-draw", reads=(listed,) + inputs,
+             writes=(samples, stencil), subject=(k, tuple(d.subject for d in draws))),
+        Pass("reshade:composite", "reshade-composite", reads=(samples, listed, color),
              writes=(color,), subject=k),
     ]

@@ -173,6 +173,12 @@ class SceneObject:
 #: projected: tight, the largest in the frame)
 FITS = ("sphere", "box")
 
+#: the quality settings: the k of selective shading each asks for (``Scene.selective``;
+#: wgpu_tex.graph.reshade): ``fast``, one shading sample per pixel (and primitive, with
+#: MSAA); ``selective``, the pixels the frame under-sampled shaded again at 2 x 2
+#: sub-pixel positions; ``selective4`` at 4 x 4 (measured in bench/selective.md)
+QUALITIES = {"fast": 0, "selective": 2, "selective4": 4}
+
 
 @dataclass(eq=False)
 class Scene:
@@ -190,7 +196,7 @@ class Scene:
     # sub-pixel positions the marked pixels are shaded again at; the marking thresholds
     # (8-bit levels: MSAA samples' spread, the colour's departure from its neighbours')
     selective: int = 0
-    selective_levels: tuple = (6.0, 4.0)
+    selective_levels: tuple = (2.0, 1.5)
 
     def __post_init__(self):
         if self.selective not in (0, 2, 3, 4):
