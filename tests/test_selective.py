@@ -39,7 +39,7 @@ def test_fast_has_no_reshade_passes_and_selective_runs_them_after_the_resolve():
     assert names.index("resolve") < names.index("reshade:draw")
     assert names.index("reshade:composite") < names.index("readback")
     fine = sel.find("reshade-draw")[0].writes[0]
-    assert fine.size == (2 * SIZE, 2 * SIZE) and fine.samples == 1
+    assert fine.size == (2 * SIZE, 2 * SIZE) and fine.samples == 1      # the resolved samples
 
 
 def test_quality_setting_and_its_refusals():
@@ -67,6 +67,13 @@ def test_marks_hold_the_error_unmarked_pixels_unchanged_result_closer(renderer, 
     share = sq[inside & marks].sum() / sq[inside].sum()
     assert share > 0.8, share
     assert sq[inside & marks].mean() > 4 * sq[inside & ~marks].mean()
+    # the marked pixels are what uniform 2x2 supersampling makes there (where the
+    # geometry does not depend on the pixel size: a compute stage generates it finer)
+    if techniques.get(tech).compute is None:
+        big = renderer.render(_scene(tech, size=2 * SIZE))
+        ssaa = np.round(big.astype(np.float64).reshape(SIZE, 2, SIZE, 2, 4).mean(axis=(1, 3)))
+        off = np.abs(sel[marks].astype(np.float64) - ssaa[marks]).max(-1)
+        assert np.percentile(off, 99) <= 2 and off.mean() < 0.5, (off.max(), off.mean())
     # and the result is closer to the truth
     e_fast = compare(fast, ref.rgb, ref.coverage)["rms"]
     e_sel = compare(sel, ref.rgb, ref.coverage)["rms"]

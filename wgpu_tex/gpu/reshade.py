@@ -108,13 +108,13 @@ def _mark(run, p, index):
     cp.end()
 
 
-def _quads(r, run, p, key, fragment, fmt, depth_stencil, extra=()):
+def _quads(r, run, p, key, fragment, fmt, depth_stencil, extra=(), samples: int = 1):
     """The pipeline and bind group drawing one quad per listed pixel."""
-    pipe = _pipeline(r, (key, fmt), lambda m: r.device.create_render_pipeline(
+    pipe = _pipeline(r, (key, fmt, samples), lambda m: r.device.create_render_pipeline(
         label=f"reshade {key}", layout="auto",
         vertex={"module": m, "entry_point": "vs_pixel", "buffers": []},
         primitive={"topology": "triangle-list"}, depth_stencil=depth_stencil,
-        multisample={"count": 1},
+        multisample={"count": samples},
         fragment={"module": m, "entry_point": fragment,
                   "targets": [{"format": fmt, "write_mask": 0 if key == "stencil" else 0xF}]}))
     listed = next(res for res in p.reads if isinstance(res, PixelList))
@@ -128,16 +128,19 @@ def _quads(r, run, p, key, fragment, fmt, depth_stencil, extra=()):
 @step("reshade-draw")
 def _redraw(run, p, index):
     """One render pass at k times the size: a quad per listed pixel writes the stencil
-    reference in its fine fragments, then every visible object is drawn again,
-    single-sample, the stencil test letting only those fragments shade."""
+    reference in its fine pixels, then every visible object is drawn again (with the
+    frame's MSAA, resolved at the end), the stencil test letting only those shade."""
     r = run.r
     k, subjects = p.subject
-    samples, stencil = p.writes
+    samples, stencil = p.writes[:2]
+    drawn = p.writes[2] if len(p.writes) > 2 else samples     # multisampled, resolved
     pipe, group, args = _quads(r, run, p, "stencil", "fs_stencil", samples.format,
-                               stencil_state(write=True))
+                               stencil_state(write=True), samples=drawn.samples)
     rp = run.encoder.begin_render_pass(
-        color_attachments=[{"view": run.view_of(samples), "clear_value": samples.clear,
-                            "load_op": "clear", "store_op": "store"}],
+        color_attachments=[{"view": run.view_of(drawn), "clear_value": samples.clear,
+                            "resolve_target": run.view_of(samples) if drawn is not samples else None,
+                            "load_op": "clear",
+                            "store_op": "store" if drawn is samples else "discard"}],
         depth_stencil_attachment={"view": run.view_of(stencil), "depth_clear_value": 1.0,
                                   "depth_load_op": "clear", "depth_store_op": "discard",
                                   "stencil_clear_value": 0, "stencil_load_op": "clear",
@@ -148,14 +151,14 @@ def _redraw(run, p, index):
     rp.draw_indirect(args, 0)
     for d in run.plan.find("draw"):
         if d.subject in subjects:
-            _draw_again(run, d, rp, samples.format)
+            _draw_again(run, d, rp, samples.format, drawn.samples)
     rp.end()
     r.counters["passes_encoded"] += 1
 
 
-def _draw_again(run, d, rp, color_format):
+def _draw_again(run, d, rp, color_format, samples: int):
     """Draw pass ``d``'s object into the open redraw pass ``rp``: its technique's pipeline
-    (stencil-tested, single-sample), texture, uniforms (as the frame's draw wrote them),
+    (stencil-tested, with the frame's samples), texture, uniforms (as the frame's draw wrote them),
     buffers."""
     r, scene = run.r, run.scene
     obj = scene.objects[d.subject]
@@ -165,7 +168,7 @@ def _draw_again(run, d, rp, color_format):
     if tech.lit:
         constants["LIGHTING"] = 1 if scene.light.enabled else 0
         constants["SHININESS"] = uniforms.shininess_constant(scene.light) if scene.light.enabled else 0
-    pipe = r.pipeline(tech, 1, constants, color_format, tech.entry_points_for(obj.params),
+    pipe = r.pipeline(tech, samples, constants, color_format, tech.entry_points_for(obj.params),
                       _culls(run, d), stencil=True)
     st = r.object_state(obj)
     rp.set_pipeline(pipe)

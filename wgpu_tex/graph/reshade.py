@@ -10,11 +10,11 @@ under-sampled again, k x k times each, and put the average in their place:
   it writes ``reshade_mask`` (readable back: output "marks") and appends each marked
   pixel to ``reshade_list``, counted in an indirect draw's instances;
 - ``reshade:draw`` ("reshade-draw") is one render pass at k times the image's size,
-  single-sample: one quad per listed pixel writes the stencil reference in its k x k
-  fine fragments, then every visible object is drawn again into ``reshade_samples``,
-  the stencil test passing only there. Only the marked pixels shade, so the cost grows
-  with them; the finer grid gives the samples the derivatives (the texture footprints)
-  uniform k x k supersampling has;
+  with the frame's MSAA (resolved into ``reshade_samples``): one quad per listed pixel
+  writes the stencil reference in its k x k fine pixels, then every visible object is
+  drawn again, the stencil test passing only there. Only the marked pixels shade; there
+  they are what uniform k x k supersampling makes (the same samples, the finer grid's
+  derivatives, so texture footprints);
 - ``reshade:composite`` ("reshade-composite") draws one quad per listed pixel into the
   colour: the mean of its k x k block. The other pixels keep the frame's values, bit for
   bit.
@@ -56,8 +56,10 @@ def reshade_passes(scene, target, color, draws) -> list[Pass]:
     size = color.size
     fine = (size[0] * k, size[1] * k)
     mask = Attachment("reshade_mask", MASK_FORMAT, size)
-    stencil = Attachment("reshade_stencil", STENCIL_FORMAT, fine)
+    ms = target.samples          # the redraw multisamples as the frame does
+    stencil = Attachment("reshade_stencil", STENCIL_FORMAT, fine, ms)
     samples = Attachment("reshade_samples", color.format, fine, clear=color.clear)
+    drawn = Attachment("reshade_samples_msaa", color.format, fine, ms, color.clear) if ms > 1 else samples
     levels = tuple(float(v) for v in scene.selective_levels)
     inputs = tuple(dict.fromkeys(r for d in draws for r in d.reads
                                  if not isinstance(r, Attachment)))
@@ -66,7 +68,8 @@ def reshade_passes(scene, target, color, draws) -> list[Pass]:
         Pass("reshade:mark", "reshade-mark", reads=(target, color), writes=(mask, listed),
              subject=levels),
         Pass("reshade:draw", "reshade-draw", reads=(listed,) + inputs,
-             writes=(samples, stencil), subject=(k, tuple(d.subject for d in draws))),
+             writes=(samples, stencil) + ((drawn,) if drawn is not samples else ()),
+             subject=(k, tuple(d.subject for d in draws))),
         Pass("reshade:composite", "reshade-composite", reads=(samples, listed, color),
              writes=(color,), subject=k),
     ]
