@@ -103,3 +103,32 @@ def test_more_sub_pixel_samples_are_closer_still_and_marks_follow_the_thresholds
 def test_marks_need_selective_shading(renderer):
     with pytest.raises(BadInputError, match="selective shading off"):
         renderer.render_outputs(_scene(_with_truth()[0]), ("color", "marks"))
+
+
+def test_a_reader_runs_before_a_later_writer_of_what_it_reads():
+    """The compiler orders a pass after the writers declared before it (a pass looking at
+    the colour before another refines it is no cycle)."""
+    from wgpu_tex.graph import Pass
+
+    def p(name, reads=(), writes=()):
+        return Pass(name, "draw", tuple(reads), tuple(writes))
+    passes = [p("draw", writes=["color"]), p("look", reads=["color"], writes=["mask"]),
+              p("refine", reads=["mask", "color"], writes=["color"]),
+              p("readback", reads=["color"], writes=["image"])]
+    assert compile_graph(passes, ["image"]).names == ["draw", "look", "refine", "readback"]
+    # with no writer declared before it, a reader still waits for all of them
+    late = [p("read", reads=["tex"], writes=["out"]), p("make", writes=["tex"])]
+    assert compile_graph(late, ["out"]).names == ["make", "read"]
+
+
+@pytest.mark.gpu
+def test_command_line_quality(tmp_path, capsys):
+    from wgpu_tex.apps import cli
+    out = tmp_path / "s.png"
+    tech = _with_truth()[0]
+    assert cli.main(["render", tech, "--size", "24", "--quality", "selective", "--explain",
+                     "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert all(name in text for name in RESHADE) and out.is_file()
+    assert cli.main(["render", tech, "--size", "24", "--explain", "-o", str(out)]) == 0
+    assert "reshade" not in capsys.readouterr().out
