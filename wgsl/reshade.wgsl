@@ -1,14 +1,7 @@
-// Selective shading (wgpu_tex/graph/reshade.py): mark the under-sampled pixels (and
-// their fine fragments in the stencil), and average the marked pixels' re-shaded
-// sub-pixel samples into the colour. (common.wgsl is not prepended.) Each pipeline has
+// Selective shading (wgpu_tex/graph/reshade.py): mark the under-sampled pixels, put the
+// marks in the fine pass's stencil, and average the marked pixels' re-shaded sub-pixel
+// samples into the colour. (common.wgsl is not prepended.) Each pipeline has
 // its own layout ("auto").
-
-struct Args {            // the indirect draw of the listed pixels' quads
-    vertex_count: atomic<u32>,
-    instance_count: atomic<u32>,
-    first_vertex: u32,
-    first_instance: u32,
-};
 
 struct Mark {
     size: vec4f,     // xy: the image's size in pixels
@@ -21,8 +14,6 @@ struct Mark {
 @group(0) @binding(1) var frame_ms: texture_multisampled_2d<f32>;
 @group(0) @binding(2) var frame_1: texture_2d<f32>;
 @group(0) @binding(3) var marks: texture_storage_2d<rgba8unorm, write>;
-@group(0) @binding(7) var<storage, read_write> args: Args;
-@group(0) @binding(8) var<storage, read_write> listed: array<u32>;
 
 fn biggest(v: vec3f) -> f32 {
     return max(v.x, max(v.y, v.z));
@@ -42,19 +33,10 @@ fn neighbours(p: vec2i, dims: vec2i) -> array<vec2i, 4> {
                            max(p - vec2i(0, 1), vec2i(0)), min(p + vec2i(0, 1), dims - 1));
 }
 
-// One thread per image pixel: the mark, from the MSAA samples when the frame has them;
-// a marked pixel is appended to the list (its index y * width + x), counted in the
-// indirect draw's instances.
+// One thread per image pixel: the mark, from the MSAA samples when the frame has them.
 fn mark(p: vec2i, dims: vec2i, spread: f32, departure: f32) {
     let on = spread > mk.levels.x || departure > mk.levels.y;
     textureStore(marks, p, vec4f(select(0.0, 1.0, on), spread, departure, 1.0));
-    if (on) {
-        let i = atomicAdd(&args.instance_count, 1u);
-        listed[i] = u32(p.y) * u32(dims.x) + u32(p.x);
-    }
-    if (p.x == 0 && p.y == 0) {
-        atomicStore(&args.vertex_count, 6u);
-    }
 }
 
 @compute @workgroup_size(8, 8)
@@ -90,31 +72,35 @@ fn mark_1(@builtin(global_invocation_id) id: vec3u) {
     mark(p, dims, 0.0, biggest(abs(c - mean)));
 }
 
-// One quad per listed pixel (instance): the pixel's square in the image, which is its
-// k x k block of fine fragments in a target k times the size.
-@group(0) @binding(9) var<storage, read> marked: array<u32>;
-
+// A triangle covering the viewport (on llvmpipe one big triangle whose unmarked
+// fragments are discarded costs less than a small quad per marked pixel: a software
+// rasterizer pays per triangle).
 @vertex
-fn vs_pixel(@builtin(vertex_index) v: u32, @builtin(instance_index) i: u32) -> @builtin(position) vec4f {
-    let w = u32(mk.size.x);
-    let idx = marked[i];
-    let corner = array<vec2f, 6>(vec2f(0.0, 0.0), vec2f(1.0, 0.0), vec2f(0.0, 1.0),
-                                 vec2f(0.0, 1.0), vec2f(1.0, 0.0), vec2f(1.0, 1.0))[v];
-    let px = (vec2f(f32(idx % w), f32(idx / w)) + corner) / mk.size.xy;
-    return vec4f(px.x * 2.0 - 1.0, 1.0 - px.y * 2.0, 0.0, 1.0);
+fn vs_full(@builtin(vertex_index) i: u32) -> @builtin(position) vec4f {
+    let uv = vec2f(f32((i << 1u) & 2u), f32(i & 2u));
+    return vec4f(uv * 2.0 - 1.0, 0.0, 1.0);
 }
 
-// The stencil pass's fragments: nothing but the stencil reference.
+@group(0) @binding(4) var mark_in: texture_2d<f32>;
+
+// The fine pass's first draw: the stencil reference in the k x k fine pixels of every
+// marked pixel.
 @fragment
-fn fs_stencil() -> @location(0) vec4f {
+fn fs_stencil(@builtin(position) pos: vec4f) -> @location(0) vec4f {
+    if (textureLoad(mark_in, vec2i(pos.xy) / i32(mk.levels.w), 0).r < 0.5) {
+        discard;
+    }
     return vec4f(0.0);
 }
 
 @group(0) @binding(5) var block: texture_2d<f32>;
 
-// The mean of a listed pixel's k x k fine samples (drawn at the listed pixels only).
+// The mean of a marked pixel's k x k fine samples; the other pixels are left as they are.
 @fragment
 fn fs_composite(@builtin(position) pos: vec4f) -> @location(0) vec4f {
+    if (textureLoad(mark_in, vec2i(pos.xy), 0).r < 0.5) {
+        discard;
+    }
     let k = i32(mk.levels.w);
     let base = vec2i(pos.xy) * k;
     var sum = vec4f(0.0);

@@ -1,6 +1,6 @@
 """Selective shading on the GPU: the executor's steps for the passes of
-``wgpu_tex.graph.reshade``: the marking (a compute pass listing the marked pixels for
-indirect draws), the redraw at k times the size behind their stencil, the composite.
+``wgpu_tex.graph.reshade``: the marking (a compute pass), the redraw at k times the
+size behind a stencil of the marks, the composite.
 
 Owns ``wgsl/reshade.wgsl``'s pipelines and uniforms and the stencil state the redraw
 pipelines test. The redraw of an object uses its technique's own pipeline (the renderer's
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from wgpu_tex import techniques
-from wgpu_tex.graph.reshade import STENCIL_FORMAT, PixelList
+from wgpu_tex.graph.reshade import STENCIL_FORMAT
 from wgpu_tex.gpu import uniforms
 from wgpu_tex.gpu.executor import _culls, step
 
@@ -67,39 +67,21 @@ def _mark_uniform(r, levels, target, k: int):
     return st["mark_buffer"]
 
 
-def _list_buffers(r, size):
-    """(indirect draw arguments, pixel list) for an image of ``size``, kept while it stays."""
-    import wgpu
-    st = _state(r)
-    key = tuple(size)
-    if st.get("lists", (None,))[0] != key:
-        B = wgpu.BufferUsage
-        args = r.device.create_buffer(size=16, usage=B.STORAGE | B.INDIRECT | B.COPY_DST)
-        listed = r.device.create_buffer(size=4 * size[0] * size[1], usage=B.STORAGE)
-        st["lists"] = (key, args, listed)
-    return st["lists"][1:]
-
-
 @step("reshade-mark")
 def _mark(run, p, index):
-    """One thread per pixel: the mark (from the MSAA samples when the frame has them), the
-    marked pixels listed and counted for the indirect draws."""
+    """One thread per pixel: the mark, from the MSAA samples when the frame has them."""
     r = run.r
     target, color = p.reads
-    mask, listed = p.writes
+    mask = p.writes[0]
     ms = target.samples > 1
     entry = "mark_ms" if ms else "mark_1"
     pipe = _pipeline(r, ("mark", entry), lambda m: r.device.create_compute_pipeline(
         label="reshade mark", layout="auto", compute={"module": m, "entry_point": entry}))
-    args, pixels = _list_buffers(r, listed.size)
     k = next(q.subject for q in run.plan.find("reshade-composite"))
     group = r.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
         {"binding": 0, "resource": {"buffer": _mark_uniform(r, p.subject, target, k)}},
         {"binding": 1 if ms else 2, "resource": run.view_of(target if ms else color)},
-        {"binding": 3, "resource": run.view_of(mask)},
-        {"binding": 7, "resource": {"buffer": args}},
-        {"binding": 8, "resource": {"buffer": pixels}}])
-    run.encoder.clear_buffer(args)
+        {"binding": 3, "resource": run.view_of(mask)}])
     cp = run.encoder.begin_compute_pass()
     cp.set_pipeline(pipe)
     cp.set_bind_group(0, group)
@@ -108,34 +90,34 @@ def _mark(run, p, index):
     cp.end()
 
 
-def _quads(r, run, p, key, fragment, fmt, depth_stencil, extra=(), samples: int = 1):
-    """The pipeline and bind group drawing one quad per listed pixel."""
-    pipe = _pipeline(r, (key, fmt, samples), lambda m: r.device.create_render_pipeline(
+def _full_screen(r, run, key, fragment, fmt, depth_stencil, entries, samples: int = 1):
+    """The pipeline and bind group of a full-screen triangle running ``fragment``."""
+    pipe = _pipeline(r, (key, fragment, fmt, samples), lambda m: r.device.create_render_pipeline(
         label=f"reshade {key}", layout="auto",
-        vertex={"module": m, "entry_point": "vs_pixel", "buffers": []},
+        vertex={"module": m, "entry_point": "vs_full", "buffers": []},
         primitive={"topology": "triangle-list"}, depth_stencil=depth_stencil,
         multisample={"count": samples},
         fragment={"module": m, "entry_point": fragment,
                   "targets": [{"format": fmt, "write_mask": 0 if key == "stencil" else 0xF}]}))
-    listed = next(res for res in p.reads if isinstance(res, PixelList))
-    args, pixels = _list_buffers(r, listed.size)
     group = r.device.create_bind_group(layout=pipe.get_bind_group_layout(0), entries=[
-        {"binding": 0, "resource": {"buffer": _state(r)["mark_buffer"]}},
-        {"binding": 9, "resource": {"buffer": pixels}}, *extra])
-    return pipe, group, args
+        {"binding": 0, "resource": {"buffer": _state(r)["mark_buffer"]}}, *entries])
+    return pipe, group
 
 
 @step("reshade-draw")
 def _redraw(run, p, index):
-    """One render pass at k times the size: a quad per listed pixel writes the stencil
-    reference in its fine pixels, then every visible object is drawn again (with the
-    frame's MSAA, resolved at the end), the stencil test letting only those shade."""
+    """One render pass at k times the size: a full-screen triangle writes the stencil
+    reference in the fine pixels of the marked pixels, then every visible object is
+    drawn again (with the frame's MSAA, resolved at the end), the stencil test letting
+    only those shade."""
     r = run.r
     k, subjects = p.subject
     samples, stencil = p.writes[:2]
     drawn = p.writes[2] if len(p.writes) > 2 else samples     # multisampled, resolved
-    pipe, group, args = _quads(r, run, p, "stencil", "fs_stencil", samples.format,
-                               stencil_state(write=True), samples=drawn.samples)
+    pipe, group = _full_screen(r, run, "stencil", "fs_stencil", samples.format,
+                               stencil_state(write=True),
+                               [{"binding": 4, "resource": run.view_of(p.reads[0])}],
+                               samples=drawn.samples)
     rp = run.encoder.begin_render_pass(
         color_attachments=[{"view": run.view_of(drawn), "clear_value": samples.clear,
                             "resolve_target": run.view_of(samples) if drawn is not samples else None,
@@ -148,7 +130,7 @@ def _redraw(run, p, index):
     rp.set_stencil_reference(MARKED)
     rp.set_pipeline(pipe)
     rp.set_bind_group(0, group)
-    rp.draw_indirect(args, 0)
+    rp.draw(3)
     for d in run.plan.find("draw"):
         if d.subject in subjects:
             _draw_again(run, d, rp, samples.format, drawn.samples)
@@ -184,15 +166,16 @@ def _draw_again(run, d, rp, color_format, samples: int):
 
 @step("reshade-composite")
 def _composite(run, p, index):
-    """A quad per listed pixel into the colour: the mean of its k x k block."""
+    """Each marked pixel's k x k block's mean into the colour; the others discarded."""
     r = run.r
-    samples, _, color = p.reads
-    pipe, group, args = _quads(r, run, p, "composite", "fs_composite", color.format, None,
-                               ({"binding": 5, "resource": run.view_of(samples)},))
+    samples, mask, color = p.reads
+    pipe, group = _full_screen(r, run, "composite", "fs_composite", color.format, None,
+                               [{"binding": 4, "resource": run.view_of(mask)},
+                                {"binding": 5, "resource": run.view_of(samples)}])
     rp = run.encoder.begin_render_pass(
         color_attachments=[{"view": run.view_of(color), "load_op": "load", "store_op": "store"}])
     rp.set_pipeline(pipe)
     rp.set_bind_group(0, group)
-    rp.draw_indirect(args, 0)
+    rp.draw(3)
     rp.end()
     r.counters["passes_encoded"] += 1

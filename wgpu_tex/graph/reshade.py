@@ -6,18 +6,17 @@ under-sampled again, k x k times each, and put the average in their place:
 - ``reshade:mark`` (kind "reshade-mark", a compute pass, a thread per pixel) marks a
   pixel where its MSAA samples disagree (an outline, a crease, several triangles in the
   pixel) or where its colour departs from its neighbours' mean (fast-varying shading: a
-  reflection, a highlight, fine texture), each by more than a threshold in 8-bit levels;
-  it writes ``reshade_mask`` (readable back: output "marks") and appends each marked
-  pixel to ``reshade_list``, counted in an indirect draw's instances;
+  reflection, a highlight, fine texture), each by more than a threshold in 8-bit levels,
+  in ``reshade_mask`` (readable back: the renderer's output "marks", which counts them);
 - ``reshade:draw`` ("reshade-draw") is one render pass at k times the image's size,
-  with the frame's MSAA (resolved into ``reshade_samples``): one quad per listed pixel
-  writes the stencil reference in its k x k fine pixels, then every visible object is
-  drawn again, the stencil test passing only there. Only the marked pixels shade; there
-  they are what uniform k x k supersampling makes (the same samples, the finer grid's
-  derivatives, so texture footprints);
-- ``reshade:composite`` ("reshade-composite") draws one quad per listed pixel into the
-  colour: the mean of its k x k block. The other pixels keep the frame's values, bit for
-  bit.
+  with the frame's MSAA (resolved into ``reshade_samples``): a full-screen triangle
+  writes the stencil reference in the k x k fine pixels of every marked pixel, then
+  every visible object is drawn again, the stencil test passing only there. Only the
+  marked pixels shade; there they are what uniform k x k supersampling makes (the same
+  samples, the finer grid's derivatives, so texture footprints);
+- ``reshade:composite`` ("reshade-composite") writes each marked pixel's k x k block's
+  mean into the colour (a full-screen triangle; the others discarded, so they keep the
+  frame's values bit for bit).
 
 Each object is drawn with its own technique's pipeline, through the same hooks as its
 first draw: no technique is named here. ``Scene.selective`` is k (0: off, and none of
@@ -25,26 +24,11 @@ these passes exist); ``Scene.selective_levels`` the two thresholds.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from wgpu_tex.graph.compile import Pass
 from wgpu_tex.graph.resources import Attachment
 
 MASK_FORMAT = "rgba8unorm"           # r: 1 where marked (a storage texture; readable back)
 STENCIL_FORMAT = "depth24plus-stencil8"
-
-
-@dataclass(frozen=True)
-class PixelList:
-    """The marked pixels of an image of ``size``: their indices, and an indirect draw of
-    one quad each (its instance count the number marked)."""
-
-    name: str
-    size: tuple
-
-    def describe(self) -> str:
-        w, h = self.size
-        return f"{self.name} (marked pixels of {w}x{h}, indirect draw)"
 
 
 def reshade_passes(scene, target, color, draws) -> list[Pass]:
@@ -63,13 +47,12 @@ def reshade_passes(scene, target, color, draws) -> list[Pass]:
     levels = tuple(float(v) for v in scene.selective_levels)
     inputs = tuple(dict.fromkeys(r for d in draws for r in d.reads
                                  if not isinstance(r, Attachment)))
-    listed = PixelList("reshade_list", size)
     return [
-        Pass("reshade:mark", "reshade-mark", reads=(target, color), writes=(mask, listed),
+        Pass("reshade:mark", "reshade-mark", reads=(target, color), writes=(mask,),
              subject=levels),
-        Pass("reshade:draw", "reshade-draw", reads=(listed,) + inputs,
+        Pass("reshade:draw", "reshade-draw", reads=(mask,) + inputs,
              writes=(samples, stencil) + ((drawn,) if drawn is not samples else ()),
              subject=(k, tuple(d.subject for d in draws))),
-        Pass("reshade:composite", "reshade-composite", reads=(samples, listed, color),
+        Pass("reshade:composite", "reshade-composite", reads=(samples, mask, color),
              writes=(color,), subject=k),
     ]
