@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from wgpu_tex import techniques
+from wgpu_tex.errors import BadInputError
 from wgpu_tex.graph.reshade import STENCIL_FORMAT
 from wgpu_tex.gpu import uniforms
 from wgpu_tex.gpu.executor import _culls, step
@@ -74,6 +75,9 @@ def _mark(run, p, index):
     target, color = p.reads
     mask = p.writes[0]
     ms = target.samples > 1
+    if not ms and color.name in run.external:
+        raise BadInputError("selective shading in a window needs msaa 4 (it reads the frame "
+                            "before the window shows it)")
     entry = "mark_ms" if ms else "mark_1"
     pipe = _pipeline(r, ("mark", entry), lambda m: r.device.create_compute_pipeline(
         label="reshade mark", layout="auto", compute={"module": m, "entry_point": entry}))

@@ -7,7 +7,8 @@ pass when its levels are made on the GPU), the
 pass that makes its geometry (a mesh upload, or its technique's compute stage), and its
 draw into the colour and depth attachments; a frame-uniforms pass writes the camera and
 light the draws read; an empty scene gets a clear; MSAA adds a resolve, offscreen
-rendering a readback. Which pass does what GPU work is ``wgpu_tex.gpu.executor``'s; no
+rendering a readback; selective shading (``Scene.selective``) adds
+``wgpu_tex.graph.reshade``'s passes after the resolve. Which pass does what GPU work is ``wgpu_tex.gpu.executor``'s; no
 technique is named here.
 """
 from __future__ import annotations
