@@ -234,9 +234,11 @@ def report(error_path, timing_path, md_path, png_path) -> None:
               f"{tmeta.get('rounds_frames', ['?', '?'])[1]} frames in one run; the ratios "
               "against fast are the comparable numbers. 'cheaper at equal error': the "
               "selective setting against the uniform one of the same k (same samples at the "
-              "marked pixels), yes when it is both faster and no less accurate.", "",
+              "marked pixels), yes when it is both faster and no less accurate (within "
+              "0.05). 'marked': the share of the image's pixels re-shaded (the marks do not "
+              "depend on k).", "",
               "| case | px | fast ms | sel2 | sel4 | ssaa2 | ssaa4 | RMS fast / sel2 / sel4 / "
-              "ssaa2 / ssaa4 | marked sel2 / sel4 | sel2 cheaper than ssaa2 | sel4 cheaper "
+              "ssaa2 / ssaa4 | marked | sel2 cheaper than ssaa2 | sel4 cheaper "
               "than ssaa4 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     wins = {2: 0, 4: 0}
     for r in sorted(trows, key=lambda r: (r["case"], r["size"])):
@@ -249,7 +251,7 @@ def report(error_path, timing_path, md_path, png_path) -> None:
         lines.append(f"| {r['case']} | {r['size']} | {ms['fast']:.1f} | {ratio['sel2']:.2f}x | "
                      f"{ratio['sel4']:.2f}x | {ratio['ssaa2']:.2f}x | {ratio['ssaa4']:.2f}x | "
                      + " / ".join(f"{e[m]:.2f}" for m in METHODS)
-                     + f" | {r['marked_sel2']:.1%} / {r['marked_sel4']:.1%} | "
+                     + f" | {r['marked_sel2']:.1%} | "
                      f"{'yes' if cheaper[2] else 'no'} | {'yes' if cheaper[4] else 'no'} |")
     lines += ["", f"Selective cheaper than uniform supersampling at no more error: "
               f"k = 2 in {wins[2]} of {len(trows)} cases, k = 4 in {wins[4]} of {len(trows)}.", ""]
