@@ -7,9 +7,10 @@ pass when its levels are made on the GPU), the
 pass that makes its geometry (a mesh upload, or its technique's compute stage), and its
 draw into the colour and depth attachments; a frame-uniforms pass writes the camera and
 light the draws read; an empty scene gets a clear; MSAA adds a resolve, offscreen
-rendering a readback. Asked-for outputs add their passes: the aux draws (depth,
-normals), the coverage, and the id draws (each visible object's id into its own uint
-attachment and depth, read back). Which pass does what GPU work is
+rendering a readback; selective shading (``Scene.selective``) adds
+``wgpu_tex.graph.reshade``'s passes after the resolve. Asked-for outputs add their passes:
+the aux draws (depth, normals), the coverage, and the id draws (each visible object's id
+into its own uint attachment and depth, read back). Which pass does what GPU work is
 ``wgpu_tex.gpu.executor``'s; no technique is named here.
 """
 from __future__ import annotations
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 
 from wgpu_tex import techniques
 from wgpu_tex.graph.compile import Pass
+from wgpu_tex.graph.reshade import MASK_FORMAT, reshade_passes
 from wgpu_tex.graph.resources import (Attachment, FrameUniforms, Geometry, HostImage,
                                       SampledTexture)
 
@@ -44,6 +46,7 @@ class Output:
     depth: bool = False
     normal: bool = False
     ids: bool = False        # per pixel, which object it shows: i + 1 for object i, 0 none
+    marks: bool = False      # selective shading's marked pixels (wgpu_tex.graph.reshade)
 
 
 def _texture_passes(name: str, label: str, dim: str, verb: str, kind: str, subject,
@@ -110,6 +113,8 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     passes += draws or [Pass("clear", "clear", writes=(target, depth))]
     if scene.msaa > 1:
         passes.append(Pass("resolve", "resolve", reads=(target,), writes=(color,)))
+    reshade = reshade_passes(scene, target, color, draws)
+    passes += reshade
     if not output.readback:
         return passes, (color,)
     wanted = []
@@ -121,6 +126,11 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
         coverage = HostImage("coverage", "r32float", size)
         passes.append(Pass("coverage", "coverage", reads=(image,), writes=(coverage,)))
         wanted.append(coverage)
+    if output.marks and reshade:
+        marks = HostImage("reshade_marks", MASK_FORMAT, size)
+        passes.append(Pass("readback:marks", "readback", reads=(reshade[0].writes[0],),
+                           writes=(marks,)))
+        wanted.append(marks)
     if output.depth or output.normal:
         passes += aux_draws or [Pass("clear-aux", "clear", writes=(aux, aux_depth))]
         aux_image = HostImage("aux_readback", AUX_FORMAT, size)

@@ -173,6 +173,12 @@ class SceneObject:
 #: projected: tight, the largest in the frame)
 FITS = ("sphere", "box")
 
+#: the quality settings: the k of selective shading each asks for (``Scene.selective``;
+#: wgpu_tex.graph.reshade): ``fast``, one shading sample per pixel (and primitive, with
+#: MSAA); ``selective``, the pixels the frame under-sampled shaded again at 2 x 2
+#: sub-pixel positions; ``selective4`` at 4 x 4 (measured in bench/selective.md)
+QUALITIES = {"fast": 0, "selective": 2, "selective4": 4}
+
 
 @dataclass(eq=False)
 class Scene:
@@ -189,8 +195,15 @@ class Scene:
     # draw only these pixels (x0, y0, width, height; row 0 at the top) of the size x size
     # image, into a target of the tile's size (wgpu_tex.apps.tiles); None: all of it
     tile: tuple | None = None
+    # selective shading (wgpu_tex.graph.reshade): 0 off, else the k of the k x k
+    # sub-pixel positions the marked pixels are shaded again at; the marking thresholds
+    # (8-bit levels: MSAA samples' spread, the colour's departure from its neighbours')
+    selective: int = 0
+    selective_levels: tuple = (2.0, 1.5)
 
     def __post_init__(self):
+        if self.selective not in (0, 2, 3, 4):
+            raise BadInputError(f"selective must be 0 (off), 2, 3 or 4, got {self.selective!r}")
         if self.fit not in FITS:
             raise BadInputError(f"fit must be one of {', '.join(FITS)}, got {self.fit!r}")
         w, h = self.size
