@@ -248,13 +248,44 @@ def test_the_estimate_counts_what_the_outputs_need():
     assert outputs.render_bytes((200, 100), 1) == 2 * plain
 
 
-def test_make_volume_512_cubed_is_refused_under_1_gb(tmp_path):
+def test_make_volume_1024_cubed_is_refused_under_half_a_gb(tmp_path):
     out = tmp_path / "v.rgb"
-    rc, err, peak = _peak_rss(["make-volume", "--size", "512", "512", "512", "-o", str(out)])
+    rc, err, peak = _peak_rss(["make-volume", "--size", "1024", "1024", "1024", "-o", str(out)])
     assert rc == 2, err
-    assert "512" in err and "--max-memory" in err, err
+    assert "1024" in err and "--max-memory" in err, err
     assert peak < 0.5 * GB, peak
     assert not out.exists()
+
+
+@pytest.mark.gpu
+def test_make_volume_memory_is_proportional_to_the_output(tmp_path):
+    """The volume is read back and written a slab at a time: the peak grows by the GPU
+    texture (host memory on lavapipe, 4 bytes a voxel) and one slab, not by the copies
+    the whole-volume readback made (16 bytes a voxel, measured 2.2 GB at 512^3)."""
+    small, big = tmp_path / "s.rgb", tmp_path / "b.rgb"
+    rc, err, base = _peak_rss(["make-volume", "--size", "8", "8", "8", "-o", str(small)])
+    assert rc == 0, err
+    rc, err, peak = _peak_rss(["make-volume", "--size", "256", "256", "256", "-o", str(big)],
+                              timeout=300)
+    assert rc == 0, err
+    output = 256 ** 3 * 3
+    assert big.stat().st_size == output
+    assert peak - base < 2.5 * output, (peak - base) / output
+
+
+@pytest.mark.gpu
+def test_volume_slabs_equal_the_whole_readback():
+    from wgpu_tex.gpu.renderer import default_renderer
+    from wgpu_tex.scene.solids import SolidTexture
+    tex = SolidTexture("marble", (12, 8, 7), seed=3, mipmaps=False)
+    r = default_renderer()
+    whole = r.read_texture(tex)
+    slabs = list(r.read_texture_slabs(tex, max_bytes=1))      # one slice a slab
+    assert len(slabs) == 7
+    assert np.array_equal(np.concatenate(slabs), whole)
+    slabs = list(r.read_texture_slabs(tex, max_bytes=3 * 256 * 8))   # three slices a slab
+    assert [s.shape[0] for s in slabs] == [3, 3, 1]
+    assert np.array_equal(np.concatenate(slabs), whole)
 
 
 def test_make_volume_within_the_budget_still_works(tmp_path):

@@ -262,14 +262,14 @@ def cmd_demo(args):
         say(f"  {tech}: {time.perf_counter() - t0:.2f} s")
 
 
-MAKE_VOLUME_BYTES_PER_VOXEL = 16
+MAKE_VOLUME_BYTES_PER_VOXEL = 4
 
 
 def cmd_make_volume(args):
     """The procedural volume generated on the GPU and read back (the CPU generator's
     within 1 level of 255)."""
     from wgpu_tex.gpu.renderer import default_renderer
-    from wgpu_tex.io import save_volume
+    from wgpu_tex.io.volumes import save_volume_slabs
     from wgpu_tex.scene.solids import SolidTexture
     from wgpu_tex.io import limits
     check_output(args.output, None, "output volume")
@@ -280,18 +280,16 @@ def cmd_make_volume(args):
         raise BadInputError(f"--size {'x'.join(map(str, size))}: each side must be at most "
                             f"{side} (the device's 3D texture limit)")
     nx, ny, nz = size
-    # RGBA8 on the GPU, in the readback buffer, the host copy and the copy out of the
-    # mapping: 4 x 4 bytes a voxel (measured: 2.2 GB for 512^3)
-    limits.check_memory(nx * ny * nz * MAKE_VOLUME_BYTES_PER_VOXEL,
+    # RGBA8 on the GPU (host memory on a software device); read back and written a
+    # slab of 8 MiB at a time, so the host never holds the volume
+    limits.check_memory(nx * ny * nz * MAKE_VOLUME_BYTES_PER_VOXEL + (64 << 20),
                         f"make-volume --size {nx} {ny} {nz}")
     tex = SolidTexture(args.volume, tuple(args.size) if args.size else 128, seed=args.seed,
                        mipmaps=False)
     from wgpu_tex.apps.options import waiting
     with waiting(f"generating the {nx}x{ny}x{nz} {args.volume} volume on the GPU"):
-        vol = default_renderer().read_texture(tex)[..., :3]
-        save_volume(args.output, vol)
-    z, y, x = vol.shape[:3]
-    say(f"wrote {args.output} ({x}x{y}x{z} RGB, {vol[..., :3].nbytes} bytes)")
+        z, y, x = save_volume_slabs(args.output, default_renderer().read_texture_slabs(tex))
+    say(f"wrote {args.output} ({x}x{y}x{z} RGB, {x * y * z * 3} bytes)")
 
 
 def cmd_make_probe(args):

@@ -387,6 +387,12 @@ class Renderer:
         st = self.texture_state(tex)
         return texgen.read_level(self, st.texture, st.size, level)
 
+    def read_texture_slabs(self, tex, max_bytes: int = 8 << 20):
+        """Level 0 of 3D texture ``tex`` as made on the GPU (made now if need be), in
+        slabs of z slices: uint8 (d, H, W, 4) arrays of at most about ``max_bytes``."""
+        st = self.texture_state(tex)
+        return texgen.read_slabs(self, st.texture, st.size, max_bytes)
+
     def mesh_geometry(self, mesh, prep, st: ObjectState) -> bool:
         """Point ``st``'s buffers at the uploaded arrays of ``mesh`` (``prep``, its
         prepared arrays), uploading them only the first time any object draws this mesh;

@@ -188,6 +188,37 @@ def encode_mips(r, enc, gtex, size: tuple, dimension: str, levels: int) -> None:
     r.counters["mip_chains_generated"] += 1
 
 
+def read_slabs(r, gtex, size: tuple, max_bytes: int = 8 << 20):
+    """Level 0 of a 3D rgba8unorm texture, a slab of z slices at a time: yields uint8
+    (d, H, W, 4) arrays, front to back, each read back through a buffer of at most about
+    ``max_bytes`` (one slice if a slice is larger), so that the host holds one slab and
+    never the whole volume."""
+    import wgpu
+    w, h, d = size
+    row = -(-4 * w // 256) * 256
+    step = max(1, min(d, max_bytes // (row * h)))
+    buf = r.device.create_buffer(size=row * h * step,
+                                 usage=wgpu.BufferUsage.COPY_DST | wgpu.BufferUsage.MAP_READ)
+    try:
+        for z0 in range(0, d, step):
+            n = min(step, d - z0)
+            enc = r.device.create_command_encoder()
+            enc.copy_texture_to_buffer(
+                {"texture": gtex, "mip_level": 0, "origin": (0, 0, z0)},
+                {"buffer": buf, "offset": 0, "bytes_per_row": row, "rows_per_image": h},
+                (w, h, n))
+            r.device.queue.submit([enc.finish()])
+            buf.map_sync(wgpu.MapMode.READ, 0, row * h * n)
+            data = np.frombuffer(buf.read_mapped(0, row * h * n, copy=False), np.uint8)
+            out = data.reshape(n, h, row)[:, :, :4 * w].reshape(n, h, w, 4).copy()
+            del data                        # the view of the mapping goes before the unmap
+            buf.unmap()
+            r.counters["bytes_read_back"] += out.nbytes
+            yield out
+    finally:
+        buf.destroy()
+
+
 def read_level(r, gtex, size: tuple, level: int = 0, region: tuple | None = None) -> np.ndarray:
     """A copy of one level of an rgba8unorm texture: uint8 (D, H, W, 4) for 3D sizes (the
     depth axis dropped for a 2D texture: (H, W, 4)); ``region`` (w, h, d) from the origin

@@ -71,6 +71,19 @@ def load_volume(path, size=None) -> np.ndarray:
     return vol.reshape(nz, ny, nx, 3)
 
 
+def save_volume_slabs(path, slabs) -> tuple:
+    """Write uint8 (d, Y, X, 3 or 4) slabs, front to back, as one raw RGB volume
+    (alpha dropped), atomically; returns the volume's (Z, Y, X)."""
+    shape = None
+    with atomic_path(Path(path)) as tmp, open(tmp, "wb") as f:
+        for slab in slabs:
+            if shape is None:
+                shape = [0, *slab.shape[1:3]]
+            shape[0] += slab.shape[0]
+            f.write(memoryview(np.ascontiguousarray(slab[..., :3])))
+    return tuple(shape or (0, 0, 0))
+
+
 def save_volume(path, vol) -> None:
     """Write uint8 (Z, Y, X, 3) (alpha of 4 channels dropped) as raw bytes."""
     path = Path(path)
