@@ -249,7 +249,16 @@ def test_one_pass_face_work_equals_face_normals_and_signed_volume():
     t = rng.integers(0, 1000, (3 * geometry.FACE_CHUNK // 2 + 17, 3))   # spans chunks
     fn, det = geometry._faces_pass(q, t)
     assert fn.tobytes() == geometry.face_normals(q, t).tobytes()
-    assert float(det.sum() / 6.0) == geometry.signed_volume(q, t)
+    a, b, c = q[t[:, 0]], q[t[:, 1]], q[t[:, 2]]
+    cr = np.cross(b, c)
+    # a fixed order, (x + z) + y: einsum's order here, though einsum's own may vary with
+    # the arrays' alignment, so against it only to rounding
+    want = (a[:, 0] * cr[:, 0] + a[:, 2] * cr[:, 2]) + a[:, 1] * cr[:, 1]
+    assert det.tobytes() == want.tobytes()
+    ref = np.einsum("ij,ij->i", a, cr)
+    assert np.all(np.abs(det - ref) <= 4 * np.spacing(np.abs(a * cr).sum(axis=1)))
+    assert abs(float(det.sum() / 6.0) - geometry.signed_volume(q, t)) <= \
+        1e-12 * float(np.abs(det).sum())
 
 
 def test_loading_and_drawing_a_mesh_normalises_it_once(tmp_path, monkeypatch):

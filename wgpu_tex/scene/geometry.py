@@ -125,7 +125,7 @@ def edge_use_counts(triangles) -> np.ndarray:
     if n >= 2**31:     # the key would overflow: rows, as before
         edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
         return np.unique(edges, axis=0, return_counts=True)[1]
-    keys = np.sort(_undirected_keys(t, n))
+    keys = np.sort(_undirected_keys(t, n), kind="stable")   # see is_closed_oriented
     starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
     return np.diff(np.append(starts, len(keys)))
 
@@ -176,7 +176,10 @@ def is_closed_oriented(triangles) -> bool:
             np.multiply(lo, n, out=seg, dtype=np.int64, casting="unsafe")
             seg += hi
             at += k
-        out.sort()
+        # timsort: the same sorted keys as quicksort, as fast on shuffled faces (measured:
+        # 0.91 s against 0.89 s for 6 M keys) and ~25x faster where the faces come in
+        # vertex order (grids, subdivisions, marching cubes: long ascending runs)
+        out.sort(kind="stable")
         return out
 
     forward = keys(True)
@@ -249,15 +252,29 @@ FACE_CHUNK = 1 << 17   # triangles per step of the one pass over the faces
 
 def _faces_pass(q: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(face_normals(q, tris), det(a, b, c) per triangle) in one pass over the triangles,
-    chunk by chunk (the gathered corners stay small): the same row-wise arithmetic as
-    :func:`face_normals` and :func:`signed_volume`, so the same numbers bit for bit."""
+    chunk by chunk (the gathered corners stay small), component by component on contiguous
+    columns: the products and differences of :func:`face_normals`' np.cross, so the
+    same normals bit for bit; the det's three terms in the fixed order (x + z) + y (as
+    :func:`signed_volume`'s einsum sums them here, to rounding wherever it does not)."""
     fn = np.empty((len(tris), 3), np.float64)
     det = np.empty(len(tris), np.float64)
+    qx, qy, qz = (np.ascontiguousarray(q[:, k]) for k in range(3))
     for s in range(0, len(tris), FACE_CHUNK):
         t = tris[s:s + FACE_CHUNK]
-        a, b, c = q[t[:, 0]], q[t[:, 1]], q[t[:, 2]]
-        fn[s:s + FACE_CHUNK] = np.cross(b - a, c - a)
-        det[s:s + FACE_CHUNK] = np.einsum("ij,ij->i", a, np.cross(b, c))
+        i0, i1, i2 = t[:, 0], t[:, 1], t[:, 2]
+        a0, a1, a2 = qx[i0], qy[i0], qz[i0]
+        b0, b1, b2 = qx[i1], qy[i1], qz[i1]
+        c0, c1, c2 = qx[i2], qy[i2], qz[i2]
+        d = a0 * (b1 * c2 - b2 * c1)            # a . (b x c): (x + z) + y
+        d += a2 * (b0 * c1 - b1 * c0)
+        d += a1 * (b2 * c0 - b0 * c2)
+        det[s:s + FACE_CHUNK] = d
+        u0, u1, u2 = b0 - a0, b1 - a1, b2 - a2
+        v0, v1, v2 = c0 - a0, c1 - a1, c2 - a2
+        f = fn[s:s + FACE_CHUNK]
+        f[:, 0] = u1 * v2 - u2 * v1
+        f[:, 1] = u2 * v0 - u0 * v2
+        f[:, 2] = u0 * v1 - u1 * v0
     return fn, det
 
 
