@@ -317,3 +317,61 @@ def test_renderer_keeps_no_prepared_copy_after_upload(renderer):
     img = renderer.render(scene)                    # drawing again needs none of them
     assert not {"positions_rel", "normals", "triangles"} & set(vars(prep))
     assert img.shape[:2] == (32, 32)
+
+
+# -- closed by position: vertices split at seams welded before the edges are judged -------
+
+def _seam_split(verts, faces, rng, share=0.5):
+    """Each triangle's corners, for a random ``share`` of the triangles, moved to copies of
+    their vertices appended at the end (the same positions: a UV-seam split)."""
+    verts, faces = np.asarray(verts, np.float64), np.asarray(faces, np.int64).copy()
+    pick = rng.random(len(faces)) < share
+    n = len(verts)
+    faces[pick] += n
+    return np.concatenate([verts, verts]), faces
+
+
+def _oracle_weld(verts, faces):
+    """Welding by np.unique over rows of float32 positions (-0 as +0)."""
+    p = np.asarray(verts, np.float32) + np.float32(0.0)
+    _, first, inv = np.unique(p, axis=0, return_index=True, return_inverse=True)
+    return first[inv.ravel()][np.asarray(faces)]
+
+
+def test_weld_by_position_equals_the_unique_rows_oracle():
+    import trimesh
+    rng = np.random.default_rng(31)
+    ball = trimesh.creation.icosphere(2)
+    v, f = _seam_split(ball.vertices, ball.faces, rng)
+    v[0] = [0.0, -0.0, 1.0]
+    v[len(ball.vertices)] = [-0.0, 0.0, 1.0]          # -0 and +0: the same position
+    lattice = np.stack(np.meshgrid(*[np.arange(6.0)] * 3), -1).reshape(-1, 3)
+    lattice = np.concatenate([lattice, lattice[::-1], lattice[::5]])   # many equal x, y
+    for verts, faces in ((v, f), (lattice, rng.integers(0, len(lattice), (400, 3)))):
+        got = geometry.weld_by_position(verts, faces)
+        want = _oracle_weld(verts, faces)
+        assert np.array_equal(got, want)
+
+
+def test_seam_split_closed_mesh_is_closed_outward_and_open_stays_open():
+    import trimesh
+    rng = np.random.default_rng(32)
+    ball = trimesh.creation.icosphere(3)
+    v, f = _seam_split(ball.vertices, ball.faces, rng)
+    assert not geometry.is_closed_oriented(f)                  # by index: open at seams
+    assert geometry.closed_outward(Mesh(v, f))                 # by position: closed
+    assert not geometry.closed_outward(Mesh(v, np.delete(f, 7, axis=0)))     # a hole
+    mixed = f.copy()
+    mixed[:5] = mixed[:5, ::-1]                                # windings disagree
+    assert not geometry.closed_outward(Mesh(v, mixed))
+    nudged = v.copy()
+    nudged[len(ball.vertices):] += 1e-3                        # near, not equal: open
+    assert not geometry.closed_outward(Mesh(nudged, f))
+
+
+def test_builtin_crate_is_closed_by_position():
+    from wgpu_tex.api import builtin_mesh
+    crate = builtin_mesh("crate")
+    prep = geometry.prepared(crate)
+    assert not geometry.is_closed_oriented(prep.triangles)     # 24 vertices, split per face
+    assert geometry.closed_outward(crate)

@@ -5,8 +5,8 @@ The exported page of each technique, opened from file://, draws the frame the of
 render draws on lavapipe: a mean difference of at most 1 level everywhere, and 99.9 % of
 the pixels within 8 levels away from edges (within 1 px of a silhouette or depth jump).
 On the edges the two rasterisers differ measurably (see ``EDGES`` below): the full image
-meets the 99.9 % bound for mirror and torus, and for carve and uv every pixel over 8
-levels is an edge pixel. The page's uniforms repacked for a turned and zoomed view equal
+meets the 99.9 % bound for mirror, torus and uv, and for carve every pixel over 8 levels
+is an edge pixel. The page's uniforms repacked for a turned and zoomed view equal
 the Python packing; a turned view's frame matches the render of the model turned so; a
 technique registered here (no JavaScript of its own) and a row of objects work; a
 browser without WebGPU gets the one-line message; the page asks for nothing from the
@@ -38,12 +38,11 @@ MEAN_LEVELS, NEAR_LEVELS, NEAR_SHARE = 1.0, 8, 0.999
 # the 4 samples at the standard positions and shade at the pixel centre, with per-sample
 # depth, but SwiftShader snaps vertices to 1/16 px where lavapipe keeps 1/256 (a sample
 # within 1/32 px of an edge can land on the other side: one sample of four, up to a
-# quarter of the edge's contrast), and where a face meets an edge-on back face drawn
-# behind it (the uv crate's sides: its mesh is not found closed, so nothing is culled),
-# SwiftShader lets the back face win samples at the silhouette. Culling back faces in
-# the page brings the crate to within 2 levels everywhere (test_uv_edges_are_back_faces).
-EDGES = {"carve": "subpixel snapping on the silhouettes",
-         "uv": "the crate's edge-on back faces"}
+# quarter of the edge's contrast). Where a face met an edge-on back face drawn behind it
+# (the uv crate's sides, when its seam-split mesh was not found closed), SwiftShader let
+# the back face win samples at the silhouette; the crate is now closed by position, its
+# back faces culled, and within 2 levels everywhere (test_uv_crate_is_culled_and_matches).
+EDGES = {"carve": "subpixel snapping on the silhouettes"}
 
 
 def _launch():
@@ -145,19 +144,19 @@ def test_page_draws_the_offscreen_frame(browser, gpu, tmp_path, technique):
 
 
 @pytest.mark.gpu
-def test_uv_edges_are_back_faces(browser, gpu, tmp_path):
-    """The crate's edge differences go when the page culls its back faces (the native
-    render draws them: its mesh is not found closed), whose samples SwiftShader lets win
-    on the silhouette."""
+def test_uv_crate_is_culled_and_matches(browser, gpu, tmp_path):
+    """The crate, split at its UV seams, is closed by position: the export culls its back
+    faces (SwiftShader let edge-on back faces win samples on the silhouette while they
+    were drawn), and the page then matches the offscreen render within 2 levels
+    everywhere (measured: max 2, mean 0.07, against 99.5 % within 8 while drawn)."""
     path = tmp_path / "uv.html"
     wgpu_tex.export_html(path, "uv", size=SIZE, msaa=4)
     text = path.read_text()
-    assert '"cullMode":"none"' in text
-    path.write_text(text.replace('"cullMode":"none"', '"cullMode":"back"'))
+    assert '"cullMode":"back"' in text and '"cullMode":"none"' not in text
     page, _ = _open(browser, path)
     _ready(page)
     d = _diff(_frame(page), wgpu_tex.render("uv", size=SIZE, msaa=4))
-    assert d.max() <= 4, d.max()
+    assert d.max() <= 2, d.max()
     page.close()
 
 

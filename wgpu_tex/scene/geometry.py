@@ -191,14 +191,36 @@ def is_closed_oriented(triangles) -> bool:
 _closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
 
 
+def weld_by_position(positions, triangles) -> np.ndarray:
+    """``triangles`` with each vertex index replaced by that of the first vertex with the
+    same float32 position (x, y, z bit for bit, -0 as +0): vertices split at UV or normal
+    seams become one. One stable lexsort of the positions' bits."""
+    p = np.asarray(positions, dtype=np.float32).reshape(-1, 3) + np.float32(0.0)  # -0 -> +0
+    bits = p.view(np.uint32)
+    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
+    s = bits[order]
+    new = np.empty(len(s), bool)
+    new[:1] = True
+    np.any(s[1:] != s[:-1], axis=1, out=new[1:])
+    first = order[np.flatnonzero(new)]              # stable: the lowest index of each run
+    canon = np.empty(len(p), order.dtype)
+    canon[order] = first[np.cumsum(new) - 1]
+    return canon[np.asarray(triangles)]
+
+
 def closed_outward(mesh: Mesh) -> bool:
     """Whether ``mesh`` as drawn (:func:`prepared`: wound counter-clockwise from outside
     when its volume says so) is closed and consistently wound with a positive volume: from
-    outside, then, no back face can show. Computed once per mesh."""
+    outside, then, no back face can show. Closed by position: where the indices leave
+    edges open, the check is repeated on the triangles welded by exact float32 position
+    (:func:`weld_by_position`), so a closed surface split at UV seams counts. Computed
+    once per mesh."""
     found = _closed.get(mesh)
     if found is None:
         prep = prepared(mesh)
         found = is_closed_oriented(prep.triangles)
+        if not found:
+            found = is_closed_oriented(weld_by_position(prep.positions_rel, prep.triangles))
         if found:
             found = prep.volume_positive()
         _closed[mesh] = found
