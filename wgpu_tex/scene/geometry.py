@@ -78,10 +78,15 @@ def vertex_normals(positions, triangles, face_n=None) -> np.ndarray:
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     fn = face_normals(p, t) if face_n is None else face_n
     idx = t.ravel()
-    # one component at a time (np.repeat of the whole (T, 3) would be three times the size);
-    # the same weights in the same order, so the same sums bit for bit
-    acc = np.stack([np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(p))
-                    for k in range(3)], axis=1)
+    # one component at a time, each face's value at its three corners (as np.repeat, into
+    # one buffer reused: a broadcast copy is ~5x faster than np.repeat here); the same
+    # weights in the same order, so the same sums bit for bit
+    w = np.empty(len(idx), np.float64)
+    acc = np.empty((len(p), 3), np.float64)
+    for k in range(3):
+        w.reshape(-1, 3)[:] = fn[:, k:k + 1]
+        acc[:, k] = np.bincount(idx, weights=w, minlength=len(p))
+    del w
     length = np.linalg.norm(acc, axis=1, keepdims=True)
     acc = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
     return acc.astype(np.float32)
@@ -324,7 +329,9 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     def sel(x):
         return x if every else x[used]
 
-    big = float(np.abs(sel(pos)).max())
+    used_pos = sel(pos)
+    big = max(float(used_pos.max()), -float(used_pos.min()))   # max |p|, no |p| copy
+    del used_pos
     e = math.frexp(big)[1]                      # p * 2**-e lies in [-1, 1], exactly
     p = np.ldexp(pos, -e)
     lo_s, hi_s = sel(p).min(axis=0), sel(p).max(axis=0)
