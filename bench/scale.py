@@ -180,7 +180,7 @@ def one_shot(sizes, repeats, tmp: Path, peers: bool) -> list:
         med = {k: {f: statistics.median(x[f] for x in v) for f in ("wall_s", "cpu_s", "rss_mib")}
                for k, v in runs.items()}
         rows.append({"millions": size, "triangles": n_tris, "file_bytes": ply.stat().st_size,
-                     **med})
+                     "load_avg_1min": os.getloadavg()[0], **med})
         print("one-shot", size, n_tris, json.dumps(med), flush=True)
         ply.unlink()
     return rows
@@ -309,6 +309,11 @@ def _fmt(x, spec=".2f"):
 
 
 def markdown(results, args) -> str:
+    # the frame count the per-frame part ran with (its own argv: it may have been skipped now)
+    fargv = results.get("argv_frames", args.argv)
+    n_frames = (int(fargv[fargv.index("--frames") + 1]) if "--frames" in fargv
+                else args.frames)
+
     def cmd(part):
         return ("`.venv/bin/python bench/scale.py "
                 f"{' '.join(results.get('argv_' + part, args.argv))}`")
@@ -341,6 +346,12 @@ def markdown(results, args) -> str:
                 f"{rd['rss_mib'] / ld['rss_mib']:.2f} | "
                 f"{_fmt(pv and rd['rss_mib'] / pv['rss_mib'])} |")
         lines.append("")
+        if all("load_avg_1min" in r for r in rows):
+            lines += ["The machine's 1-minute load average after each size's runs: " +
+                      ", ".join(f"{r['load_avg_1min']:.1f}" for r in rows) +
+                      " (2 cores).", ""]
+        elif results.get("one_shot_load"):
+            lines += [results["one_shot_load"], ""]
         if all("cpu_s" in r["render"] for r in rows):
             lines += ["CPU time (user + system, all threads: lavapipe draws on every core) of "
                       "the same runs, less moved by the other jobs on the machine than wall "
@@ -356,7 +367,7 @@ def markdown(results, args) -> str:
     frames = results.get("per_frame", [])
     if frames:
         lines += ["## Per frame", "", cmd("frames"), "",
-                  f"One process per renderer and size, the model loaded once, {args.frames} "
+                  f"One process per renderer and size, the model loaded once, {n_frames} "
                   "frames at 512x512 each turned 10 degrees about y and read back to a host "
                   "array; the median frame after the first (the first: its own column).", "",
                   "| triangles | wgpu-tex frame ms | PyVista frame ms | wgpu-tex / PyVista | "
