@@ -347,10 +347,16 @@ def test_weld_by_position_equals_the_unique_rows_oracle():
     v[len(ball.vertices)] = [-0.0, 0.0, 1.0]          # -0 and +0: the same position
     lattice = np.stack(np.meshgrid(*[np.arange(6.0)] * 3), -1).reshape(-1, 3)
     lattice = np.concatenate([lattice, lattice[::-1], lattice[::5]])   # many equal x, y
-    for verts, faces in ((v, f), (lattice, rng.integers(0, len(lattice), (400, 3)))):
+    many = rng.normal(size=(20000, 3))
+    many[rng.integers(0, 20000, 3000)] = many[rng.integers(0, 20000, 3000)]  # some shared
+    cases = ((v, f), (lattice, rng.integers(0, len(lattice), (400, 3))),
+             (many, rng.integers(0, 20000, (30000, 3))))
+    for verts, faces in cases:
         got = geometry.weld_by_position(verts, faces)
         want = _oracle_weld(verts, faces)
         assert np.array_equal(got, want)
+    # no two positions alike: the triangles themselves come back (nothing to judge again)
+    assert geometry.weld_by_position(ball.vertices, ball.faces) is ball.faces
 
 
 def test_seam_split_closed_mesh_is_closed_outward_and_open_stays_open():

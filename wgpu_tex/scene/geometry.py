@@ -199,17 +199,38 @@ _closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
 def weld_by_position(positions, triangles) -> np.ndarray:
     """``triangles`` with each vertex index replaced by that of the first vertex with the
     same float32 position (x, y, z bit for bit, -0 as +0): vertices split at UV or normal
-    seams become one. One stable lexsort of the positions' bits."""
+    seams become one; ``triangles`` itself when no two vertices share a position.
+
+    Equal positions hash alike, so only the vertices whose hash bucket (of ~4 per vertex)
+    holds more than one are sorted (one stable lexsort of their bits: a fifth of them, not
+    all): the same result as sorting all, at a fraction of the cost."""
     p = np.asarray(positions, dtype=np.float32).reshape(-1, 3) + np.float32(0.0)  # -0 -> +0
     bits = p.view(np.uint32)
-    order = np.lexsort((bits[:, 2], bits[:, 1], bits[:, 0]))
-    s = bits[order]
+    n = len(p)
+    if n < 2:
+        return triangles
+    shift = np.uint64(64 - max(2, int(n - 1).bit_length() + 2))     # 2**k >= 4 n buckets
+    h = bits[:, 0].astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+    h ^= bits[:, 1].astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
+    h ^= bits[:, 2].astype(np.uint64) * np.uint64(0x165667B19E3779F9)
+    h *= np.uint64(0xFF51AFD7ED558CCD)
+    h >>= shift
+    counts = np.bincount(h.astype(np.intp))
+    cand = np.flatnonzero(counts[h] > 1)           # ascending: any shared position is here
+    del h, counts
+    if len(cand) == 0:
+        return triangles
+    cb = bits[cand]
+    order = np.lexsort((cb[:, 2], cb[:, 1], cb[:, 0]))
+    s = cb[order]
     new = np.empty(len(s), bool)
     new[:1] = True
     np.any(s[1:] != s[:-1], axis=1, out=new[1:])
-    first = order[np.flatnonzero(new)]              # stable: the lowest index of each run
-    canon = np.empty(len(p), order.dtype)
-    canon[order] = first[np.cumsum(new) - 1]
+    if new.all():
+        return triangles
+    first = cand[order[np.flatnonzero(new)]]      # stable: the lowest index of each run
+    canon = np.arange(n, dtype=np.int64)
+    canon[cand[order]] = first[np.cumsum(new) - 1]
     return canon[np.asarray(triangles)]
 
 
@@ -225,7 +246,8 @@ def closed_outward(mesh: Mesh) -> bool:
         prep = prepared(mesh)
         found = is_closed_oriented(prep.triangles)
         if not found:
-            found = is_closed_oriented(weld_by_position(prep.positions_rel, prep.triangles))
+            welded = weld_by_position(prep.positions_rel, prep.triangles)
+            found = welded is not prep.triangles and is_closed_oriented(welded)
         if found:
             found = prep.volume_positive()
         _closed[mesh] = found
