@@ -78,10 +78,15 @@ def vertex_normals(positions, triangles, face_n=None) -> np.ndarray:
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     fn = face_normals(p, t) if face_n is None else face_n
     idx = t.ravel()
-    # one component at a time (np.repeat of the whole (T, 3) would be three times the size);
-    # the same weights in the same order, so the same sums bit for bit
-    acc = np.stack([np.bincount(idx, weights=np.repeat(fn[:, k], 3), minlength=len(p))
-                    for k in range(3)], axis=1)
+    # one component at a time, each face's value at its three corners (as np.repeat, into
+    # one buffer reused: a broadcast copy is ~5x faster than np.repeat here); the same
+    # weights in the same order, so the same sums bit for bit
+    w = np.empty(len(idx), np.float64)
+    acc = np.empty((len(p), 3), np.float64)
+    for k in range(3):
+        w.reshape(-1, 3)[:] = fn[:, k:k + 1]
+        acc[:, k] = np.bincount(idx, weights=w, minlength=len(p))
+    del w
     length = np.linalg.norm(acc, axis=1, keepdims=True)
     acc = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
     return acc.astype(np.float32)
@@ -125,7 +130,7 @@ def edge_use_counts(triangles) -> np.ndarray:
     if n >= 2**31:     # the key would overflow: rows, as before
         edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
         return np.unique(edges, axis=0, return_counts=True)[1]
-    keys = np.sort(_undirected_keys(t, n))
+    keys = np.sort(_undirected_keys(t, n), kind="stable")   # see is_closed_oriented
     starts = np.flatnonzero(np.concatenate(([True], keys[1:] != keys[:-1])))
     return np.diff(np.append(starts, len(keys)))
 
@@ -176,7 +181,10 @@ def is_closed_oriented(triangles) -> bool:
             np.multiply(lo, n, out=seg, dtype=np.int64, casting="unsafe")
             seg += hi
             at += k
-        out.sort()
+        # timsort: the same sorted keys as quicksort, as fast on shuffled faces (measured:
+        # 0.91 s against 0.89 s for 6 M keys) and ~25x faster where the faces come in
+        # vertex order (grids, subdivisions, marching cubes: long ascending runs)
+        out.sort(kind="stable")
         return out
 
     forward = keys(True)
@@ -188,14 +196,58 @@ def is_closed_oriented(triangles) -> bool:
 _closed: "weakref.WeakKeyDictionary[Mesh, bool]" = weakref.WeakKeyDictionary()
 
 
+def weld_by_position(positions, triangles) -> np.ndarray:
+    """``triangles`` with each vertex index replaced by that of the first vertex with the
+    same float32 position (x, y, z bit for bit, -0 as +0): vertices split at UV or normal
+    seams become one; ``triangles`` itself when no two vertices share a position.
+
+    Equal positions hash alike, so only the vertices whose hash bucket (of ~4 per vertex)
+    holds more than one are sorted (one stable lexsort of their bits: a fifth of them, not
+    all): the same result as sorting all, at a fraction of the cost."""
+    p = np.asarray(positions, dtype=np.float32).reshape(-1, 3) + np.float32(0.0)  # -0 -> +0
+    bits = p.view(np.uint32)
+    n = len(p)
+    if n < 2:
+        return triangles
+    shift = np.uint64(64 - max(2, int(n - 1).bit_length() + 2))     # 2**k >= 4 n buckets
+    h = bits[:, 0].astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+    h ^= bits[:, 1].astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
+    h ^= bits[:, 2].astype(np.uint64) * np.uint64(0x165667B19E3779F9)
+    h *= np.uint64(0xFF51AFD7ED558CCD)
+    h >>= shift
+    counts = np.bincount(h.astype(np.intp))
+    cand = np.flatnonzero(counts[h] > 1)           # ascending: any shared position is here
+    del h, counts
+    if len(cand) == 0:
+        return triangles
+    cb = bits[cand]
+    order = np.lexsort((cb[:, 2], cb[:, 1], cb[:, 0]))
+    s = cb[order]
+    new = np.empty(len(s), bool)
+    new[:1] = True
+    np.any(s[1:] != s[:-1], axis=1, out=new[1:])
+    if new.all():
+        return triangles
+    first = cand[order[np.flatnonzero(new)]]      # stable: the lowest index of each run
+    canon = np.arange(n, dtype=np.int64)
+    canon[cand[order]] = first[np.cumsum(new) - 1]
+    return canon[np.asarray(triangles)]
+
+
 def closed_outward(mesh: Mesh) -> bool:
     """Whether ``mesh`` as drawn (:func:`prepared`: wound counter-clockwise from outside
     when its volume says so) is closed and consistently wound with a positive volume: from
-    outside, then, no back face can show. Computed once per mesh."""
+    outside, then, no back face can show. Closed by position: where the indices leave
+    edges open, the check is repeated on the triangles welded by exact float32 position
+    (:func:`weld_by_position`), so a closed surface split at UV seams counts. Computed
+    once per mesh."""
     found = _closed.get(mesh)
     if found is None:
         prep = prepared(mesh)
         found = is_closed_oriented(prep.triangles)
+        if not found:
+            welded = weld_by_position(prep.positions_rel, prep.triangles)
+            found = welded is not prep.triangles and is_closed_oriented(welded)
         if found:
             found = prep.volume_positive()
         _closed[mesh] = found
@@ -249,15 +301,29 @@ FACE_CHUNK = 1 << 17   # triangles per step of the one pass over the faces
 
 def _faces_pass(q: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(face_normals(q, tris), det(a, b, c) per triangle) in one pass over the triangles,
-    chunk by chunk (the gathered corners stay small): the same row-wise arithmetic as
-    :func:`face_normals` and :func:`signed_volume`, so the same numbers bit for bit."""
+    chunk by chunk (the gathered corners stay small), component by component on contiguous
+    columns: the products and differences of :func:`face_normals`' np.cross, so the
+    same normals bit for bit; the det's three terms in the fixed order (x + z) + y (as
+    :func:`signed_volume`'s einsum sums them here, to rounding wherever it does not)."""
     fn = np.empty((len(tris), 3), np.float64)
     det = np.empty(len(tris), np.float64)
+    qx, qy, qz = (np.ascontiguousarray(q[:, k]) for k in range(3))
     for s in range(0, len(tris), FACE_CHUNK):
         t = tris[s:s + FACE_CHUNK]
-        a, b, c = q[t[:, 0]], q[t[:, 1]], q[t[:, 2]]
-        fn[s:s + FACE_CHUNK] = np.cross(b - a, c - a)
-        det[s:s + FACE_CHUNK] = np.einsum("ij,ij->i", a, np.cross(b, c))
+        i0, i1, i2 = t[:, 0], t[:, 1], t[:, 2]
+        a0, a1, a2 = qx[i0], qy[i0], qz[i0]
+        b0, b1, b2 = qx[i1], qy[i1], qz[i1]
+        c0, c1, c2 = qx[i2], qy[i2], qz[i2]
+        d = a0 * (b1 * c2 - b2 * c1)            # a . (b x c): (x + z) + y
+        d += a2 * (b0 * c1 - b1 * c0)
+        d += a1 * (b2 * c0 - b0 * c2)
+        det[s:s + FACE_CHUNK] = d
+        u0, u1, u2 = b0 - a0, b1 - a1, b2 - a2
+        v0, v1, v2 = c0 - a0, c1 - a1, c2 - a2
+        f = fn[s:s + FACE_CHUNK]
+        f[:, 0] = u1 * v2 - u2 * v1
+        f[:, 1] = u2 * v0 - u0 * v2
+        f[:, 2] = u0 * v1 - u1 * v0
     return fn, det
 
 
@@ -285,7 +351,9 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     def sel(x):
         return x if every else x[used]
 
-    big = float(np.abs(sel(pos)).max())
+    used_pos = sel(pos)
+    big = max(float(used_pos.max()), -float(used_pos.min()))   # max |p|, no |p| copy
+    del used_pos
     e = math.frexp(big)[1]                      # p * 2**-e lies in [-1, 1], exactly
     p = np.ldexp(pos, -e)
     lo_s, hi_s = sel(p).min(axis=0), sel(p).max(axis=0)
