@@ -222,21 +222,30 @@ def test_max_memory_flag_and_env_raise_and_lower_the_budget(tmp_path, capsys):
     assert "--max-memory" in _error(capsys)
 
 
-def test_size_16384_msaa_1_is_refused_before_rendering(tmp_path):
+def test_size_16384_msaa_1_with_a_depth_output_is_refused_before_rendering(tmp_path):
+    """The colour image alone tiles (tests/test_tiles.py, the hostile corpus draws the
+    16384^2 image in tiles under 1 GiB); a depth output would need the whole frame."""
     out = tmp_path / "x.png"
     rc, err, peak = _peak_rss(["render", "carve", "--size", "16384", "--msaa", "1",
-                               "-o", str(out)])
+                               "--depth", str(tmp_path / "d.npy"), "-o", str(out)])
     assert rc == 2, err
     assert "16384x16384" in err and "--max-memory" in err, err
     assert peak < 0.5 * GB, peak
-    assert not out.exists()
+    assert not out.exists() and not (tmp_path / "d.npy").exists()
 
 
-def test_size_over_the_texture_limit_is_refused_even_with_memory(tmp_path, capsys):
-    assert cli.main(["--max-memory", "1T", "render", "carve", "--size", "16385x8",
-                     "--msaa", "1", "-o", str(tmp_path / "x.png")]) == 2
+def test_size_over_the_texture_limit_tiles_or_is_refused(tmp_path, capsys):
+    side = limits.texture_limit("2d")
+    args = ["--max-memory", "1T", "render", "carve", "--size", f"{side + 1}x8", "--msaa", "1"]
+    assert cli.main([*args, "--depth", str(tmp_path / "d.npy"),
+                     "-o", str(tmp_path / "x.png")]) == 2
     err = _error(capsys)
-    assert "16385x8" in err and str(limits.texture_limit("2d")) in err
+    assert f"{side + 1}x8" in err and str(side) in err
+    assert not (tmp_path / "x.png").exists()
+    assert cli.main([*args, "-o", str(tmp_path / "x.png")]) == 0     # the colour: in tiles
+    head = (tmp_path / "x.png").read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n"
+    assert struct.unpack(">II", head[16:24]) == (side + 1, 8)
 
 
 def test_the_estimate_counts_what_the_outputs_need():
