@@ -23,6 +23,16 @@ own truth. Writes ``bench/error_model_validation.json`` and prints a markdown ta
     PYTHONPATH=. .venv/bin/python bench/error_model.py --validate # validate (~1 min)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --simulate # margin rules, no rendering (~5 s)
     PYTHONPATH=. .venv/bin/python bench/error_model.py --validate --verify   # the verified budget
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --selective  # add the selective rows (~10 min)
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate --budgets 0.5,0.75  # add budgets
+    PYTHONPATH=. .venv/bin/python bench/error_model.py --validate --meshes  # verified, on meshes
+
+Selective shading (``--selective``, :func:`fit_selective`): each technique's defaults with
+``selective`` = k (``SELECTIVE``) as extra rows, their errors measured as the grid's, their
+time the default's modelled GPU time plus the wall-clock time the reshade passes added
+(timed interleaved with the default; those passes carry no GPU timestamps); the grid's
+rows are left as fitted. ``--validate --meshes``: the verified budget on meshes the table
+was not fitted on (``MESH_CASES``), every candidate measured on the whole truth.
 
 Validate the verified budget (``--validate --verify``, :mod:`wgpu_tex.budget.verified`): the
 held-back views at ``VERIFY_SIZES`` (above 256 px the check samples pixels), each choice
@@ -83,6 +93,10 @@ GRID = {
     "torus": {"segment_error_px": (0.5, 0.25, 0.1), "taps": (0, 1, 2), "lod_bias": (-0.5, -1.0),
               "ssaa": (1, 2)},
 }
+# Selective shading (the ``selective`` knob, Scene.selective): the techniques' defaults with
+# the marked pixels shaded again at k x k, for these k; rows added to each table
+# (:func:`fit_selective`) beside the grid's, whose fitted entries they leave as they are
+SELECTIVE = (2, 4)
 DEFAULTS = {"carve": {"lod_bias": -0.75, "ssaa": 1},
             "mirror": {"mesh": 4, "surface": "sphere", "lod_bias": -0.25, "ssaa": 1},
             "torus": {"segment_error_px": 0.25, "taps": 2, "lod_bias": -1.0, "ssaa": 1}}
@@ -98,7 +112,9 @@ def scene_for(tech: str, settings: dict, size: int, rotate):
     with a budget does): (scene at the supersampled size, factor)."""
     obj = make_object(tech, _model(tech), rotate=rotate)
     k = budget.apply(settings, obj)
-    return make_scene([obj], size=size * k), k
+    scene = make_scene([obj], size=size * k)
+    scene.selective = budget.selective_of(settings)
+    return scene, k
 
 
 _MESHES: dict = {}
@@ -270,7 +286,62 @@ def fit(renderer, refs: References, techs, rounds: int, frames: int) -> dict:
             t["gpu_ms"] if t["gpu_ms"] is not None else t["wall_ms"], 3)
     for tab in tables.values():
         time_model(tab)
+    fit_selective(renderer, refs, tables, max(rounds, 3), frames)
     return tables
+
+
+def fit_selective(renderer, refs: References, tables: dict, rounds: int, frames: int) -> None:
+    """Add (or replace) each table's selective-shading rows: the technique's defaults with
+    ``selective`` = k for k in ``SELECTIVE``, their errors measured as the grid's (the
+    fitting views, per view where the table has a feature). Their time: the reshade
+    passes carry no GPU timestamps, so each is timed by the wall clock against the
+    default row's scene in the same rounds (interleaved), and :func:`selective_time`
+    adds the difference to the default row's modelled GPU time."""
+    timed_rows, timed_scenes = [], []
+    for tech, tab in tables.items():
+        views = FIT_VIEWS.get(tech, FIT_ROTATIONS)
+        feats = tab.get("feature", {}).get("values")
+        sizes = tab.get("sizes", SIZES)
+        tab["rows"] = [r for r in tab["rows"] if not budget.selective_of(r["settings"])]
+        base = {size: scene_for(tech, DEFAULTS[tech], size, views[0])[0] for size in sizes}
+        for k in SELECTIVE:
+            settings = {**DEFAULTS[tech], "selective": k}
+            row = {"settings": settings, "default": False, "rms": [], "object_rms": [],
+                   "wall_ms_measured": [None] * len(sizes), "wall_ms_base": [None] * len(sizes)}
+            for i, size in enumerate(sizes):
+                got = []
+                for j, rot in enumerate(views):
+                    rms, orms, scene = errors(renderer, refs, tech, settings, size, rot)
+                    got.append((round(rms, 3), round(orms, 3)))
+                    if j == 0:
+                        for key, sc in (("wall_ms_measured", scene), ("wall_ms_base", base[size])):
+                            timed_rows.append({"_row": row, "_key": key, "_i": i})
+                            timed_scenes.append(sc)
+                row["rms"].append(max(g[0] for g in got))
+                row["object_rms"].append(max(g[1] for g in got))
+                if feats is not None:
+                    row.setdefault("rms_views", []).append([g[0] for g in got])
+            if feats is not None:
+                row["rms_fit"] = feature_fit(feats, row["rms_views"])
+            tab["rows"].append(row)
+            print(f"{tech} {settings}: rms {row['rms']} fit {row.get('rms_fit')}", flush=True)
+    print(f"timing {len(timed_scenes)} scenes (selective and its base), {rounds} x {frames} "
+          "frames", flush=True)
+    time_rounds(renderer, timed_rows, timed_scenes, rounds, frames)
+    for t in timed_rows:
+        t["_row"][t["_key"]][t["_i"]] = round(t["wall_ms"], 3)
+    for tab in tables.values():
+        selective_time(tab)
+
+
+def selective_time(table: dict) -> None:
+    """The ``gpu_ms`` of each selective-shading row: the default row's modelled GPU time
+    plus the wall-clock time the reshade passes added in the same run (at least 0)."""
+    default = next(r for r in table["rows"] if r.get("default"))
+    for r in table["rows"]:
+        if budget.selective_of(r["settings"]):
+            r["gpu_ms"] = [round(g + max(0.0, w - b), 3) for g, w, b in
+                           zip(default["gpu_ms"], r["wall_ms_measured"], r["wall_ms_base"])]
 
 
 def time_model(table: dict) -> None:
@@ -278,8 +349,9 @@ def time_model(table: dict) -> None:
     log t = a + sum over knobs of b[knob = value] (least squares over every row), so one
     noisy timing on a shared machine does not decide a choice; knobs that cost nothing
     (the LOD bias) come out at a factor near 1. ``time_model_rms`` is the model's log
-    residual (0.1: about 10 %)."""
-    rows = table["rows"]
+    residual (0.1: about 10 %). The selective-shading rows are not in it
+    (:func:`selective_time`)."""
+    rows = [r for r in table["rows"] if not budget.selective_of(r["settings"])]
     levels = [(k, v) for k in table["knobs"] for v in sorted({r["settings"][k] for r in rows})[1:]]
     x = np.array([[1.0] + [float(r["settings"][k] == v) for k, v in levels] for r in rows])
     resid = []
@@ -302,7 +374,7 @@ def _next_row(renderer, refs, tech, size, rot, e, nxt: dict, **extra) -> dict:
             "next_over": nrms > e}
 
 
-def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
+def validate(renderer, refs: References, table: dict, techs, budgets=BUDGETS) -> list[dict]:
     out = []
     for tech in techs:
         held = HELD_BACK + HELD_BACK_EXTRA.get(tech, ())
@@ -310,7 +382,7 @@ def validate(renderer, refs: References, table: dict, techs) -> list[dict]:
         for rot, size in [(r, 128) for r in held] + [(HELD_BACK[0], 192)]:
             scene = make_scene([make_object(tech, _model(tech), rotate=rot)], size=size)
             feature = budget.view_feature(scene, spec) if spec else None
-            for e in BUDGETS:
+            for e in budgets:
                 row = {"technique": tech, "rotate": rot, "size": size, "budget": e}
                 if feature is not None:
                     row["feature"] = round(feature, 5)
@@ -383,6 +455,67 @@ def validate_verified(renderer, refs: References, table: dict, techs) -> list[di
     return out
 
 
+# --validate --meshes: the verified budget on meshes the table was not fitted on (the
+# techniques whose budget may render another model: Technique.budget_models), at 128 px
+MESH_CASES = (("carve", "bunny.t"), ("carve", "teapot.obj"), ("carve", "scan"))
+MESH_BUDGETS = (1.0, 1.5, 2.0, 3.0)
+
+
+def validate_meshes(renderer, cases=MESH_CASES) -> list[dict]:
+    """``--max-error E --verify`` on each mesh at a held-back view and 128 px (the check
+    is the whole 4x4 truth there, exact): the choice, what was measured for every
+    candidate tried (selective shading among them where on the front), and whether the
+    front point below the choice is over E."""
+    from selective import model_of
+    from wgpu_tex.budget import verified
+    out = []
+    for tech, mesh in cases:
+        _, model = model_of(f"{tech}:{mesh}")
+        obj = make_object(tech, model, rotate=HELD_BACK[0])
+        for e in MESH_BUDGETS:
+            scene = make_scene([obj], size=128)
+            row = {"technique": tech, "model": mesh, "rotate": HELD_BACK[0], "size": 128,
+                   "budget": e}
+            t0 = time.perf_counter()
+            try:
+                ch = budget.plan(tech, model, None, {}, scene, e, verify=True)
+                _, v = verified.render_verified(renderer, scene, ch)
+            except Exception as exc:      # noqa: BLE001 (recorded: the refusal)
+                row["refused"] = str(exc)
+                out.append(row)
+                print(json.dumps(row), flush=True)
+                continue
+            m = v.measured
+            row.update(settings=v.settings, measured=round(m["error"], 3), exact=m["exact"],
+                       within=m["error"] <= e, seconds=round(time.perf_counter() - t0, 2),
+                       tried=[{"settings": t["settings"], "rms": round(t["rms"], 3)}
+                              for t in m["tried"]])
+            if v.next_cheaper:
+                row.update(next_settings=v.next_cheaper["settings"],
+                           next_measured=round(v.next_cheaper["measured"], 3),
+                           next_over=v.next_cheaper["measured"] > e)
+            out.append(row)
+            print(json.dumps(row), flush=True)
+    return out
+
+
+def markdown_meshes(rows: list[dict]) -> str:
+    lines = ["| technique | model | px | E | chosen (verified) | measured | within | next cheaper "
+             "on the front: measured | over E | candidates measured |",
+             "|---|---|---:|---:|---|---:|---|---:|---|---|"]
+    for r in rows:
+        head = f"| {r['technique']} | {r['model']} | {r['size']} | {r['budget']:g} |"
+        if "refused" in r:
+            lines.append(f"{head} refused: {r['refused'].split(': ', 1)[-1]} | | | | | |")
+            continue
+        nxt = (f"{r['next_measured']:.2f} | {'yes' if r['next_over'] else '**no**'}"
+               if "next_measured" in r else "- | -")
+        tried = "; ".join(f"{budget._knobs(t['settings'])}: {t['rms']:.2f}" for t in r["tried"])
+        lines.append(f"{head} {budget._knobs(r['settings'])} | {r['measured']:.2f} | "
+                     f"{'yes' if r['within'] else '**no**'} | {nxt} | {tried} |")
+    return "\n".join(lines)
+
+
 def markdown_verified(rows: list[dict]) -> str:
     lines = ["| technique | rotation | px | E | chosen (verified) | estimate | measured | within | "
              "next cheaper on the front: measured | over E | renders | check s | GPU ms: "
@@ -440,6 +573,15 @@ def main(argv=None) -> int:
     ap.add_argument("--simulate", action="store_true",
                     help="compare margin rules on the shipped torus table, each fitting view "
                          "left out in turn (no rendering); writes bench/error_model_simulation.json")
+    ap.add_argument("--budgets", default=None,
+                    help="with --validate: only these budgets (comma-separated levels), their "
+                         "rows added to (or replacing theirs in) bench/error_model_validation.json")
+    ap.add_argument("--meshes", action="store_true",
+                    help="with --validate: the verified budget on meshes it was not fitted on "
+                         "(MESH_CASES); writes bench/error_model_meshes.json")
+    ap.add_argument("--selective", action="store_true",
+                    help="measure only the selective-shading rows (SELECTIVE) of the --only "
+                         "techniques and add them to the table at --out, the other rows kept")
     args = ap.parse_args(argv)
     from wgpu_tex.io.atomic import write_text
     if args.simulate:
@@ -454,10 +596,12 @@ def main(argv=None) -> int:
         data = json.loads(Path(args.out).read_text())
         for tab in data["tables"].values():
             for r in tab["rows"]:
-                r.setdefault("gpu_ms_measured", r["gpu_ms"])
+                if not budget.selective_of(r["settings"]):
+                    r.setdefault("gpu_ms_measured", r["gpu_ms"])
                 if "rms_views" in r:
                     r["rms_fit"] = feature_fit(tab["feature"]["values"], r["rms_views"])
             time_model(tab)
+            selective_time(tab)
         write_text(args.out, json.dumps(data, indent=1, default=float))
         print(f"refitted the time model and per-view fits of {args.out}")
         return 0
@@ -466,6 +610,14 @@ def main(argv=None) -> int:
     refs = References(args.samples)
     techs = args.only.split(",")
     t0 = time.perf_counter()
+    if args.validate and args.meshes:
+        rows = validate_meshes(renderer)
+        meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
+                "cases": MESH_CASES, "budgets": MESH_BUDGETS, "rotate": HELD_BACK[0]}
+        write_text(REPO / "bench" / "error_model_meshes.json",
+                   json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
+        print(markdown_meshes(rows))
+        return 0
     if args.validate and args.verify:
         rows = validate_verified(renderer, refs, budget.load_table(), techs)
         meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
@@ -476,12 +628,37 @@ def main(argv=None) -> int:
         print(markdown_verified(rows))
         return 0
     if args.validate:
-        rows = validate(renderer, refs, budget.load_table(), techs)
+        budgets = BUDGETS if args.budgets is None else tuple(
+            float(v) for v in args.budgets.split(","))
+        rows = validate(renderer, refs, budget.load_table(), techs, budgets)
         meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),
-                "held_back": HELD_BACK, "held_back_extra": HELD_BACK_EXTRA, "budgets": BUDGETS}
-        write_text(REPO / "bench" / "error_model_validation.json",
-                   json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
+                "held_back": HELD_BACK, "held_back_extra": HELD_BACK_EXTRA, "budgets": budgets}
+        path = REPO / "bench" / "error_model_validation.json"
+        if args.budgets is not None and path.exists():
+            old = json.loads(path.read_text())
+            keep = [r for r in old["rows"]
+                    if not (r["budget"] in budgets and r["technique"] in techs)]
+            meta = {**old["meta"], "added": {**old["meta"].get("added", {}),
+                                             ",".join(map(str, budgets)): meta}}
+            place: dict = {}
+            for r in old["rows"] + rows:       # each case where the full run puts it
+                place.setdefault((r["technique"], r["size"], tuple(r["rotate"])), len(place))
+            rows = sorted(keep + rows, key=lambda r: (
+                place[(r["technique"], r["size"], tuple(r["rotate"]))], r["budget"]))
+        write_text(path, json.dumps({"meta": meta, "rows": rows}, indent=1, default=float))
         print(markdown(rows))
+        return 0
+    if args.selective:
+        data = json.loads(Path(args.out).read_text())
+        fit_selective(renderer, refs, {t: data["tables"][t] for t in techs},
+                      max(args.rounds, 3), args.frames)
+        data["meta"]["selective"] = {**bench_meta(gpu), "techniques": techs,
+                                     "seconds": round(time.perf_counter() - t0, 1),
+                                     "reference_seconds": round(refs.seconds, 1),
+                                     "levels": list(make_scene([]).selective_levels)}
+        write_text(args.out, json.dumps(data, indent=1, default=float))
+        print(f"added the selective rows of {', '.join(techs)} to {args.out} "
+              f"({time.perf_counter() - t0:.0f} s)")
         return 0
     tables = fit(renderer, refs, techs, args.rounds, args.frames)
     meta = {**bench_meta(gpu), "seconds": round(time.perf_counter() - t0, 1),

@@ -12,7 +12,10 @@ Knobs (those the techniques expose; MSAA stays the caller's: it changes the outl
 the interior the RMS is taken over): ``lod_bias`` (all), ``ssaa`` (k x k supersampling:
 render at k times the size, box-downsample), ``mesh`` and ``surface`` (mirror: the built-in
 sphere's icosphere subdivisions; its normal through the fragment's point or at the eye
-ray's hit), ``segment_error_px`` and ``taps`` (torus).
+ray's hit), ``segment_error_px`` and ``taps`` (torus), ``selective`` (all: selective
+shading, ``Scene.selective``: the pixels the frame under-sampled shaded again at k x k,
+:mod:`wgpu_tex.graph.reshade`; a row without it has it off). With a budget the quality is
+the budget's: a scene's own ``selective`` is replaced by the chosen row's.
 
 Per view (a table with a ``feature``: the torus, whose error depends strongly on the
 view): :func:`view_feature` computes the scene's feature on the CPU before rendering
@@ -41,8 +44,10 @@ import numpy as np
 from wgpu_tex.errors import BadInputError
 
 TABLE = Path(__file__).resolve().parents[1] / "data" / "error_model.json"
-# Object parameters a row's settings may hold (the others are render options: ssaa, mesh)
+# Object parameters a row's settings may hold (the others are render options: ssaa, mesh,
+# selective)
 PARAM_KNOBS = ("lod_bias", "taps", "segment_error_px", "surface")
+CANDIDATES_SHOWN = 12    # --explain's candidate table: at most this many front points
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,9 @@ class Choice:
     feature: dict | None = None     # the view feature used: name, value, fitted range
     measured: dict | None = None    # verify=: the error measured on the truth (wgpu_tex.budget.verified)
     table: dict | None = field(default=None, repr=False, compare=False)   # None: the shipped one
+    # the candidates considered (the predicted front, and every selective-shading row):
+    # settings, error, gpu_ms, within (E), chosen
+    candidates: tuple = field(default=(), repr=False, compare=False)
 
     def explain(self) -> str:
         knobs = ", ".join(f"{k}={v}" for k, v in self.settings.items())
@@ -86,6 +94,8 @@ class Choice:
         elif nc:
             lines.append(f"  next cheaper: {_knobs(nc['settings'])}: {nc['error']:.2f} RMS "
                          f"(over budget), {nc['gpu_ms']:.1f} ms")
+        if self.candidates:
+            lines += _candidate_lines(self.candidates)
         if self.measured:
             lines += _measured_lines(self.measured)
         lines += [f"  note: {n}" for n in self.notes]
@@ -106,6 +116,33 @@ def _measured_lines(m: dict) -> list[str]:
         lines.append(f"    {_knobs(t['settings'])}: {t['rms']:.2f}{se} RMS, {verdict}"
                      f"{' (chosen)' if t.get('chosen') else ''}")
     return lines
+
+
+def _candidate_lines(candidates) -> list[str]:
+    """--explain's candidate table: each setting considered, cheapest first, with its
+    predicted error and cost and whether it meets E."""
+    lines = ["  candidates (the predicted front and the selective-shading settings, cheapest "
+             "first):"]
+    for c in candidates:
+        verdict = "within E" if c["within"] else "over E"
+        lines.append(f"    {_knobs(c['settings'])}: {c['error']:.2f} RMS, {c['gpu_ms']:.1f} ms, "
+                     f"{verdict}{' (chosen)' if c.get('chosen') else ''}")
+    return lines
+
+
+def candidates(preds: list[dict], pick: dict, e: float) -> tuple:
+    """The candidates --explain lists: the predictions (cheapest first) on the front by
+    predicted error (each more accurate than every cheaper one; at most
+    ``CANDIDATES_SHOWN``), the chosen one and every row with selective shading on."""
+    shown, best = [], float("inf")
+    for p in preds:
+        front = p["error"] < best and len(shown) < CANDIDATES_SHOWN
+        if front or p is pick or selective_of(p["settings"]):
+            shown.append({"settings": dict(p["settings"]), "error": p["error"],
+                          "gpu_ms": p["gpu_ms"], "within": p["error"] <= e,
+                          "chosen": p is pick})
+        best = min(best, p["error"])
+    return tuple(shown)
 
 
 def _knobs(settings: dict) -> str:
@@ -219,7 +256,8 @@ def choose(technique: str, size, max_error: float, table: dict | None = None,
                      f"{used['lo']:.4f} .. {used['hi']:.4f}: the prediction is extrapolated")
     return Choice(technique, (int(w), int(h)), e, dict(pick["settings"]), pick["error"],
                   pick["object_error"], pick["gpu_ms"], default, nxt,
-                  data.get("meta", {}).get("adapter", "?"), tuple(notes), used)
+                  data.get("meta", {}).get("adapter", "?"), tuple(notes), used,
+                  candidates=candidates(preds, pick, e))
 
 
 def split_settings(settings: dict) -> tuple[dict, int, int | None]:
@@ -227,6 +265,12 @@ def split_settings(settings: dict) -> tuple[dict, int, int | None]:
     None)."""
     params = {k: v for k, v in settings.items() if k in PARAM_KNOBS}
     return params, int(settings.get("ssaa", 1)), settings.get("mesh")
+
+
+def selective_of(settings: dict) -> int:
+    """A row's selective shading: the k of ``Scene.selective`` (0: off, and a row without
+    the knob)."""
+    return int(settings.get("selective", 0) or 0)
 
 
 # What verify= lets a budget render beyond the fitted scenes: the truth of that scene is
@@ -335,6 +379,9 @@ def plan(technique: str, model, texture, options: dict, scene, max_error: float,
         notes.append(f"no measured table for {technique}: supersampling 1x1, 2x2, 3x3 tried "
                      "in order of cost, each measured on the truth of this scene")
     notes += fitted_scene(technique, model, texture, options, kw, data, verify=verify)
+    if getattr(scene, "selective", 0):
+        notes.append("the budget chooses the quality (selective shading is one of its "
+                     "knobs): the scene's own quality is replaced by the chosen setting's")
     if scene.msaa != 4:
         notes.append(f"fitted at MSAA 4, rendering at MSAA {scene.msaa}: the interior errors "
                      "are the same, the times are MSAA 4's")
@@ -370,11 +417,16 @@ def with_supersampling_table(data: dict, technique: str, verify: bool) -> dict:
 def render(renderer, scene, choice: Choice | dict) -> np.ndarray:
     """Render ``scene`` (one object: the budget's) at ``choice``'s settings (or a row's
     settings dict): the object's parameters and model set, supersampled and
-    box-downsampled when they say so; returns the uint8 colour image at the scene's size."""
-    k = apply(choice.settings if isinstance(choice, Choice) else choice, scene.objects[0])
+    box-downsampled, or selectively shaded, when they say so; returns the uint8 colour
+    image at the scene's size."""
+    settings = choice.settings if isinstance(choice, Choice) else choice
+    k = apply(settings, scene.objects[0])
     w, h = scene.size
+    quality = getattr(scene, "selective", 0)
     scene.size = (w * k, h * k)
+    scene.selective = selective_of(settings)
     try:
         return downsample(renderer.render(scene), k)
     finally:
         scene.size = (w, h)
+        scene.selective = quality

@@ -148,7 +148,8 @@ def render_verified(renderer, scene, choice: budget.Choice, *, pixels: int = 400
                 "refined": refined, "pixels": len(truth.xs), "truth_s": truth_s,
                 "check_s": time.perf_counter() - t0,
                 "renders": len(images), "tried": [tried[j] for j in sorted(tried)]}
+    shown = tuple({**c, "chosen": c["settings"] == pick["settings"]} for c in choice.candidates)
     return images[i], dataclasses.replace(
         choice, settings=dict(pick["settings"]), error=pick["error"],
         object_error=pick["object_error"], gpu_ms=pick["gpu_ms"],
-        next_cheaper=nxt, measured=measured)
+        next_cheaper=nxt, measured=measured, candidates=shown)
