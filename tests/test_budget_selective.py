@@ -81,6 +81,17 @@ def test_the_shipped_table_has_measured_selective_rows_for_every_technique():
     assert "selective" in data["meta"]
 
 
+def test_with_a_budget_the_quality_is_the_budgets():
+    """A scene asking for selective shading is told (a note) that the budget's choice
+    replaces it."""
+    scene = make_scene([make_object("carve", "builtin:knot")], size=64, quality="selective")
+    c = budget.plan("carve", None, None, {}, scene, 3.0)
+    assert any("the scene's own quality is replaced" in n for n in c.notes)
+    plain = budget.plan("carve", None, None, {}, make_scene([make_object("carve", "builtin:knot")],
+                                                            size=64), 3.0)
+    assert not any("quality" in n for n in plain.notes) and plain.settings == c.settings
+
+
 @pytest.mark.gpu
 def test_a_selective_setting_renders_as_the_scenes_selective_shading(renderer):
     """budget.render with selective=2 is the renderer's image of the scene with
@@ -91,6 +102,9 @@ def test_a_selective_setting_renders_as_the_scenes_selective_shading(renderer):
     img = budget.render(renderer, scene, SEL2)
     assert scene.selective == 0
     fast = budget.render(renderer, scene, DEFAULT)
+    scene.selective = 4          # (as --quality selective4 asks): the row's setting wins
+    assert np.array_equal(budget.render(renderer, scene, DEFAULT), fast)
+    assert scene.selective == 4
     direct = make_scene([make_object("carve", "builtin:knot", rotate=(-20.0, 110.0, 35.0))],
                         size=64, quality="selective")
     budget.apply(DEFAULT, direct.objects[0])
@@ -119,6 +133,9 @@ def test_verify_measures_a_selective_candidate_on_the_truth(renderer):
     fast = compare(budget.render(renderer, scene, DEFAULT), ref.rgb, ref.coverage)["rms"]
     assert rms < fast
     assert v.measured["exact"] and v.measured["error"] <= 2.5
-    if v.settings == SEL2:
-        assert np.array_equal(img, sel_img)
-        assert "(chosen)" in v.explain() and "selective=2" in v.explain()
+    # the default (cheaper) was measured over E, so selective 2x2 is the verified choice
+    assert not tried[budget._knobs(DEFAULT)]["ok"] and fast > 2.5
+    assert v.settings == SEL2 and np.array_equal(img, sel_img)
+    text = v.explain()
+    assert "lod_bias=-0.75, ssaa=1, selective=2: 1.30 RMS, 0.5 ms, within E (chosen)" in text
+    assert f"lod_bias=-0.75, ssaa=1, selective=2: {rms:.2f} RMS, within E (chosen)" in text
