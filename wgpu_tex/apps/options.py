@@ -455,7 +455,9 @@ def add_render_arguments(r: argparse.ArgumentParser) -> None:
     r.add_argument("--max-error", type=in_range(0.0, 255.0, open_hi=False), default=None, metavar="E",
                    help="render at the cheapest settings the measured error model predicts "
                         "within E levels RMS (0..255) of the ground truth (built-in scenes; "
-                        "--explain prints the settings, predicted error and cost)")
+                        "its knobs: LOD bias, supersampling, selective shading, the "
+                        "techniques' own; it sets --quality; --explain prints the settings, "
+                        "predicted error and cost, and the candidates)")
     r.add_argument("--verify", action="store_true",
                    help="with --max-error: measure the candidate settings against the float64 "
                         "truth of this scene (the whole reference up to 256x256 px, a random "
