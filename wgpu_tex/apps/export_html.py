@@ -22,7 +22,7 @@ def cmd_export_html(args):
     given = [flag for dest, flag in REFUSED if getattr(args, dest, None)]
     if given:
         raise BadInputError(f"export-html writes the colour frame only: {', '.join(given)} "
-                            "belong to wgpu-tex render")
+                            f"{'belongs' if len(given) == 1 else 'belong'} to wgpu-tex render")
     check_output(args.output, PAGE_SUFFIXES, "output page")
     objs = objects_from_args(args, args.technique)
     settings = settings_from_args(args)

@@ -426,6 +426,15 @@ def cases() -> list[Case]:
              setup=lambda f: (_write(f, "m/jobs.csv", "technique,output,size\ncarve,out/x.png,16\n"),
                               (f / "elsewhere").mkdir(), os.symlink(f / "elsewhere", f / "m" / "out")),
              expect=(2,), check=_absent("elsewhere/x.png")),
+        Case("export-html over its size limit", "memory",
+             ("export-html", "carve", "--max-page-mb", "0.5", "-o", "e.html"),
+             check=_absent("e.html")),
+        Case("export-html with an extra output", "outputs",
+             ("export-html", "carve", "--depth", "d.npy", "-o", "e.html"),
+             check=_absent("e.html", "d.npy")),
+        Case("--tile-size into JPEG", "outputs",
+             ("render", "carve", "--size", "128", "--tile-size", "64", "-o", "t.jpg"),
+             check=_absent("t.jpg")),
         # the API validates like the command line
         Case("the API refuses what the command line refuses", "api", code=_api("""
             wgpu_tex.render("carve", rotate=(nan, 0, 0), size=16)
@@ -443,6 +452,9 @@ def cases() -> list[Case]:
             wgpu_tex.render("carve", rotate="abc", size=16)
             wgpu_tex.render("carve", size=16, cuts=[(1, 2)])
             wgpu_tex.render("uv", model="nosuch.obj", size=16)
+            wgpu_tex.render("carve", size=16, quality="bogus")
+            wgpu_tex.export_html("e.html", "carve", size=16, bogus=1)
+            wgpu_tex.export_html("e.txt", "carve", size=16)
             """), expect=(0,), timeout=120),
     ]
 
