@@ -18,12 +18,10 @@ The budget: ``WGPU_TEX_BATCH_CACHE`` (bytes, or with a K/M/G suffix), default
 from __future__ import annotations
 
 import collections
-import os
 import weakref
 
 import numpy as np
 
-from wgpu_tex.errors import BadInputError
 
 DEFAULT_BUDGET = 512 << 20
 # bytes of RSS per byte of a resource's host arrays: the arrays, the GPU's copy of them
@@ -34,14 +32,8 @@ GPU_COPIES = 3
 
 def budget() -> int:
     """The cache's byte budget (``WGPU_TEX_BATCH_CACHE``, default ``DEFAULT_BUDGET``)."""
-    from wgpu_tex.io.limits import parse_bytes
-    text = os.environ.get("WGPU_TEX_BATCH_CACHE", "").strip()
-    if not text:
-        return DEFAULT_BUDGET
-    try:
-        return parse_bytes(text)
-    except ValueError as exc:
-        raise BadInputError(f"WGPU_TEX_BATCH_CACHE: {exc}") from None
+    from wgpu_tex.io.limits import env_bytes
+    return env_bytes("WGPU_TEX_BATCH_CACHE", DEFAULT_BUDGET)
 
 
 def arrays_of(resource) -> list:

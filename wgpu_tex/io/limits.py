@@ -67,15 +67,21 @@ def parse_bytes(text: str) -> int:
     return int(value)
 
 
-def max_memory() -> int:
-    """The host memory (bytes) a command may allocate for its images and volumes."""
-    text = os.environ.get("WGPU_TEX_MAX_MEMORY", "").strip()
+def env_bytes(name: str, default: int) -> int:
+    """A byte count from environment variable ``name`` (512M, 2G, ...), ``default`` when
+    it is unset or empty; a bad value is refused naming the variable."""
+    text = os.environ.get(name, "").strip()
     if not text:
-        return DEFAULT_MAX_MEMORY
+        return default
     try:
         return parse_bytes(text)
     except ValueError as exc:
-        raise BadInputError(f"WGPU_TEX_MAX_MEMORY: {exc}") from None
+        raise BadInputError(f"{name}: {exc}") from None
+
+
+def max_memory() -> int:
+    """The host memory (bytes) a command may allocate for its images and volumes."""
+    return env_bytes("WGPU_TEX_MAX_MEMORY", DEFAULT_MAX_MEMORY)
 
 
 def show_bytes(n: int) -> str:
