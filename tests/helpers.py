@@ -36,3 +36,21 @@ def need_module(module: str, why: str = "the test extra installs it"):
         if os.environ.get("CI"):
             pytest.fail(f"CI: {module} is missing ({why})")
         pytest.skip(f"{module} not installed ({why})")
+
+
+def frame_after_key(canvas, key: str) -> np.ndarray:
+    """The jupyter_rfb canvas's next frame after ``key`` is pressed, drawn as in a kernel
+    (jupyter_rfb's get_frame on the event loop, the bitmap downloaded asynchronously)."""
+    import asyncio
+    before = canvas.snapshot().data
+
+    async def next_frame():
+        canvas.handle_event({"event_type": "key_down", "key": key, "modifiers": [],
+                             "time_stamp": 0.0})
+        canvas.get_frame()
+        for _ in range(3000):            # a guard, not a timing: the download lands first
+            if canvas.snapshot().data is not before:
+                return np.asarray(canvas.snapshot().data)
+            await asyncio.sleep(0.01)
+        raise AssertionError("no frame was presented")
+    return asyncio.run(next_frame())

@@ -3,7 +3,6 @@ equal the renders of the same calls, one per call of show, in a loop too), inlin
 (show displays, inline and RenderResult are displayable), and the viewer through
 rendercanvas' jupyter backend drawing one frame without a browser."""
 import ast
-import asyncio
 import base64
 import io
 import os
@@ -14,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import need_module
+from helpers import frame_after_key, need_module
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "examples" / "wgpu_tex.ipynb"
 
@@ -155,19 +154,7 @@ def test_jupyter_viewer_draws_the_offscreen_frame(renderer):
     # a key switches technique, and the next frame is that technique's render
     # a key switches technique; the next frame, drawn as in a kernel (jupyter_rfb's
     # get_frame on the event loop, the bitmap downloaded asynchronously), is its render
-    before = canvas.snapshot().data
-
-    async def next_frame():
-        canvas.handle_event({"event_type": "key_down", "key": "3", "modifiers": [],
-                             "time_stamp": 0.0})
-        canvas.get_frame()
-        for _ in range(3000):            # a guard, not a timing: the download lands first
-            if canvas.snapshot().data is not before:
-                return np.asarray(canvas.snapshot().data)
-            await asyncio.sleep(0.01)
-        raise AssertionError("no frame was presented")
-
-    np.testing.assert_array_equal(asyncio.run(next_frame()),
+    np.testing.assert_array_equal(frame_after_key(canvas, "3"),
                                   wgpu_tex.render("torus", size=(64, 48), msaa=1,
                                                   renderer=renderer, rotate=(10, 40, 0)))
     canvas.close()

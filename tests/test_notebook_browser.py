@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import need_module
+from helpers import frame_after_key, need_module
 from test_web import _launch
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -130,7 +130,6 @@ def _rgba(frame: dict) -> np.ndarray:
 @pytest.mark.gpu
 @pytest.mark.slow
 def test_example_notebook_in_a_browser(gpu, jupyter):
-    import asyncio
     import wgpu_tex
     url, port = jupyter
     pw, browser = _launch()
@@ -162,19 +161,7 @@ def test_example_notebook_in_a_browser(gpu, jupyter):
                          "height": first["height"], "pixel_ratio": 1.0})
     canvas.force_draw()
     np.testing.assert_array_equal(_rgba(first), np.asarray(canvas.snapshot().data))
-    before = canvas.snapshot().data
-
-    async def next_frame():
-        canvas.handle_event({"event_type": "key_down", "key": "3", "modifiers": [],
-                             "time_stamp": 0.0})
-        canvas.get_frame()
-        for _ in range(3000):      # a guard, not a timing: the download lands first
-            if canvas.snapshot().data is not before:
-                return np.asarray(canvas.snapshot().data)
-            await asyncio.sleep(0.01)
-        raise AssertionError("no frame was presented")
-
-    want = asyncio.run(next_frame())
+    want = frame_after_key(canvas, "3")
     canvas.close()
     assert np.abs(want.astype(int) - _rgba(first).astype(int)).mean() > 5   # it switched
     np.testing.assert_array_equal(_rgba(frame), want)
