@@ -42,6 +42,20 @@ def test_fast_has_no_reshade_passes_and_selective_runs_them_after_the_resolve():
     assert fine.size == (2 * SIZE, 2 * SIZE) and fine.samples == 1      # the resolved samples
 
 
+def test_the_frame_targets_are_sampled_only_when_selective_shading_reads_them():
+    from wgpu_tex.graph.resources import Attachment
+
+    def attachments(plan):
+        return {r.name: r for p in plan.order for r in p.reads + p.writes
+                if isinstance(r, Attachment)}
+    fast = attachments(compile_graph(*frame_passes(_scene(_with_truth()[0]))))
+    assert fast and all(a.usage == () for a in fast.values()), fast
+    sel = attachments(compile_graph(*frame_passes(_scene(_with_truth()[0], "selective"))))
+    assert sel["color"].usage == ("sampled",) and sel["color_msaa"].usage == ("sampled",)
+    assert "storage" in sel["reshade_mask"].usage
+    assert sel["depth"].usage == ()
+
+
 def test_quality_setting_and_its_refusals():
     assert _scene(_with_truth()[0]).selective == 0
     assert _scene(_with_truth()[0], "selective").selective == 2

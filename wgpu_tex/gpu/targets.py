@@ -19,7 +19,6 @@ from wgpu_tex.errors import BadInputError
 PIXEL = {"rgba8unorm": (4, np.uint8), "rgba16float": (8, np.float16),
          "rgba32float": (16, np.float32), "rgba16uint": (8, np.uint16)}
 TIMESTAMP_BYTES = 256
-STORAGE_FORMATS = ("rgba8unorm",)   # attachments a compute pass may write too
 
 
 class Targets:
@@ -43,8 +42,9 @@ class Targets:
                                 "pixels per side")
         U = wgpu.TextureUsage
         usage = U.RENDER_ATTACHMENT | (U.COPY_SRC if att.samples == 1 else 0)
-        usage |= U.TEXTURE_BINDING      # read by a later pass (selective shading's marking)
-        if att.samples == 1 and att.format in STORAGE_FORMATS:
+        if "sampled" in att.usage:          # read by a later pass as a texture
+            usage |= U.TEXTURE_BINDING
+        if "storage" in att.usage:          # written by a compute pass
             usage |= U.STORAGE_BINDING
         tex = self.device.create_texture(label=att.name, size=(w, h, 1), format=att.format,
                                          sample_count=att.samples, usage=usage)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from wgpu_tex import techniques
 from wgpu_tex.graph.compile import Pass
-from wgpu_tex.graph.reshade import MASK_FORMAT, reshade_passes
+from wgpu_tex.graph.reshade import MASK_FORMAT, frame_usage, reshade_passes
 from wgpu_tex.graph.resources import (Attachment, FrameUniforms, Geometry, HostImage,
                                       SampledTexture)
 
@@ -73,8 +73,9 @@ def frame_passes(scene, output: Output = Output()) -> tuple[list[Pass], tuple]:
     frame = FrameUniforms()
     passes.append(Pass("frame-uniforms", "frame-uniforms", writes=(frame,)))
     clear = (*scene.background, 0.0 if output.coverage else 1.0)
-    color = Attachment("color", output.color_format, size, clear=clear)
-    target = (Attachment("color_msaa", output.color_format, size, scene.msaa, clear)
+    sampled = frame_usage(scene)     # selective shading reads the frame's colour
+    color = Attachment("color", output.color_format, size, clear=clear, usage=sampled)
+    target = (Attachment("color_msaa", output.color_format, size, scene.msaa, clear, sampled)
               if scene.msaa > 1 else color)
     depth = Attachment("depth", DEPTH_FORMAT, size, scene.msaa)
     aux = Attachment("aux", AUX_FORMAT, size)

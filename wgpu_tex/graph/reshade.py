@@ -31,6 +31,12 @@ MASK_FORMAT = "rgba8unorm"           # r: 1 where marked (a storage texture; rea
 STENCIL_FORMAT = "depth24plus-stencil8"
 
 
+def frame_usage(scene) -> tuple:
+    """The extra usage of the frame's colour targets: sampled when selective shading's
+    mark pass will read them, none otherwise."""
+    return ("sampled",) if int(getattr(scene, "selective", 0) or 0) else ()
+
+
 def reshade_passes(scene, target, color, draws) -> list[Pass]:
     """The selective-shading passes of a frame whose ``draws`` render into ``target``
     (``color`` once resolved); none when ``scene.selective`` is 0 or nothing is drawn."""
@@ -39,10 +45,11 @@ def reshade_passes(scene, target, color, draws) -> list[Pass]:
         return []
     size = color.size
     fine = (size[0] * k, size[1] * k)
-    mask = Attachment("reshade_mask", MASK_FORMAT, size)
+    mask = Attachment("reshade_mask", MASK_FORMAT, size, usage=("sampled", "storage"))
     ms = target.samples          # the redraw multisamples as the frame does
     stencil = Attachment("reshade_stencil", STENCIL_FORMAT, fine, ms)
-    samples = Attachment("reshade_samples", color.format, fine, clear=color.clear)
+    samples = Attachment("reshade_samples", color.format, fine, clear=color.clear,
+                         usage=("sampled",))
     drawn = Attachment("reshade_samples_msaa", color.format, fine, ms, color.clear) if ms > 1 else samples
     levels = tuple(float(v) for v in scene.selective_levels)
     inputs = tuple(dict.fromkeys(r for d in draws for r in d.reads

@@ -15,13 +15,17 @@ from dataclasses import dataclass
 class Attachment:
     """A texture rendered into: colour or depth, ``samples`` > 1 for MSAA. ``clear`` is
     the RGBA a colour attachment starts the frame with (alpha 0 where coverage is an
-    output: the resolved alpha is then each pixel's coverage)."""
+    output: the resolved alpha is then each pixel's coverage). ``usage``: what else a
+    later pass does with it beyond rendering and copying, "sampled" (read as a texture)
+    and "storage" (written by a compute pass); only what a pass needs is asked for, so
+    the frame's targets keep the plainest usage (and a GPU its compression)."""
 
     name: str
     format: str
     size: tuple
     samples: int = 1
     clear: tuple = (0.0, 0.0, 0.0, 0.0)
+    usage: tuple = ()
 
     def describe(self) -> str:
         w, h = self.size
@@ -30,7 +34,8 @@ class Attachment:
 
     def same_texture(self, other) -> bool:
         """Whether ``other`` can use this attachment's texture (the clear is per frame)."""
-        return (self.format, self.size, self.samples) == (other.format, other.size, other.samples)
+        return ((self.format, self.size, self.samples, self.usage)
+                == (other.format, other.size, other.samples, other.usage))
 
 
 @dataclass(frozen=True)
