@@ -16,6 +16,24 @@ from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.mesh import Mesh
 
 
+def column_box(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) of each column of ``p`` (V, 3): the same as ``p.min(axis=0)`` (min and
+    max are exact in any order), a column at a time (~10x faster on a (V, 3) array)."""
+    return (np.array([p[:, k].min() for k in range(p.shape[1])]),
+            np.array([p[:, k].max() for k in range(p.shape[1])]))
+
+
+def row_lengths(v: np.ndarray) -> np.ndarray:
+    """float64 (V, 1) Euclidean length of each row of ``v`` (V, 3): the sum of squares in
+    the order ``np.linalg.norm(v, axis=1)`` adds them (((x * x) + y * y) + z * z), so the
+    same lengths bit for bit, without its ~10x slower reduction over a short axis."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    s = x * x
+    s += y * y
+    s += z * z
+    return np.sqrt(s, out=s).reshape(-1, 1)
+
+
 def _check_indices(triangles: np.ndarray, n_vertices: int) -> None:
     if triangles.size and (triangles.min() < 0 or triangles.max() >= n_vertices):
         bad = int(np.argmax(np.any((triangles < 0) | (triangles >= n_vertices), axis=1)))
@@ -38,8 +56,7 @@ def bounding_box(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) float64 (3,) over referenced vertices only; BadInputError without triangles."""
     if mesh.n_triangles == 0:
         raise BadInputError(f"mesh {mesh.name!r} has no triangles")
-    used = mesh.positions[referenced_mask(mesh)]
-    return used.min(axis=0), used.max(axis=0)
+    return column_box(mesh.positions[referenced_mask(mesh)])
 
 
 def unit_box_transform(lo, hi) -> tuple[np.ndarray, float]:
@@ -87,7 +104,7 @@ def vertex_normals(positions, triangles, face_n=None) -> np.ndarray:
         w.reshape(-1, 3)[:] = fn[:, k:k + 1]
         acc[:, k] = np.bincount(idx, weights=w, minlength=len(p))
     del w
-    length = np.linalg.norm(acc, axis=1, keepdims=True)
+    length = row_lengths(acc)
     acc = np.divide(acc, length, out=np.zeros_like(acc), where=length > 0)
     return acc.astype(np.float32)
 
@@ -356,7 +373,7 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     del used_pos
     e = math.frexp(big)[1]                      # p * 2**-e lies in [-1, 1], exactly
     p = np.ldexp(pos, -e)
-    lo_s, hi_s = sel(p).min(axis=0), sel(p).max(axis=0)
+    lo_s, hi_s = column_box(sel(p))
     centre_s = lo_s * 0.5 + hi_s * 0.5
     rel = p
     rel -= centre_s                              # in place: p is not needed any more
