@@ -55,6 +55,30 @@ from wgpu_tex.apps.cli import run
 run()
 """
 
+# the floors, in the same run: the bare device alone (wgpu's adapter and device on the
+# first adapter device.py picks), and the same render of the built-in knot (the renderer's
+# fixed cost: device, pipelines and their JIT, the marble texture, a frame)
+DEVICE = _HWM + """
+import json
+from wgpu_tex.gpu.device import get_gpu
+get_gpu()
+print('SCALE ' + json.dumps({'rss_mib': _hwm()}), flush=True)
+"""
+
+FLOOR = _HWM + """
+import atexit, json, sys
+atexit.register(lambda: print('SCALE ' + json.dumps({'rss_mib': _hwm()}), flush=True))
+sys.argv = ['wgpu-tex', 'render', 'carve', '--size', '512', '-o', sys.argv[2]]
+from wgpu_tex.apps.cli import run
+run()
+"""
+
+IMPORT = """
+import json
+import trimesh
+print('SCALE ' + json.dumps({'rss_mib': _hwm()}), flush=True)
+"""
+
 LOAD = _HWM + """
 import json, sys
 import trimesh
@@ -139,12 +163,12 @@ def _env(src: Path | None) -> dict:
     return env
 
 
-def _child(code: str, args, src: Path | None = None) -> dict:
+def _child(code: str, args, src: Path | None = None, env: dict | None = None) -> dict:
     import resource
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True,
-                          text=True, env=_env(src), cwd=str(src or ROOT))
+                          text=True, env={**_env(src), **(env or {})}, cwd=str(src or ROOT))
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -166,17 +190,26 @@ def have_pyvista() -> bool:
     return True
 
 
+# kind -> (child code, extra environment); "inline": the same render with lavapipe
+# rasterizing on the thread that submits (LP_NUM_THREADS=0: no scenes queued for its
+# rasterizer threads), which bounds what its binning holds at the cost of its threads
+ONE_SHOT_RUNS = {"render": (RENDER, None), "load": (LOAD, None), "pyvista": (PYVISTA, None),
+                 "inline": (RENDER, {"LP_NUM_THREADS": "0"}), "device": (DEVICE, None),
+                 "floor": (FLOOR, None), "import": (_HWM + IMPORT, None)}
+ONE_SHOT_FLOORS = ("inline", "device", "floor", "import")
+
+
 def one_shot(sizes, repeats, tmp: Path, peers: bool) -> list:
     rows = []
     for size in sizes:
         ply = tmp / f"torus_{size:g}M.ply"
         n_tris = torus_ply(ply, size * 1e6)
-        kinds = ["render", "load"] + (["pyvista"] if peers else [])
+        kinds = ["render", "load"] + (["pyvista"] if peers else []) + list(ONE_SHOT_FLOORS)
         runs = {k: [] for k in kinds}
         for r in range(repeats):          # interleaved, order alternating
             for kind in (kinds if r % 2 == 0 else kinds[::-1]):
-                code = {"render": RENDER, "load": LOAD, "pyvista": PYVISTA}[kind]
-                runs[kind].append(_child(code, [ply, tmp / f"out_{kind}.png"]))
+                code, env = ONE_SHOT_RUNS[kind]
+                runs[kind].append(_child(code, [ply, tmp / f"out_{kind}.png"], env=env))
         med = {k: {f: statistics.median(x[f] for x in v) for f in ("wall_s", "cpu_s", "rss_mib")}
                for k, v in runs.items()}
         rows.append({"millions": size, "triangles": n_tris, "file_bytes": ply.stat().st_size,
@@ -301,11 +334,42 @@ def plot(results, path: Path) -> None:
         axes[2].legend(fontsize=8)
         axes[2].grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    from wgpu_tex.io.atomic import atomic_path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
 
 
 def _fmt(x, spec=".2f"):
     return "" if x is None else format(x, spec)
+
+
+def _bounds_table(rows) -> list:
+    """The one-shot memory and time against the floors measured in the same run."""
+    out = ["What bounds the ratios, measured in the same runs: *device* = wgpu's adapter and "
+           "device alone (no pipeline, no texture); *floor* = the same `render` of the "
+           "built-in knot (the renderer's fixed cost: device, pipelines and lavapipe's JIT "
+           "of them, the marble texture, one frame); *import* = `import trimesh` alone, so "
+           "load - import is what trimesh holds for the mesh itself. No render of the file "
+           "can hold less than floor + (load - import): the renderer's fixed cost plus the "
+           "mesh parsed (wgpu-tex reads files with trimesh), so *bound / load* is the "
+           "lowest RSS / load any render on this adapter can reach. *inline* = the same "
+           "render with `LP_NUM_THREADS=0` (lavapipe rasterizes on the submitting thread, "
+           "so it queues no binned scenes for its rasterizer threads): what the queued "
+           "scenes of a big draw add to the peak, against the time its threads save.", "",
+           "| triangles | device MiB | floor MiB | import MiB | bound MiB | bound / load | "
+           "render MiB / load | inline MiB | inline MiB / load | floor s | inline s | "
+           "inline s / load |", "|" + "---:|" * 12]
+    for r in rows:
+        ld, rd, il = r["load"], r["render"], r["inline"]
+        bound = r["floor"]["rss_mib"] + ld["rss_mib"] - r["import"]["rss_mib"]
+        out.append(
+            f"| {r['triangles']:,} | {r['device']['rss_mib']:.0f} | "
+            f"{r['floor']['rss_mib']:.0f} | {r['import']['rss_mib']:.0f} | {bound:.0f} | "
+            f"{bound / ld['rss_mib']:.2f} | {rd['rss_mib'] / ld['rss_mib']:.2f} | "
+            f"{il['rss_mib']:.0f} | {il['rss_mib'] / ld['rss_mib']:.2f} | "
+            f"{r['floor']['wall_s']:.2f} | {il['wall_s']:.2f} | "
+            f"{il['wall_s'] / ld['wall_s']:.2f} |")
+    return out + [""]
 
 
 def markdown(results, args) -> str:
@@ -346,6 +410,8 @@ def markdown(results, args) -> str:
                 f"{rd['rss_mib'] / ld['rss_mib']:.2f} | "
                 f"{_fmt(pv and rd['rss_mib'] / pv['rss_mib'])} |")
         lines.append("")
+        if all("floor" in r for r in rows):
+            lines += _bounds_table(rows)
         if all("load_avg_1min" in r for r in rows):
             lines += ["The machine's 1-minute load average after each size's runs: " +
                       ", ".join(f"{r['load_avg_1min']:.1f}" for r in rows) +
@@ -448,9 +514,10 @@ def main(argv=None) -> int:
             b["budget_mib"] = parse_bytes(args.batch_budget) / 2**20
             results["batch"] = b
     results["argv"] = args.argv
-    jpath.write_text(json.dumps(results, indent=1) + "\n")
+    from wgpu_tex.io.atomic import write_text
+    write_text(jpath, json.dumps(results, indent=1) + "\n")
     plot(results, args.out.with_suffix(".png"))
-    args.out.write_text(markdown(results, args))
+    write_text(args.out, markdown(results, args))
     print(args.out.read_text())
     return 0
 
