@@ -13,7 +13,8 @@
 # the JSON of: the adapters wgpu sees; bench/frame_time.py --quick (ours, the floor and
 # pygfx side by side on the first adapter device.py picks, a native GPU first); the cold
 # start (bench/cold_start.py: 2 warm runs, 1 cold, a 40-frame rotation); the window path
-# (bench/window_fps.py) when an X server can be started (Xvfb on PATH). Each step has its
+# (bench/window_fps.py) when an X server can be started (Xvfb on PATH); selective shading's
+# frame times (bench/selective.py, built-in scenes at 128 and 256 px). Each step has its
 # own time limit; a failing step is recorded in its log and the next one runs. About 4
 # minutes on lavapipe; a device call should allow 600 s.
 set -u
@@ -73,6 +74,10 @@ run() {
         --plot "$OUT/frame_time.png" --markdown "$OUT/frame_time.md"
     step cold_start 240 "$PY" bench/cold_start.py --runs 2 --cold-runs 1 --rotation-frames 40 \
         --json "$OUT/cold_start.json"
+    # issue 31: selective shading's frame time against the default and uniform
+    # supersampling, where the GPU's stencil can reject the unmarked pixels early
+    step selective 150 "$PY" bench/selective.py --sizes 128,256 --views 1 \
+        --cases carve,mirror,torus,uv --out "$OUT/selective_timing.json"
     if command -v Xvfb >/dev/null; then
         Xvfb :77 -screen 0 800x600x24 -nolisten tcp >/dev/null 2>&1 &
         local xvfb=$!

@@ -307,6 +307,14 @@ def plot(results, path: Path) -> None:
             x = [p[0] for p in pts]
             axes[0].plot(x, [p[1]["wall_s"] for p in pts], style, label=names[kind])
             axes[1].plot(x, [p[1]["rss_mib"] for p in pts], style, label=names[kind])
+    bounded = [r for r in rows if "floor" in r]
+    if bounded:     # the floor plus what trimesh holds for the mesh: the estimate
+        axes[1].plot([r["triangles"] for r in bounded],
+                     [r["floor"]["rss_mib"] + r["load"]["rss_mib"] - r["import"]["rss_mib"]
+                      for r in bounded], "k:", label="renderer floor + mesh parsed (estimate)")
+        axes[1].plot([r["triangles"] for r in bounded],
+                     [1.5 * r["load"]["rss_mib"] for r in bounded], color="grey", ls="--",
+                     lw=0.8, label="1.5 x trimesh.load")
     frames = results.get("per_frame", [])
     for kind, style in (("wgpu_tex", "o:"), ("pyvista", "^:")):
         pts = [(r["triangles"], r[kind]["frame_s"]) for r in frames if kind in r]
@@ -348,24 +356,28 @@ def _bounds_table(rows) -> list:
     out = ["What bounds the ratios, measured in the same runs: *device* = wgpu's adapter and "
            "device alone (no pipeline, no texture); *floor* = the same `render` of the "
            "built-in knot (the renderer's fixed cost: device, pipelines and lavapipe's JIT "
-           "of them, the marble texture, one frame); *import* = `import trimesh` alone, so "
-           "load - import is what trimesh holds for the mesh itself. No render of the file "
-           "can hold less than floor + (load - import): the renderer's fixed cost plus the "
-           "mesh parsed (wgpu-tex reads files with trimesh), so *bound / load* is the "
-           "lowest RSS / load any render on this adapter can reach. *inline* = the same "
-           "render with `LP_NUM_THREADS=0` (lavapipe rasterizes on the submitting thread, "
-           "so it queues no binned scenes for its rasterizer threads): what the queued "
-           "scenes of a big draw add to the peak, against the time its threads save.", "",
-           "| triangles | device MiB | floor MiB | import MiB | bound MiB | bound / load | "
-           "render MiB / load | inline MiB | inline MiB / load | floor s | inline s | "
-           "inline s / load |", "|" + "---:|" * 12]
+           "of them, the marble texture, one frame). Every render holds at least the "
+           "floor, so *floor / load* is a hard lower bound on RSS / load on this adapter. "
+           "*import* = `import trimesh` alone, so load - import is what trimesh holds for "
+           "the mesh itself; *floor + parse* adds it to the floor: what a render that "
+           "reads the file with trimesh (as wgpu-tex does) holds if the parse's peak meets "
+           "the renderer's, an estimate rather than a bound (the parse's memory is freed "
+           "before the device opens, which is how 8 M comes in under it). *inline* = the "
+           "same render with `LP_NUM_THREADS=0` (lavapipe rasterizes on the submitting "
+           "thread, so it queues no binned scenes for its rasterizer threads): what the "
+           "queued scenes of a big draw add to the peak, against the time its threads "
+           "save.", "",
+           "| triangles | device MiB | floor MiB | floor / load | import MiB | floor + parse "
+           "MiB | floor + parse / load | render MiB / load | inline MiB | inline MiB / load "
+           "| floor s | inline s | inline s / load |", "|" + "---:|" * 13]
     for r in rows:
         ld, rd, il = r["load"], r["render"], r["inline"]
-        bound = r["floor"]["rss_mib"] + ld["rss_mib"] - r["import"]["rss_mib"]
+        parse = r["floor"]["rss_mib"] + ld["rss_mib"] - r["import"]["rss_mib"]
         out.append(
             f"| {r['triangles']:,} | {r['device']['rss_mib']:.0f} | "
-            f"{r['floor']['rss_mib']:.0f} | {r['import']['rss_mib']:.0f} | {bound:.0f} | "
-            f"{bound / ld['rss_mib']:.2f} | {rd['rss_mib'] / ld['rss_mib']:.2f} | "
+            f"{r['floor']['rss_mib']:.0f} | {r['floor']['rss_mib'] / ld['rss_mib']:.2f} | "
+            f"{r['import']['rss_mib']:.0f} | {parse:.0f} | "
+            f"{parse / ld['rss_mib']:.2f} | {rd['rss_mib'] / ld['rss_mib']:.2f} | "
             f"{il['rss_mib']:.0f} | {il['rss_mib'] / ld['rss_mib']:.2f} | "
             f"{r['floor']['wall_s']:.2f} | {il['wall_s']:.2f} | "
             f"{il['wall_s'] / ld['wall_s']:.2f} |")

@@ -62,7 +62,7 @@ def test_the_torus_models_are_closed_outward_and_of_the_size_asked(tmp_path):
     assert np.isclose(m.volume, 2 * np.pi ** 2 * 1.0 * 0.3 ** 2, rtol=0.02)
 
 
-def test_the_bounds_table_is_the_floor_plus_what_trimesh_holds_for_the_mesh():
+def test_the_bounds_table_gives_the_floor_and_the_floor_plus_the_parse():
     scale = _scale()
     row = {**RESULTS["one_shot"][0],
            "inline": {"wall_s": 3.0, "rss_mib": 250.0}, "device": {"wall_s": 0.5, "rss_mib": 110.0},
@@ -71,7 +71,8 @@ def test_the_bounds_table_is_the_floor_plus_what_trimesh_holds_for_the_mesh():
                           argparse.Namespace(argv=["--sizes", "1"], frames=4))
     line = next(ln for ln in text.splitlines() if ln.startswith("| 1,000 | 110"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    # bound = floor 180 + load 200 - import 50 = 330; / load 200 = 1.65; render 300 / 200
-    assert cells[1:7] == ["110", "180", "50", "330", "1.65", "1.50"]
-    assert cells[7:] == ["250", "1.25", "0.60", "3.00", "3.00"]   # inline MiB, / load, s
+    # floor 180 / load 200 = 0.90; floor + parse = 180 + 200 - import 50 = 330, / 200 = 1.65;
+    # render 300 / 200
+    assert cells[1:8] == ["110", "180", "0.90", "50", "330", "1.65", "1.50"]
+    assert cells[8:] == ["250", "1.25", "0.60", "3.00", "3.00"]   # inline MiB, / load, s
     assert "| 1,000 | 110" not in scale.markdown(RESULTS, argparse.Namespace(argv=[], frames=4))
