@@ -12,6 +12,7 @@ Writes ``bench/selective.json``, ``.md`` and ``.png`` (the fronts).
 
     PYTHONPATH=. .venv/bin/python bench/selective.py [--sizes 128,256] [--views 4]
         [--cases carve,mirror,torus,uv,carve:bunny.t,...] [--no-timing] [--out PATH]
+    PYTHONPATH=. .venv/bin/python bench/selective.py --extremes    # cost against share marked
     PYTHONPATH=. .venv/bin/python bench/selective.py --report    # the tables and the plot
     PYTHONPATH=. .venv/bin/python bench/selective.py --figure    # selective_marks.png
 
@@ -127,12 +128,51 @@ def measure(r, tech, model, rotate, size, timing=True) -> dict:
     return row
 
 
+# selective 2x2 with its marks forced: none (thresholds above any level), the default
+# thresholds, every pixel (below zero); beside fast and uniform 2x2, in the same rounds
+EXTREMES = {"fast": None, "sel2_none": (1e9, 1e9), "sel2": None, "sel2_all": (-1.0, -1.0),
+            "ssaa2": None}
+
+
+def extremes(r, tech, model, rotate, size) -> dict:
+    """The frame time of selective 2x2 against the share of pixels it marks, from none to
+    all, interleaved with fast and uniform 2x2 (ROUNDS x FRAMES each): where the redraw's
+    cost follows the marked pixels, sel2_none costs about fast plus the mark pass and
+    sel2_all about ssaa2; where it does not (a rasterizer whose stencil test rejects
+    nothing before its per-triangle and per-sample work), all three selective rows cost
+    the same."""
+    todo = {}
+    for m, levels in EXTREMES.items():
+        k = 2 if m == "ssaa2" else 1
+        sc = make_scene(make_objects(tech, model, rotate=rotate), size=size * k)
+        if m.startswith("sel"):
+            sc.selective = 2
+            if levels is not None:
+                sc.selective_levels = levels
+        todo[m] = sc
+    marked = {m: float((r.render_outputs(sc, ("color", "marks"))["marks"][..., 0] > 127).mean())
+              for m, sc in todo.items() if m.startswith("sel")}
+    times = {m: [] for m in todo}
+    for _ in range(ROUNDS):
+        for m, sc in todo.items():
+            r.render(sc)
+            for _ in range(FRAMES):
+                t = time.perf_counter()
+                r.render(sc)
+                times[m].append(time.perf_counter() - t)
+    return {"technique": tech, "rotate": list(rotate), "size": size, "marked": marked,
+            "ms": {m: float(np.median(v) * 1e3) for m, v in times.items()}}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--sizes", default="128")
     ap.add_argument("--views", type=int, default=2)
     ap.add_argument("--cases", default="carve,mirror,torus,uv")
     ap.add_argument("--no-timing", action="store_true")
+    ap.add_argument("--extremes", action="store_true",
+                    help="time selective 2x2 with no pixel, the default and every pixel "
+                         "marked (first view; rows into bench/selective_extremes.json)")
     ap.add_argument("--out", default=str(REPO / "bench" / "selective.json"))
     ap.add_argument("--figure", action="store_true",
                     help="write selective_marks.png (fast, its error, the marks, selective)")
@@ -150,6 +190,16 @@ def main(argv=None) -> int:
         return 0
     from wgpu_tex.gpu.renderer import Renderer
     r = Renderer()
+    if args.extremes:
+        out = REPO / "bench" / "selective_extremes.json"
+        rows = _load(out)[1]
+        for case in args.cases.split(","):
+            tech, model = model_of(case)
+            for size in map(int, args.sizes.split(",")):
+                rows.append({"case": case, **extremes(r, tech, model, VIEWS[0], size)})
+                print(json.dumps(rows[-1], default=lambda v: round(v, 3)), flush=True)
+                write(out, rows, r)
+        return 0
     rows = []
     if Path(args.out).exists():
         rows = json.loads(Path(args.out).read_text()).get("rows", [])
@@ -259,9 +309,41 @@ def report(error_path, timing_path, md_path, png_path) -> None:
                      f"{'yes' if cheaper[2] else 'no'} | {'yes' if cheaper[4] else 'no'} |")
     lines += ["", f"Selective cheaper than uniform supersampling at no more error: "
               f"k = 2 in {wins[2]} of {len(trows)} cases, k = 4 in {wins[4]} of {len(trows)}.", ""]
+    lines += extremes_table(*_load(Path(error_path).with_name("selective_extremes.json")))
     write_text(md_path, "\n".join(lines) + "\n")
     if trows:
         plot(trows, png_path, meta)
+
+
+def extremes_table(meta, rows) -> list:
+    """The section of selective.md on the redraw's cost against the share marked."""
+    if not rows:
+        return []
+    out = ["## Does the cost follow the marked pixels?", "",
+           "`bench/selective.py --extremes` on "
+           f"{meta.get('adapter', '?')} (load average at the start: "
+           f"{meta.get('load_average', [0.0])[0]:.1f}): selective 2x2 with its marks forced "
+           "to none of the pixels (thresholds above any level), the default thresholds, "
+           "and every pixel (thresholds below zero), interleaved with fast and uniform "
+           "2x2 in the same rounds (the first view; frame time over fast's). Where the "
+           "redraw costs what it re-shades, *none* is about fast plus the mark pass and "
+           "*all* about ssaa2.", "",
+           "| case | px | fast ms | sel2, none marked | sel2, default (marked) | sel2, all "
+           "marked | ssaa2 | all / none |", "|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["case"], r["size"])):
+        ms = r["ms"]
+        out.append(f"| {r['case']} | {r['size']} | {ms['fast']:.1f} | "
+                   f"{ms['sel2_none'] / ms['fast']:.2f}x | {ms['sel2'] / ms['fast']:.2f}x "
+                   f"({r['marked']['sel2']:.0%}) | {ms['sel2_all'] / ms['fast']:.2f}x | "
+                   f"{ms['ssaa2'] / ms['fast']:.2f}x | {ms['sel2_all'] / ms['sel2_none']:.2f} |")
+    ratio = [r["ms"]["sel2_all"] / r["ms"]["sel2_none"] for r in rows]
+    empty = [r["ms"]["sel2_none"] / r["ms"]["fast"] for r in rows]
+    over = sum(r["ms"]["sel2_none"] > r["ms"]["ssaa2"] for r in rows)
+    out += ["", f"All marked against none marked: {min(ratio):.2f} to {max(ratio):.2f} "
+            f"(median {float(np.median(ratio)):.2f}) over {len(rows)} cases. With no pixel "
+            f"marked, selective 2x2 costs {min(empty):.2f}x to {max(empty):.2f}x fast, more "
+            f"than uniform 2x2 in {over} of {len(rows)} cases."]
+    return out + [""]
 
 
 def marks_figure(r, path, cases=("carve:bunny.t", "mirror:bunny.t"), size=192) -> None:

@@ -114,17 +114,29 @@ def test_the_png_written_by_bands_decodes_to_its_rows(tmp_path):
     assert not (tmp_path / "never.png").exists()
 
 
+ONE_PASS = ["render", "carve", "--size", "192x128", "--rotate", "10,20,0"]
+
+
+def _one_pass(folder):
+    """ONE_PASS rendered in one pass into ``folder``/one.png."""
+    assert cli.main([*ONE_PASS, "-o", str(folder / "one.png")]) == 0
+    return folder / "one.png"
+
+
+def _assert_the_same_but_for_edge_samples(one, tiled):
+    a, b = iio.imread(one), iio.imread(tiled)
+    assert a.shape == b.shape == (128, 192, 4)
+    assert _differing(a, np.zeros_like(a)) > 0.05 * a.shape[0] * a.shape[1]   # a model drawn
+    assert _differing(a, b) <= MAX_DIFFERING * a.shape[0] * a.shape[1]
+
+
 @pytest.mark.gpu
 def test_render_tiles_when_asked_and_over_the_memory_budget(tmp_path, capsys, renderer,
                                                             monkeypatch):
-    one, tiled = tmp_path / "one.png", tmp_path / "tiled.png"
-    common = ["render", "carve", "--size", "192x128", "--rotate", "10,20,0"]
-    assert cli.main([*common, "-o", str(one)]) == 0
-    assert cli.main([*common, "--tile-size", "64", "-o", str(tiled)]) == 0
+    one, tiled = _one_pass(tmp_path), tmp_path / "tiled.png"
+    assert cli.main([*ONE_PASS, "--tile-size", "64", "-o", str(tiled)]) == 0
     assert "6 tiles of up to 64x64" in capsys.readouterr().out
-    a, b = iio.imread(one), iio.imread(tiled)
-    assert a.shape == b.shape == (128, 192, 4)
-    assert _differing(a, b) <= MAX_DIFFERING * a.shape[0] * a.shape[1]
+    _assert_the_same_but_for_edge_samples(one, tiled)
     # one pass of 1024^2 needs ~50 MB: over an 8 MiB budget it tiles by itself (256 px)
     monkeypatch.setenv("WGPU_TEX_MAX_MEMORY", "8M")
     big = tmp_path / "big.png"
@@ -139,3 +151,26 @@ def test_render_tiles_when_asked_and_over_the_memory_budget(tmp_path, capsys, re
     assert cli.main(["render", "carve", "--size", "128", "--tile-size", "64", "--depth",
                      str(tmp_path / "d.npy"), "-o", str(tmp_path / "d.png")]) != 0
     assert "--tile-size draws the colour image alone" in capsys.readouterr().err
+
+
+@pytest.mark.gpu
+def test_a_batch_job_tiles_as_render_does_and_only_where_it_writes(tmp_path, capsys, renderer,
+                                                                    monkeypatch):
+    from wgpu_tex.apps import batch
+    one, tiled = _one_pass(tmp_path), tmp_path / "tiled.png"
+    (tmp_path / "jobs.csv").write_text(
+        "technique,size,rotate,tile-size,output\n"
+        f"carve,192x128,\"10,20,0\",64,{tiled}\n"
+        f"carve,1024,,,{tmp_path / 'big.png'}\n")
+    monkeypatch.setenv("WGPU_TEX_MAX_MEMORY", "8M")     # 1024^2 in one pass: ~50 MB
+    assert cli.main(["batch", str(tmp_path / "jobs.csv")]) == 0
+    _assert_the_same_but_for_edge_samples(one, tiled)
+    assert iio.imread(tmp_path / "big.png").shape == (1024, 1024, 4)
+    # a driver that writes the images itself cannot take a tiled one back: refused, named
+    job = batch.Job(1, ["carve", "--size", "1024", "-o", str(tmp_path / "sent.png")], "row 1")
+    res = batch.run_job(job, write=False)
+    assert res.status == "failed" and "drawn in tiles" in res.error
+    assert not (tmp_path / "sent.png").exists()
+    # the largest side drawn in tiles
+    assert cli.main(["render", "carve", "--size", "70000", "-o", str(tmp_path / "h.png")]) == 2
+    assert "65536 pixels a side" in capsys.readouterr().err

@@ -64,7 +64,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from wgpu_tex.apps import outputs
+from wgpu_tex.apps import outputs, tiles
 from wgpu_tex.apps.object_cache import ByteLRU, WeakMemo, resources_of
 from wgpu_tex.io import save_image
 from wgpu_tex.io.atomic import TEMP_GLOBS, host_tag, temp_owner
@@ -686,6 +686,9 @@ def submit_job(job: Job, write: bool = True):
     with _job_errors(res):
         args = parse_job(job.argv)
         res.output = args.output
+        side = args.tile_side = tiles.tile_side(args)
+        if side and not write:
+            raise BadInputError(TILED_HERE)
         if write:       # the process that writes the outputs makes their folders
             check_writable(args)
         else:           # the driver writes them (and checked their paths): touch no file
@@ -693,9 +696,27 @@ def submit_job(job: Job, write: bool = True):
             outputs.check_size(args)
         with _render_lock:
             scene = scene_from_args(args, job_objects(args))
-            finish = outputs.render_submit(args, scene, default_renderer())
+            if side:    # drawn and written here, a band of tiles at a time
+                tiles.render_png(scene, default_renderer(), args.output, side)
+                finish = _tiled
+            else:
+                finish = outputs.render_submit(args, scene, default_renderer())
     res.seconds = time.perf_counter() - t0
     return res, args, finish
+
+
+# A job over the device's 2D limit or the memory budget in one pass (or with --tile-size)
+# is drawn in tiles into its PNG by the process that renders it (wgpu_tex.apps.tiles): the
+# image never exists whole, so it cannot be sent back to a driver that writes.
+TILED_HERE = ("this job is drawn in tiles (its --size is over the device's limit or the "
+              "memory budget in one pass, or it asks for --tile-size), and a tiled image "
+              "is written by the process that draws it: run the batch here, or let the "
+              "dask workers write (--workers-write)")
+TILED = "written in tiles"      # the "rendered" of a tiled job: its file is written
+
+
+def _tiled():
+    return TILED
 
 
 def check_writable(args) -> None:
@@ -745,6 +766,8 @@ def save_job(res: Result, args, rendered) -> Result:
     or why the write failed."""
     t0 = time.perf_counter()
     res.status = "ok"
+    if rendered is TILED:
+        return res
     with _job_errors(res):
         outputs.save_all(args, rendered, save_image)
     res.seconds += time.perf_counter() - t0

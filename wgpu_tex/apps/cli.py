@@ -392,10 +392,6 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render one technique to an image file",
                        description="Render one technique offscreen to an image (PNG, PPM, JPEG).")
     add_render_arguments(r)
-    r.add_argument("--tile-size", type=positive_int, default=None, metavar="N",
-                   help="draw the image in N x N pixel tiles, written to the PNG a band at "
-                        "a time (a size over the device's texture limit or --max-memory "
-                        "tiles by itself; the colour image only)")
     _add_json(r, "print one JSON document on stdout: the files written and, with "
                  "--explain, the plan (each pass, why it ran or was culled) or the budget's "
                  "choice")

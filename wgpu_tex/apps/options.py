@@ -464,3 +464,7 @@ def add_render_arguments(r: argparse.ArgumentParser) -> None:
                         "4000-pixel sample above; 0.2-5 s of CPU) and keep the cheapest "
                         "measured within E instead of trusting the prediction's margin")
     add_camera_light_outputs(r)
+    r.add_argument("--tile-size", type=positive_int, default=None, metavar="N",
+                   help="draw the image in N x N pixel tiles, written to the PNG a band at "
+                        "a time (a size over the device's texture limit or --max-memory "
+                        "tiles by itself; the colour image only)")

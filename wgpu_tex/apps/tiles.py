@@ -24,6 +24,9 @@ from wgpu_tex.errors import BadInputError
 from wgpu_tex.io import limits
 
 DEFAULT_TILE = 2048
+# the largest side drawn in tiles: 65536^2 is 16 GiB of pixels, 16x the 16384^2 image
+# measured at 29 s on lavapipe (bench/README.md "Scale")
+MAX_TILED_SIDE = 65536
 
 
 def _blocker(args) -> str | None:
@@ -71,6 +74,11 @@ def tile_side(args) -> int | None:
             raise BadInputError(f"--tile-size draws the colour image alone, to a PNG file: "
                                 f"not with {why}" if not why.startswith("-o") else
                                 "--tile-size writes a PNG file: give -o FILE.png")
+    if max(w, h) > MAX_TILED_SIDE:
+        raise BadInputError(
+            f"--size {w}x{h} is over {MAX_TILED_SIDE} pixels a side, the most drawn even in "
+            f"tiles (its PNG would hold {w * h * 4 / 2 ** 30:.0f} GiB of pixels before "
+            f"compression)")
     side = asked or min(DEFAULT_TILE, limits.texture_limit("2d"))
     if asked is None:
         while side > 64 and band_bytes(w, side, msaa) > limits.max_memory():
