@@ -69,14 +69,15 @@ def show(img: Any) -> None:
     return None
 
 
-def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike = None, *,
+def view(technique: str | None = None, model: ModelLike = None, texture: TextureLike = None, *,
          backend: str = "glfw", rotate: Sequence[float] = (0.0, 0.0, 0.0),
          speed: float = 45.0, run: bool = False, renderer: Renderer | None = None,
          **options: Any) -> Any:
     """The viewer of ``wgpu-tex view``, from Python. ``backend="glfw"`` or ``"qt"``
     opens a window and returns when it is closed; ``backend="jupyter"`` returns the
     canvas, an ipywidget that shows the viewer as a cell's output (needs the
-    ``notebook`` extra: jupyter_rfb). ``options``: the scene's
+    ``notebook`` extra: jupyter_rfb). ``technique`` is the one shown first (None: the
+    registry's default, :func:`wgpu_tex.techniques.default_name`). ``options``: the scene's
     :class:`~wgpu_tex.api.SceneSettings` (size, projection, fovy, zoom, light,
     background, msaa, camera) and the objects' options, which go to every technique the
     keys switch to (``model`` to those that draw models), ``texture`` to ``technique``
@@ -89,6 +90,8 @@ def view(technique: str = "carve", model: ModelLike = None, texture: TextureLike
     if backend not in VIEW_BACKENDS:
         raise BadInputError(f"view: backend must be one of {', '.join(VIEW_BACKENDS)}, "
                             f"not {backend!r}")
+    if technique is None:
+        technique = techniques.default_name()
     techniques.get(technique)            # an unknown name fails here, naming the choices
     rot = tuple(rotate)
     options = dict(options)

@@ -59,6 +59,11 @@ KEY_HELP = (
 )
 
 
+def _default_technique() -> str:
+    from wgpu_tex import techniques
+    return techniques.default_name()
+
+
 def technique_key_help() -> tuple:
     """(keys, label) of each registered technique that has keys, by its first key."""
     from wgpu_tex import techniques
@@ -153,7 +158,7 @@ class ViewerState:
     """Everything the keys and the mouse change. ``wrap``/``filter`` are per technique
     (each technique keeps its own texture)."""
 
-    technique: str = "carve"
+    technique: str = field(default_factory=_default_technique)   # the registry's default
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     zoom: float = 1.0
     speed: float = DEFAULT_SPEED

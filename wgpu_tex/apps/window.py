@@ -355,13 +355,15 @@ def _viewer_options(p):
 def add_commands(sub, add_common, add_technique_options):
     from wgpu_tex.apps.options import technique_names
     from wgpu_tex.apps.viewer_state import key_help
+    from wgpu_tex import techniques
     TECHNIQUES = technique_names()
+    first = techniques.default_name()
     keys = "keys:\n" + key_help()
     v = sub.add_parser("view", help="open a window with a trackball and the technique menu",
                        description="Show a technique in a window. Drag to rotate, wheel to zoom.",
                        epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
-    v.add_argument("technique", nargs="?", choices=TECHNIQUES, default="carve",
-                   help="technique shown first (default carve)")
+    v.add_argument("technique", nargs="?", choices=TECHNIQUES, default=first,
+                   help=f"technique shown first (default {first})")
     _viewer_options(v)
     add_technique_options(v)
     add_common(v)
@@ -376,8 +378,8 @@ def add_commands(sub, add_common, add_technique_options):
                        epilog=keys, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("folder", nargs="?", default=".", help="folder with the course files (default . , the current folder)")
     c.add_argument("--technique", choices=[t for t in TECHNIQUES if t in _course_techniques()],
-                   default="carve",
-                   help="technique shown first (default carve)")
+                   default=first,
+                   help=f"technique shown first (default {first})")
     _viewer_options(c)
     add_common(c)
     c.set_defaults(func=cmd_course)

@@ -309,6 +309,14 @@ def names() -> tuple[str, ...]:
     return tuple(registry())
 
 
+def default_name() -> str:
+    """The technique shown first when none is named (``wgpu-tex view``, ``wgpu-tex
+    course``, :func:`wgpu_tex.display.view`): the first in registry order that the
+    course draws (it declares ``course_files``), else the first registered."""
+    techs = registry()
+    return next((t.name for t in techs.values() if t.course_files), next(iter(techs)))
+
+
 def get(name: str) -> Technique:
     techs = registry()
     if name not in techs:
