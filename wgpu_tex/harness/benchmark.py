@@ -30,7 +30,6 @@ from wgpu_tex import techniques
 
 from wgpu_tex.harness.common import MODEL_ENV, default_model, meta, pygfx_available  # noqa: F401
 
-TECHNIQUES = ("carve", "mirror", "torus")
 SIZES = (256, 512, 1024, 2048)
 TRIANGLES = (1_000, 10_000, 100_000, 1_000_000, 2_000_000)
 TARGET_SIZE = 1024
@@ -127,15 +126,10 @@ def knot_for(triangles: int):
     return resources.torus_knot_mesh(segments=segments, sides=sides)
 
 
-def torus_segments_for(triangles: int) -> tuple[int, int]:
-    """(around the tube, around the ring) = (n, 2n) with 4 n^2 about ``triangles``."""
-    n = max(3, int(round(math.sqrt(triangles / 4))))
-    return n, 2 * n
-
-
 def make_workload(technique: str, triangles: int | None = None, model=None) -> Workload:
-    """``model``: a mesh path (carve, mirror), or None: the torus knot with ``triangles``
-    triangles; the torus technique takes only ``triangles`` (its segment grid)."""
+    """``model``: a mesh path (the techniques that draw meshes), or None: the torus knot
+    with ``triangles`` triangles; a technique of generated geometry takes only
+    ``triangles`` (its ``bench_options``)."""
     from wgpu_tex.scene import geometry
     from wgpu_tex import techniques
     from wgpu_tex.api import make_object
@@ -143,13 +137,11 @@ def make_workload(technique: str, triangles: int | None = None, model=None) -> W
     from wgpu_tex.scene.mesh import Mesh
     tech = techniques.get(technique)
     tex = default_texture(tech.texture.default)
-    if tech.compute is not None:        # generated geometry: the torus's grid
-        from wgpu_tex.techniques.torus import compute_plan
-        seg = torus_segments_for(triangles or 65_536)
-        obj = make_object("torus", segments=seg)
-        plan = compute_plan(obj.params)
-        g = geometry.torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)
-        return Workload(technique, f"torus {seg[0]}x{seg[1]}", len(g.triangles), obj,
+    if tech.compute is not None:        # generated geometry (the torus's grid)
+        options, label = tech.bench_options(triangles or 65_536)
+        obj = make_object(technique, **options)
+        g = tech.bench_geometry(obj.params)
+        return Workload(technique, label, len(g.triangles), obj,
                         g.positions.astype(np.float32), g.normals.astype(np.float32),
                         g.triangles.astype(np.uint32), tex.texels(), _levels(tex), g.uvs.astype(np.float32),
                         g.uvs.astype(np.float32), wrap="repeat", lod_bias=_bias(obj))
@@ -255,7 +247,7 @@ class Pygfx:
 # ----------------------------------------------------------------------------- timing
 @dataclass
 class Settings:
-    techniques: tuple = TECHNIQUES
+    techniques: tuple = field(default_factory=techniques.benchmarked)
     sizes: tuple = SIZES
     triangles: tuple = TRIANGLES
     sweep_size: int = 512           # image size of the triangle sweep
@@ -625,7 +617,8 @@ def cmd_bench(args):
 
 def add_arguments(p):
     p.add_argument("--quick", action="store_true", help="about a minute: fewer sizes, meshes, frames")
-    p.add_argument("--techniques", nargs="+", choices=TECHNIQUES, help="default: all")
+    p.add_argument("--techniques", nargs="+", choices=techniques.benchmarked(),
+                   help="default: all")
     p.add_argument("--sizes", nargs="+", type=int, help=f"image sizes (default {' '.join(map(str, SIZES))})")
     p.add_argument("--triangles", nargs="+", type=_count,
                    help="triangle counts of the mesh sweep (default 1e3 1e4 1e5 1e6 2e6)")

@@ -282,20 +282,23 @@ def write_png(path, img: np.ndarray) -> None:
     write_bytes(path, png)
 
 
+def _techniques():
+    """wgpu_tex.techniques, importable when this file is run as a script too."""
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    from wgpu_tex import techniques
+    return techniques
+
+
 def default_inputs(technique: str):
     """The built-in mesh and texture (mip chain) ``wgpu-tex render TECHNIQUE`` uses:
     (positions, normals, triangles, texture levels, texcoords, lod bias)."""
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+    techniques = _techniques()
     from wgpu_tex.scene import procedural as resources
-    from wgpu_tex import techniques
     from wgpu_tex.scene.textures import mip_chain, to_rgba8
     tech = techniques.get(technique)
     bias = tech.constants_for({}).get("LOD_BIAS", 0.0)
     if tech.compute is not None:        # the torus's generated grid
-        from wgpu_tex.scene.geometry import torus_grid
-        from wgpu_tex.techniques.torus import compute_plan
-        plan = compute_plan({})
-        g = torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)
+        g = tech.bench_geometry({})
         return (g.positions, g.normals, g.triangles, mip_chain(to_rgba8(resources.brick_texture())),
                 g.uvs, bias)
     if not tech.lit:                    # the mirror: the sphere and the hills probe
@@ -308,7 +311,8 @@ def default_inputs(technique: str):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description="the floor: one pipeline, one frame, one PNG")
     p.add_argument("--png", required=True, help="output PNG")
-    p.add_argument("--technique", choices=("carve", "mirror", "torus"), default="carve")
+    benchmarked = _techniques().benchmarked()
+    p.add_argument("--technique", choices=benchmarked, default=benchmarked[0])
     p.add_argument("--size", type=int, default=512)
     p.add_argument("--msaa", type=int, choices=(1, 4), default=4)
     a = p.parse_args(argv)

@@ -12,8 +12,10 @@ that sizes the dispatch from the parameters, the device limits and the view).
 The layers above the engine read the rest of the declaration: the options it takes
 (:class:`Option`: keyword, command-line flag, type, choices, help), its texture slot's
 flag, its label and keys in the viewer, its ground-truth hooks (``truth_shape``,
-``truth_shade``: :mod:`wgpu_tex.truth.reference` calls them) and what its error budget
-may be verified on (``budget_models``, ``budget_options``). The command line, the batch
+``truth_shade``: :mod:`wgpu_tex.truth.reference` calls them), what its error budget
+may be verified on (``budget_models``, ``budget_options``) and whether the frame-time
+benchmark times it (``benchmark``, with ``bench_options`` and ``bench_geometry`` for
+generated geometry). The command line, the batch
 columns, the viewer's menu, ``display.view``, ``--verify``/``--max-error`` and the truth
 renderer are generated from the registry.
 
@@ -201,6 +203,14 @@ class Technique:
     # table's, and whether another model may be (wgpu_tex.budget)
     budget_options: tuple = ()
     budget_models: bool = False
+    # the frame-time benchmark (wgpu_tex.harness.benchmark, its floor): whether it times
+    # this technique; for generated geometry also bench_options(triangles) -> (the
+    # make_object options for about that many triangles, the workload's label) and
+    # bench_geometry(params) -> the triangles generated for params (no view), made on the
+    # CPU for the floor and pygfx: positions, normals, triangles, uvs
+    benchmark: bool = False
+    bench_options: Callable[[int], tuple[dict, str]] | None = None
+    bench_geometry: Callable[[dict], Any] | None = None
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def constants_for(self, params: dict) -> dict:
@@ -315,6 +325,12 @@ def default_name() -> str:
     course draws (it declares ``course_files``), else the first registered."""
     techs = registry()
     return next((t.name for t in techs.values() if t.course_files), next(iter(techs)))
+
+
+def benchmarked() -> tuple[str, ...]:
+    """The techniques the frame-time benchmark times (``Technique.benchmark``), in
+    registry order."""
+    return tuple(t.name for t in registry().values() if t.benchmark)
 
 
 def get(name: str) -> Technique:

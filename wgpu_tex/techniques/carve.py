@@ -222,4 +222,5 @@ TECHNIQUE = Technique(
     option_notes=option_notes,
     truth_shade=truth_shade,
     budget_models=True,
+    benchmark=True,
 )

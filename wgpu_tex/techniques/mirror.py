@@ -119,4 +119,5 @@ TECHNIQUE = Technique(
     course_files={"model": "input.t", "texture": "envmap.ppm"},
     truth_shade=truth_shade,
     budget_options=("lookup",),
+    benchmark=True,
 )

@@ -427,6 +427,21 @@ OPTIONS = (
 )
 
 
+def bench_options(triangles: int) -> tuple[dict, str]:
+    """The benchmark's torus of about ``triangles`` triangles: segments (around the tube,
+    around the ring) = (n, 2n) with 4 n^2 about ``triangles``; (options, label)."""
+    n = max(3, int(round(math.sqrt(triangles / 4))))
+    return {"segments": (n, 2 * n)}, f"torus {n}x{2 * n}"
+
+
+def grid_on_cpu(params: dict):
+    """The grid the compute stage generates for ``params`` without a view, made on the
+    CPU (:func:`wgpu_tex.scene.geometry.torus_grid`)."""
+    from wgpu_tex.scene.geometry import torus_grid
+    plan = compute_plan(params)
+    return torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)
+
+
 TECHNIQUE = Technique(
     name="torus",
     shader="torus.wgsl",
@@ -454,4 +469,7 @@ TECHNIQUE = Technique(
     truth_shape=truth_shape,
     truth_shade=truth_shade,
     budget_options=("radii", "tiles"),
+    benchmark=True,
+    bench_options=bench_options,
+    bench_geometry=grid_on_cpu,
 )
