@@ -3,14 +3,15 @@
 Owns: the scene's inputs as plain data (:func:`scene_inputs`: the uniform bytes of
 ``wgsl/common.wgsl``'s structs, packed by the same pure functions the renderer uses, the
 vertex arrays, the texture's mip chain and sampler, the override constants), the GLSL
-programs (line-by-line ports of each technique's default WGSL path: the same Phong, the
-same texture lookups, the same constants, so a per-frame ratio measures the shader
-toolchain and the API, not two algorithms; the torus port keeps the third varying that
-wgsl/torus.wgsl has since dropped, as the shaders were when the port was written), and
+header the programs share (the uniform blocks, the same Phong), and
 :class:`ModernGLPeer`, which draws one frame into a framebuffer (4x multisampled and
 resolved when ``msaa`` is 4) and reads it back as uint8 (H, W, 4), row 0 at the top.
 Back faces are culled where the renderer culls them (``SceneInputs.cull_back_faces``,
 from the view step), so the two still draw the same triangles.
+
+Each technique declares its program (``Technique.gl_port``): a line-by-line port of its
+default WGSL path (the same texture lookups, the same constants), so a per-frame ratio
+measures the shader toolchain and the API, not two algorithms.
 
 The std140 layout of the GLSL uniform blocks equals the WGSL uniform layout of the same
 structs (mat4 and vec4 members only), so the renderer's bytes are uploaded as they are.
@@ -73,174 +74,6 @@ vec3 phong(vec3 base, vec3 normal, vec3 pos) {
 }
 """
 
-VERTEX = {
-    "carve": """
-in vec3 in_position; in vec3 in_normal;
-out vec3 v_tc; out vec3 v_normal;
-void main() {
-    gl_Position = frame.view_proj * (object.model * vec4(in_position, 1.0));
-    v_tc = in_position * object.unit_box.w + object.unit_box.xyz;
-    v_normal = in_normal;
-}""",
-    "mirror": """
-in vec3 in_position; in vec3 in_normal;
-out vec3 v_normal; out vec3 v_world;
-void main() {
-    vec4 world = object.model * vec4(in_position, 1.0);
-    gl_Position = frame.view_proj * world;
-    v_normal = (object.normal_mat * vec4(in_normal, 0.0)).xyz;
-    v_world = world.xyz;
-}""",
-    "torus": """
-in vec3 in_position; in vec2 in_uv;
-out vec2 v_tc; out vec3 v_pos; out vec2 v_uv;
-void main() {
-    gl_Position = frame.view_proj * (object.model * vec4(in_position, 1.0));
-    v_tc = in_uv * texp.scale.xy + texp.offset.xy;
-    v_pos = in_position;
-    v_uv = in_uv;
-}""",
-}
-
-FRAGMENT = {
-    "carve": """
-uniform sampler3D volume;
-in vec3 v_tc; in vec3 v_normal;
-out vec4 color;
-void main() {
-    vec3 tc = v_tc * texp.scale.xyz + texp.offset.xyz;
-    vec3 base = texture(volume, tc, LOD_BIAS).rgb;
-    color = vec4(phong(base, v_normal, v_tc), 1.0);
-}""",
-    "mirror": """
-uniform sampler2D envmap;
-in vec3 v_normal; in vec3 v_world;
-out vec4 color;
-vec2 safe_dir2(vec2 v) {
-    float l2 = dot(v, v);
-    return l2 > 1e-30 ? v * inversesqrt(max(l2, 1e-30)) : vec2(1.0, 0.0);
-}
-vec2 sphere_map_tc(vec3 n, vec3 u) {
-    vec2 rim = 0.5 + 0.5 * safe_dir2(n.xy);
-#if LOOKUP == 0
-    return n.z < 0.0 ? rim : 0.5 + 0.5 * n.xy;
-#else
-    float d = min(dot(n, u), 0.0);
-    vec3 r = u - 2.0 * d * n;
-    float m = 2.0 * sqrt(r.x * r.x + r.y * r.y + (r.z + 1.0) * (r.z + 1.0));
-    return m < 1e-4 ? rim : r.xy / max(m, 1e-6) + 0.5;
-#endif
-}
-#ifndef SPHERE
-#define SPHERE 0
-#endif
-vec3 sphere_normal(vec3 p, vec3 u, vec3 n) {
-    float s = object.unit_box.w;
-    vec3 c = (object.model * vec4((object.params[0].xyz - object.unit_box.xyz) / s, 1.0)).xyz;
-    vec3 q = p - c;
-#if SPHERE == 1
-    return q;
-#else
-    float rho = object.params[0].w / s * length(object.model[0].xyz);
-    float b = dot(q, u);
-    float k = dot(q, q) - rho * rho;
-    float disc = b * b - k;
-    float t = k / max(sqrt(max(disc, 0.0)) - b, 1e-30);
-    return (disc >= 0.0 && b < 0.0) ? q + t * u : n;
-#endif
-}
-void main() {
-    vec3 u = -toward_eye(frame.eye, v_world, -frame.view_dir.xyz);
-    vec3 n = safe_normalize(v_normal, -u);
-#if SPHERE != 0
-    n = safe_normalize(sphere_normal(v_world, u, n), n);
-#endif
-    vec2 tc = sphere_map_tc(n, u);
-    vec2 dims = vec2(textureSize(envmap, 0));
-    vec2 size = max(dims * texp.scale.xy, vec2(1.0));
-    float texels = min(size.x, size.y);
-    float rmax = max(0.5 - 1.5 / texels, 0.0);
-    vec2 off = tc - 0.5;
-    float rad = length(off);
-    tc = rad > rmax ? 0.5 + off * (rmax / max(rad, 1e-30)) : tc;
-    vec2 coord = vec2(tc.x, 1.0 - tc.y) * texp.scale.xy + texp.offset.xy;
-    vec2 gx = dFdx(coord) * dims;
-    vec2 gy = dFdy(coord) * dims;
-    float rho2 = max(dot(gx, gx), dot(gy, gy));
-    float to_rim = (0.5 - min(rad, rmax)) * texels;
-    float lod = 0.5 * log2(clamp(rho2 * exp2(2.0 * LOD_BIAS), 1.0, max(to_rim * to_rim / 20.25, 1.0)));
-    color = vec4(textureLod(envmap, coord, lod).rgb, 1.0);
-}""",
-    "torus": """
-uniform sampler2D tile;
-in vec2 v_tc; in vec3 v_pos; in vec2 v_uv;
-out vec4 color;
-const float TAU = 6.283185307179586;
-vec3 textured_at(vec2 tc, vec2 ftc) {
-    vec2 gx = dFdx(ftc);
-    vec2 gy = dFdy(ftc);
-#if TAPS == 0 && ON_SURFACE == 0
-    return texture(tile, tc, LOD_BIAS).rgb;
-#elif TAPS == 0
-    float s = exp2(LOD_BIAS);
-    return textureGrad(tile, tc, gx * s, gy * s).rgb;
-#else
-    vec2 dims = vec2(textureSize(tile, 0));
-    vec2 tx = gx * dims;
-    vec2 ty = gy * dims;
-    float lx = dot(tx, tx);
-    float ly = dot(ty, ty);
-    vec2 major = lx >= ly ? gx : gy;
-    float lmaj2 = max(max(lx, ly), 1e-20);
-    float area = abs(tx.x * ty.y - tx.y * ty.x);
-    float minor2 = area * area / lmaj2;
-    float n = float(TAPS);
-    float width2 = max(minor2, lmaj2 / (n * n));
-    float lod = 0.5 * log2(max(width2, 1e-20)) + LOD_BIAS;
-    vec3 acc = vec3(0.0);
-    for (int i = 0; i < TAPS; i++) {
-        float o = (float(i) + 0.5) / n - 0.5;
-        acc += textureLod(tile, tc + major * o, lod).rgb;
-    }
-    return acc / n;
-#endif
-}
-vec3 onto_surface(vec3 pos) {
-    vec3 d = -toward_eye(object.lit_eye, pos, object.lit_light.xyz);
-    float rho = length(pos.xy);
-    vec2 w = vec2(rho - object.params[0].x, pos.z);
-    float lw = max(length(w), 1e-30);
-    float f = lw - object.params[0].y;
-    vec3 n = vec3(pos.xy * (w.x / (lw * max(rho, 1e-30))), w.y / lw);
-    float nd = dot(n, d);
-    float t = nd < -0.05 ? -f / nd : 0.0;
-    return pos + t * d;
-}
-vec2 exact_tc(vec3 p, vec2 tc, vec2 uv) {
-    vec2 ang = vec2(atan(p.z, length(p.xy) - object.params[0].x), atan(p.y, p.x));
-    vec2 tiles = object.params[0].zw;
-    vec2 delta = tiles * ang / TAU - uv;
-    delta = delta - tiles * roundEven(delta / tiles);
-    vec2 cell = object.params[1].xy;
-    return tc + clamp(delta, -cell, cell) * texp.scale.xy;
-}
-void main() {
-    vec3 pos = v_pos;
-    vec2 tc = v_tc;
-#if ON_SURFACE == 1
-    pos = onto_surface(v_pos);
-    tc = exact_tc(pos, v_tc, v_uv);
-#endif
-    vec2 q = pos.xy;
-    vec2 ring = object.params[0].x * q * inversesqrt(max(dot(q, q), 1e-30));
-    vec3 normal = vec3(q - ring, pos.z);
-    color = vec4(phong(textured_at(tc, v_tc), normal, pos), 1.0);
-}""",
-}
-
-SAMPLER_NAME = {"carve": "volume", "mirror": "envmap", "torus": "tile"}
-ATTRIBUTES = {"carve": ("position", "normal"), "mirror": ("position", "normal"),
-              "torus": ("position", "uv")}
 CLEAR = (0.1, 0.1, 0.12, 1.0)
 
 
@@ -324,10 +157,21 @@ def _defines(constants: dict) -> str:
     return "\n".join(out) + "\n"
 
 
+def gl_port(technique: str):
+    """The technique's GLSL port (``Technique.gl_port``); BadInputError where it has none."""
+    from wgpu_tex import techniques
+    from wgpu_tex.errors import BadInputError
+    port = techniques.get(technique).gl_port
+    if port is None:
+        raise BadInputError(f"the moderngl peer has no GLSL port of {technique!r}")
+    return port
+
+
 def program_source(technique: str, constants: dict) -> tuple[str, str]:
     """(vertex, fragment) GLSL of ``technique`` with ``constants`` as #defines."""
     head = "#version 330\n" + _defines(constants) + _COMMON
-    return head + VERTEX[technique], head + _LIGHTING + FRAGMENT[technique]
+    port = gl_port(technique)
+    return head + port.vertex, head + _LIGHTING + port.fragment
 
 
 def create_context():
@@ -382,7 +226,8 @@ class ModernGLPeer:
                 if block in prog:
                     prog[block].binding = binding
                 self.ubos.append((buf, binding))
-            names = ATTRIBUTES[inp.technique]
+            port = gl_port(inp.technique)
+            names = port.attributes
             content = []
             for name in names:
                 a = inp.arrays[name]
@@ -391,7 +236,7 @@ class ModernGLPeer:
             self.ibo = ctx.buffer(inp.arrays["index"].tobytes())
             self.vao = ctx.vertex_array(prog, content, self.ibo, index_element_size=4)
             self.texture = self._texture(ctx, inp)
-            sampler = SAMPLER_NAME[inp.technique]
+            sampler = port.sampler
             if sampler in prog:
                 prog[sampler].value = 0
             w, h = inp.size

@@ -15,7 +15,7 @@ flag, its label and keys in the viewer, its ground-truth hooks (``truth_shape``,
 ``truth_shade``: :mod:`wgpu_tex.truth.reference` calls them), what its error budget
 may be verified on (``budget_models``, ``budget_options``) and whether the frame-time
 benchmark times it (``benchmark``, with ``bench_options`` and ``bench_geometry`` for
-generated geometry). The command line, the batch
+generated geometry), and its port for the moderngl peer (:class:`GLPort`). The command line, the batch
 columns, the viewer's menu, ``display.view``, ``--verify``/``--max-error`` and the truth
 renderer are generated from the registry.
 
@@ -124,6 +124,20 @@ class ComputeStage:
 
 
 @dataclass(frozen=True)
+class GLPort:
+    """A hand-written OpenGL 3.3 port of the technique's default WGSL path, drawn by the
+    moderngl peer (:mod:`wgpu_tex.harness.gl_peer`): the ``vertex`` and ``fragment``
+    GLSL that follows the peer's shared header (its #defines and uniform blocks; the
+    fragment's after its Phong), the ``sampler`` uniform's name and the vertex
+    ``attributes`` it takes (``in_NAME``), in order."""
+
+    vertex: str
+    fragment: str
+    sampler: str
+    attributes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Technique:
     name: str
     shader: str                     # file in wgsl/ (common.wgsl is prepended)
@@ -211,6 +225,8 @@ class Technique:
     benchmark: bool = False
     bench_options: Callable[[int], tuple[dict, str]] | None = None
     bench_geometry: Callable[[dict], Any] | None = None
+    # the moderngl peer's GLSL port (wgpu_tex.harness.gl_peer); None: the peer cannot draw it
+    gl_port: GLPort | None = None
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def constants_for(self, params: dict) -> dict:

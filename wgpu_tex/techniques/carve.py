@@ -42,7 +42,7 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.parsing import numbers, positive_int, seed_arg
-from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, Option, Technique, TextureSlot
+from wgpu_tex.techniques import LOD_BIASES, TAP_CHOICES, GLPort, Option, Technique, TextureSlot
 
 MAX_CUTS = 4   # Object.params holds four vec4f
 
@@ -189,6 +189,28 @@ OPTIONS = (
 )
 
 
+# The moderngl peer's port of this shader's default path (wgpu_tex.harness.gl_peer): the
+# GLSL 3.30 bodies after the peer's shared header
+GL_VERTEX = """
+in vec3 in_position; in vec3 in_normal;
+out vec3 v_tc; out vec3 v_normal;
+void main() {
+    gl_Position = frame.view_proj * (object.model * vec4(in_position, 1.0));
+    v_tc = in_position * object.unit_box.w + object.unit_box.xyz;
+    v_normal = in_normal;
+}"""
+
+GL_FRAGMENT = """
+uniform sampler3D volume;
+in vec3 v_tc; in vec3 v_normal;
+out vec4 color;
+void main() {
+    vec3 tc = v_tc * texp.scale.xyz + texp.offset.xyz;
+    vec3 base = texture(volume, tc, LOD_BIAS).rgb;
+    color = vec4(phong(base, v_normal, v_tc), 1.0);
+}"""
+
+
 TECHNIQUE = Technique(
     name="carve",
     shader="carve.wgsl",
@@ -223,4 +245,5 @@ TECHNIQUE = Technique(
     truth_shade=truth_shade,
     budget_models=True,
     benchmark=True,
+    gl_port=GLPort(GL_VERTEX, GL_FRAGMENT, sampler="volume", attributes=("position", "normal")),
 )

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wgpu_tex.techniques import LOD_BIASES, Option, Technique, TextureSlot
+from wgpu_tex.techniques import LOD_BIASES, GLPort, Option, Technique, TextureSlot
 from wgpu_tex.truth.sampling import sample_bilinear, sphere_map_tc  # noqa: F401 (re-exported)
 
 
@@ -95,6 +95,79 @@ OPTIONS = (
 )
 
 
+# The moderngl peer's port of this shader's default path (wgpu_tex.harness.gl_peer): the
+# GLSL 3.30 bodies after the peer's shared header
+GL_VERTEX = """
+in vec3 in_position; in vec3 in_normal;
+out vec3 v_normal; out vec3 v_world;
+void main() {
+    vec4 world = object.model * vec4(in_position, 1.0);
+    gl_Position = frame.view_proj * world;
+    v_normal = (object.normal_mat * vec4(in_normal, 0.0)).xyz;
+    v_world = world.xyz;
+}"""
+
+GL_FRAGMENT = """
+uniform sampler2D envmap;
+in vec3 v_normal; in vec3 v_world;
+out vec4 color;
+vec2 safe_dir2(vec2 v) {
+    float l2 = dot(v, v);
+    return l2 > 1e-30 ? v * inversesqrt(max(l2, 1e-30)) : vec2(1.0, 0.0);
+}
+vec2 sphere_map_tc(vec3 n, vec3 u) {
+    vec2 rim = 0.5 + 0.5 * safe_dir2(n.xy);
+#if LOOKUP == 0
+    return n.z < 0.0 ? rim : 0.5 + 0.5 * n.xy;
+#else
+    float d = min(dot(n, u), 0.0);
+    vec3 r = u - 2.0 * d * n;
+    float m = 2.0 * sqrt(r.x * r.x + r.y * r.y + (r.z + 1.0) * (r.z + 1.0));
+    return m < 1e-4 ? rim : r.xy / max(m, 1e-6) + 0.5;
+#endif
+}
+#ifndef SPHERE
+#define SPHERE 0
+#endif
+vec3 sphere_normal(vec3 p, vec3 u, vec3 n) {
+    float s = object.unit_box.w;
+    vec3 c = (object.model * vec4((object.params[0].xyz - object.unit_box.xyz) / s, 1.0)).xyz;
+    vec3 q = p - c;
+#if SPHERE == 1
+    return q;
+#else
+    float rho = object.params[0].w / s * length(object.model[0].xyz);
+    float b = dot(q, u);
+    float k = dot(q, q) - rho * rho;
+    float disc = b * b - k;
+    float t = k / max(sqrt(max(disc, 0.0)) - b, 1e-30);
+    return (disc >= 0.0 && b < 0.0) ? q + t * u : n;
+#endif
+}
+void main() {
+    vec3 u = -toward_eye(frame.eye, v_world, -frame.view_dir.xyz);
+    vec3 n = safe_normalize(v_normal, -u);
+#if SPHERE != 0
+    n = safe_normalize(sphere_normal(v_world, u, n), n);
+#endif
+    vec2 tc = sphere_map_tc(n, u);
+    vec2 dims = vec2(textureSize(envmap, 0));
+    vec2 size = max(dims * texp.scale.xy, vec2(1.0));
+    float texels = min(size.x, size.y);
+    float rmax = max(0.5 - 1.5 / texels, 0.0);
+    vec2 off = tc - 0.5;
+    float rad = length(off);
+    tc = rad > rmax ? 0.5 + off * (rmax / max(rad, 1e-30)) : tc;
+    vec2 coord = vec2(tc.x, 1.0 - tc.y) * texp.scale.xy + texp.offset.xy;
+    vec2 gx = dFdx(coord) * dims;
+    vec2 gy = dFdy(coord) * dims;
+    float rho2 = max(dot(gx, gx), dot(gy, gy));
+    float to_rim = (0.5 - min(rad, rmax)) * texels;
+    float lod = 0.5 * log2(clamp(rho2 * exp2(2.0 * LOD_BIAS), 1.0, max(to_rim * to_rim / 20.25, 1.0)));
+    color = vec4(textureLod(envmap, coord, lod).rgb, 1.0);
+}"""
+
+
 TECHNIQUE = Technique(
     name="mirror",
     shader="mirror.wgsl",
@@ -120,4 +193,5 @@ TECHNIQUE = Technique(
     truth_shade=truth_shade,
     budget_options=("lookup",),
     benchmark=True,
+    gl_port=GLPort(GL_VERTEX, GL_FRAGMENT, sampler="envmap", attributes=("position", "normal")),
 )

@@ -48,8 +48,8 @@ import numpy as np
 
 from wgpu_tex.errors import BadInputError
 from wgpu_tex.scene.camera import pixels_per_unit  # noqa: F401 (the view step's, re-exported)
-from wgpu_tex.techniques import (LOD_BIASES, TAP_CHOICES, ComputeStage, Option, Technique,
-                                 TextureSlot)
+from wgpu_tex.techniques import (LOD_BIASES, TAP_CHOICES, ComputeStage, GLPort, Option,
+                                 Technique, TextureSlot)
 
 WORKGROUP_SIZE = 64                # = @workgroup_size in wgsl/torus_gen.wgsl
 DEFAULT_RADII = (1.0, 0.4)
@@ -442,6 +442,86 @@ def grid_on_cpu(params: dict):
     return torus_grid(*plan.radii, plan.n_psi, plan.n_phi, plan.tiles)
 
 
+# The moderngl peer's port of this shader's default path (wgpu_tex.harness.gl_peer): the
+# GLSL 3.30 bodies after the peer's shared header. It keeps the third varying that
+# wgsl/torus.wgsl has since dropped, as the shader was when the port was written.
+GL_VERTEX = """
+in vec3 in_position; in vec2 in_uv;
+out vec2 v_tc; out vec3 v_pos; out vec2 v_uv;
+void main() {
+    gl_Position = frame.view_proj * (object.model * vec4(in_position, 1.0));
+    v_tc = in_uv * texp.scale.xy + texp.offset.xy;
+    v_pos = in_position;
+    v_uv = in_uv;
+}"""
+
+GL_FRAGMENT = """
+uniform sampler2D tile;
+in vec2 v_tc; in vec3 v_pos; in vec2 v_uv;
+out vec4 color;
+const float TAU = 6.283185307179586;
+vec3 textured_at(vec2 tc, vec2 ftc) {
+    vec2 gx = dFdx(ftc);
+    vec2 gy = dFdy(ftc);
+#if TAPS == 0 && ON_SURFACE == 0
+    return texture(tile, tc, LOD_BIAS).rgb;
+#elif TAPS == 0
+    float s = exp2(LOD_BIAS);
+    return textureGrad(tile, tc, gx * s, gy * s).rgb;
+#else
+    vec2 dims = vec2(textureSize(tile, 0));
+    vec2 tx = gx * dims;
+    vec2 ty = gy * dims;
+    float lx = dot(tx, tx);
+    float ly = dot(ty, ty);
+    vec2 major = lx >= ly ? gx : gy;
+    float lmaj2 = max(max(lx, ly), 1e-20);
+    float area = abs(tx.x * ty.y - tx.y * ty.x);
+    float minor2 = area * area / lmaj2;
+    float n = float(TAPS);
+    float width2 = max(minor2, lmaj2 / (n * n));
+    float lod = 0.5 * log2(max(width2, 1e-20)) + LOD_BIAS;
+    vec3 acc = vec3(0.0);
+    for (int i = 0; i < TAPS; i++) {
+        float o = (float(i) + 0.5) / n - 0.5;
+        acc += textureLod(tile, tc + major * o, lod).rgb;
+    }
+    return acc / n;
+#endif
+}
+vec3 onto_surface(vec3 pos) {
+    vec3 d = -toward_eye(object.lit_eye, pos, object.lit_light.xyz);
+    float rho = length(pos.xy);
+    vec2 w = vec2(rho - object.params[0].x, pos.z);
+    float lw = max(length(w), 1e-30);
+    float f = lw - object.params[0].y;
+    vec3 n = vec3(pos.xy * (w.x / (lw * max(rho, 1e-30))), w.y / lw);
+    float nd = dot(n, d);
+    float t = nd < -0.05 ? -f / nd : 0.0;
+    return pos + t * d;
+}
+vec2 exact_tc(vec3 p, vec2 tc, vec2 uv) {
+    vec2 ang = vec2(atan(p.z, length(p.xy) - object.params[0].x), atan(p.y, p.x));
+    vec2 tiles = object.params[0].zw;
+    vec2 delta = tiles * ang / TAU - uv;
+    delta = delta - tiles * roundEven(delta / tiles);
+    vec2 cell = object.params[1].xy;
+    return tc + clamp(delta, -cell, cell) * texp.scale.xy;
+}
+void main() {
+    vec3 pos = v_pos;
+    vec2 tc = v_tc;
+#if ON_SURFACE == 1
+    pos = onto_surface(v_pos);
+    tc = exact_tc(pos, v_tc, v_uv);
+#endif
+    vec2 q = pos.xy;
+    vec2 ring = object.params[0].x * q * inversesqrt(max(dot(q, q), 1e-30));
+    vec3 normal = vec3(q - ring, pos.z);
+    color = vec4(phong(textured_at(tc, v_tc), normal, pos), 1.0);
+}"""
+
+
 TECHNIQUE = Technique(
     name="torus",
     shader="torus.wgsl",
@@ -472,4 +552,5 @@ TECHNIQUE = Technique(
     benchmark=True,
     bench_options=bench_options,
     bench_geometry=grid_on_cpu,
+    gl_port=GLPort(GL_VERTEX, GL_FRAGMENT, sampler="tile", attributes=("position", "uv")),
 )
