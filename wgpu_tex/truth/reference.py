@@ -477,14 +477,14 @@ def _polyval(coeffs, x):
     return np.where(finite, out, 0.0)
 
 
-def framing_radius(shape, technique: str = "carve") -> float:
+def framing_radius(shape) -> float:
     """The radius the renderer frames for the equivalent GPU object: the largest distance
     of a vertex from the bounding-box centre (a sphere's radius, a box's half-diagonal,
     ``R + r`` for a torus, generated or meshed)."""
     if isinstance(shape, Torus):
         return shape.R + shape.r
     if isinstance(shape, Clipped):       # the GPU draws the uncut mesh
-        return framing_radius(shape.base, technique)
+        return framing_radius(shape.base)
     if isinstance(shape, Sphere):
         return float(shape.radius)
     if isinstance(shape, MeshShape):
@@ -501,7 +501,7 @@ def camera_for(scene, shape, technique: str, offset=(0.0, 0.0, 0.0)) -> Camera:
         from wgpu_tex.scene.view import frame_view
         return frame_view(scene).camera
     w, h = scene.size
-    radius = framing_radius(shape, technique) + float(np.linalg.norm(offset))
+    radius = framing_radius(shape) + float(np.linalg.norm(offset))
     return Camera(radius=radius, projection=scene.projection, fovy=scene.fovy,
                   zoom=scene.zoom, aspect=w / h)
 
