@@ -168,8 +168,8 @@ def test_a_batch_job_tiles_as_render_does_and_only_where_it_writes(tmp_path, cap
     assert iio.imread(tmp_path / "big.png").shape == (1024, 1024, 4)
     # a driver that writes the images itself cannot take a tiled one back: refused, named
     job = batch.Job(1, ["carve", "--size", "1024", "-o", str(tmp_path / "sent.png")], "row 1")
-    res = batch.run_job(job, write=False)
-    assert res.status == "failed" and "drawn in tiles" in res.error
+    for res in (batch.run_job(job, write=False), batch._driver_checks(job)):
+        assert res.status == "failed" and "drawn in tiles" in res.error
     assert not (tmp_path / "sent.png").exists()
     # the largest side drawn in tiles
     assert cli.main(["render", "carve", "--size", "70000", "-o", str(tmp_path / "h.png")]) == 2

@@ -1136,6 +1136,8 @@ def _driver_checks(job: Job) -> Result | None:
     with _job_errors(res):
         args = job.args if job.args is not None else parse_job(job.argv)
         res.output = args.output
+        if tiles.tile_side(args):
+            raise BadInputError(TILED_HERE)
         check_writable(args)
         return None
     return res
