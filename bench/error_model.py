@@ -2,7 +2,7 @@
 validate it on scenes it was not fitted on.
 
 Fit: each technique's built-in scene (carve: the knot, mirror: the sphere, torus: the
-generated torus), perspective fovy 40, at every setting of its knobs (``GRID``) and at
+generated torus, uv: the crate with its own texture), perspective fovy 40, at every setting of its knobs (``GRID``) and at
 ``SIZES``; per setting the interior RMS and the object RMS (0..255, against the float64
 truth of ``wgpu_tex.truth.reference``, 4x4 supersampled) and the GPU time of the render
 pass (medians over interleaved rounds, :func:`time_vs_error.time_rounds`). The error
@@ -84,7 +84,8 @@ FIT_VIEWS = {"torus": FIT_ROTATIONS + (
 HELD_BACK_EXTRA = {"torus": ((55.0, -65.0, 140.0), (-80.0, 25.0, -60.0),
                              (25.0, 160.0, -15.0), (-50.0, -100.0, 70.0))}
 BUDGETS = (1.0, 1.5, 2.0, 3.0, 5.0)
-MODELS = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None}
+MODELS = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None,
+          "uv": "builtin:crate"}
 # The knobs each technique exposes, and the values measured (the defaults are in each)
 GRID = {
     "carve": {"lod_bias": (0.0, -0.5, -0.75, -1.0), "ssaa": (1, 2)},
@@ -92,6 +93,7 @@ GRID = {
                "ssaa": (1, 2)},
     "torus": {"segment_error_px": (0.5, 0.25, 0.1), "taps": (0, 1, 2), "lod_bias": (-0.5, -1.0),
               "ssaa": (1, 2)},
+    "uv": {"lod_bias": (0.0, -0.5, -1.0, -1.5), "ssaa": (1, 2)},
 }
 # Selective shading (the ``selective`` knob, Scene.selective): the techniques' defaults with
 # the marked pixels shaded again at k x k, for these k; rows added to each table
@@ -99,7 +101,8 @@ GRID = {
 SELECTIVE = (2, 4)
 DEFAULTS = {"carve": {"lod_bias": -0.75, "ssaa": 1},
             "mirror": {"mesh": 4, "surface": "sphere", "lod_bias": -0.25, "ssaa": 1},
-            "torus": {"segment_error_px": 0.25, "taps": 2, "lod_bias": -1.0, "ssaa": 1}}
+            "torus": {"segment_error_px": 0.25, "taps": 2, "lod_bias": -1.0, "ssaa": 1},
+            "uv": {"lod_bias": -1.0, "ssaa": 1}}
 
 
 def settings_grid(tech: str) -> list[dict]:
@@ -562,7 +565,7 @@ def main(argv=None) -> int:
     ap.add_argument("--verify", action="store_true",
                     help="with --validate: validate the verified budget (wgpu_tex.budget.verified) "
                          "instead; writes bench/error_model_verified.json")
-    ap.add_argument("--only", default="carve,mirror,torus")
+    ap.add_argument("--only", default=",".join(GRID))
     ap.add_argument("--samples", type=int, default=4)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--frames", type=int, default=3)
@@ -671,11 +674,12 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     if set(techs) != set(GRID) and out.exists():
         # --only: replace those techniques' tables, keep the others (and say so)
+        # the top-level meta stays the first fit's; each refitted technique's run is kept
+        # under "refitted" (its adapter, date, load, seconds)
         old = json.loads(out.read_text())
         tables = {**old["tables"], **tables}
-        meta["refitted"] = {t: meta["date"] for t in techs}
-        meta = {**old["meta"], **{k: v for k, v in meta.items() if k != "refitted"},
-                "refitted": {**old["meta"].get("refitted", {}), **meta["refitted"]}}
+        meta = {**old["meta"], "refitted": {**old["meta"].get("refitted", {}),
+                                            **{t: meta for t in techs}}}
     write_text(out, json.dumps({"meta": meta, "sizes": list(SIZES), "tables": tables}, indent=1,
                                default=float))
     print(f"wrote {out} ({time.perf_counter() - t0:.0f} s)")

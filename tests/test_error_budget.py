@@ -127,7 +127,7 @@ def test_refusal_names_the_best_achievable_error():
 
 def test_shipped_table_is_the_benchmarks_data():
     t = budget.load_table()
-    assert set(t["tables"]) == {"carve", "mirror", "torus"}
+    assert set(t["tables"]) == {"carve", "mirror", "torus", "uv"}
     assert "llvmpipe" in t["meta"]["adapter"] or t["meta"]["adapter"]
     for tech, tab in t["tables"].items():
         assert sum(r.get("default", False) for r in tab["rows"]) == 1, tech
@@ -150,7 +150,8 @@ def test_models_the_table_was_not_measured_on_are_refused():
 
 
 def _measured(tech, rotate, img):
-    model = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None}[tech]
+    model = {"carve": "builtin:knot", "mirror": "builtin:sphere", "torus": None,
+             "uv": "builtin:crate"}[tech]
     scene = make_scene([make_object(tech, model, rotate=rotate)], size=128)
     ref = render_reference(scene, None, samples=4)
     return compare(img, ref.rgb, ref.coverage)["rms"]
@@ -163,7 +164,9 @@ def _measured(tech, rotate, img):
                                            ("torus", HELD_BACK[0], 1.5),
                                            ("torus", HELD_BACK[1], 3.0),
                                            ("torus", TORUS_HELD_BACK[0], 2.0),
-                                           ("torus", TORUS_HELD_BACK[1], 2.0)])
+                                           ("torus", TORUS_HELD_BACK[1], 2.0),
+                                           ("uv", HELD_BACK[0], 1.5),
+                                           ("uv", HELD_BACK[1], 2.0)])
 def test_max_error_holds_on_held_back_views(renderer, tech, rotate, e):
     scene = make_scene([make_object(tech, rotate=rotate)], size=128)
     choice = budget.plan(tech, None, None, {}, scene, e)
