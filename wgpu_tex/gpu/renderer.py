@@ -56,7 +56,7 @@ MSAA_FORMATS = (COLOR_FORMAT, HALF_FORMAT)
 PLAN_CACHE_SIZE = 64
 AUX_SHADER = "aux.wgsl"       # the engine's normal/depth shader
 IDS_SHADER = "ids.wgsl"       # the engine's object-id shader
-FLUSH_UPLOAD_BYTES = 32 << 20   # a mesh this big is uploaded in its own submit (flush_uploads)
+FLUSH_UPLOAD_BYTES = 8 << 20   # a mesh this big is uploaded in its own submit (flush_uploads)
 
 
 @dataclass
