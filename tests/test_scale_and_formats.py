@@ -270,9 +270,9 @@ def test_loading_and_drawing_a_mesh_normalises_it_once(tmp_path, monkeypatch):
     calls = []
     real = geometry.normalise
 
-    def counting(mesh, where=None):
+    def counting(mesh, where=None, triangles=None):
         calls.append(where)
-        return real(mesh, where)
+        return real(mesh, where, triangles)
 
     monkeypatch.setattr(geometry, "normalise", counting)
     mesh = load_mesh(path)                          # validated: prepared once, here
@@ -381,3 +381,50 @@ def test_builtin_crate_is_closed_by_position():
     prep = geometry.prepared(crate)
     assert not geometry.is_closed_oriented(prep.triangles)     # 24 vertices, split per face
     assert geometry.closed_outward(crate)
+
+
+def _torus_grid_mesh(n=200):
+    grid = geometry.torus_grid(1.0, 0.3, n, n)     # 2 n^2 faces, in their vertices' order
+    return Mesh(grid.positions, grid.triangles.astype(np.int64), name="grid")
+
+
+def _rows(t):
+    t = np.asarray(t)
+    return t[np.lexsort(t.T[::-1])]
+
+
+def test_faces_in_random_order_are_prepared_in_their_vertices_order():
+    ordered = _torus_grid_mesh()
+    rng = np.random.default_rng(30)
+    shuffled = Mesh(ordered.positions, ordered.triangles[rng.permutation(ordered.n_triangles)],
+                    name="shuffled")
+    assert geometry.coherent_order(ordered.triangles, ordered.n_vertices) is None
+    order = geometry.coherent_order(shuffled.triangles, shuffled.n_vertices)
+    assert sorted(order) == list(range(shuffled.n_triangles))
+    assert np.all(np.diff(shuffled.triangles[order].min(axis=1)) >= 0)
+    # a small mesh keeps the order given, however it jumps
+    small = shuffled.triangles[:geometry.COHERENT_MIN_TRIANGLES - 1]
+    assert geometry.coherent_order(small, shuffled.n_vertices) is None
+    a, b = geometry.prepare_mesh(ordered), geometry.prepare_mesh(shuffled)
+    assert np.array_equal(_rows(a.triangles), _rows(b.triangles))      # the same triangles
+    assert not np.array_equal(b.triangles, shuffled.triangles.astype(np.uint32))
+    assert np.all(np.diff(b.triangles.min(axis=1).astype(np.int64)) >= 0)
+    assert np.abs(a.normals - b.normals).max() < 1e-6                  # summed in another order
+    assert a.positions_rel.tobytes() == b.positions_rel.tobytes()
+    assert abs(a.volume6 - b.volume6) <= 1e-9 * abs(a.volume6)
+    assert geometry.closed_outward(ordered) and geometry.closed_outward(shuffled)
+
+
+@pytest.mark.gpu
+def test_a_mesh_with_faces_in_random_order_draws_as_in_order(renderer):
+    import wgpu_tex
+    ordered = _torus_grid_mesh()
+    rng = np.random.default_rng(31)
+    shuffled = Mesh(ordered.positions, ordered.triangles[rng.permutation(ordered.n_triangles)],
+                    name="shuffled")
+    imgs = [renderer.render(wgpu_tex.make_scene(
+        wgpu_tex.make_objects("carve", m, rotate=(30, 40, 10)), size=128)) for m in (ordered, shuffled)]
+    differ = (np.abs(imgs[0].astype(int) - imgs[1].astype(int)).max(-1) > 1).mean()
+    background = imgs[0][0, 0]
+    assert (np.abs(imgs[0].astype(int) - background).max(-1) > 8).mean() > 0.2   # drawn
+    assert differ <= 0.001, differ

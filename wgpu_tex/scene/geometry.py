@@ -344,7 +344,7 @@ def _faces_pass(q: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return fn, det
 
 
-def normalise(mesh: Mesh, where=None) -> Normalised:
+def normalise(mesh: Mesh, where=None, triangles=None) -> Normalised:
     """Normalise ``mesh`` in float64 before anything reaches float32: the positions are
     first scaled by a power of two into [-1, 1] (exact), centred on the bounding box of
     the referenced vertices and divided by ``unit``, the power of two nearest the framing
@@ -352,7 +352,9 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     bit for bit what they were (float32(q) == float32(p - centre) / unit), and any finite
     extent (1e-300 .. 1e300) reaches the GPU as numbers near 1. Refuses, naming ``where``
     (a path; default the mesh's name): no triangles, non-finite coordinates, a framing
-    radius beyond float64, and meshes with no triangle of non-zero area."""
+    radius beyond float64, and meshes with no triangle of non-zero area. ``triangles``:
+    the mesh's triangles in another order (the face pass's ``face_n`` and ``det`` follow
+    it), default ``mesh.triangles``."""
     where = where if where is not None else f"mesh {mesh.name!r}"
     pos = mesh.positions
     finite = np.isfinite(pos).all(axis=1)
@@ -389,7 +391,7 @@ def normalise(mesh: Mesh, where=None) -> Normalised:
     q = rel
     q /= unit_s
     del rel
-    face_n, det = _faces_pass(q, mesh.triangles)
+    face_n, det = _faces_pass(q, mesh.triangles if triangles is None else triangles)
     if not face_n.any():
         raise BadInputError("no triangle has a non-zero area (all vertices collinear): "
                             "nothing to draw", where)
@@ -466,6 +468,33 @@ def release_arrays(mesh: Mesh, prep: PreparedMesh) -> bool:
     return True
 
 
+COHERENT_MIN_TRIANGLES = 1 << 16   # below this many faces, their order costs little
+
+
+def coherent_order(triangles: np.ndarray, n_vertices: int) -> np.ndarray | None:
+    """A new order of the faces, by their lowest vertex index (stable), when the given
+    order jumps about; None when it does not (or the mesh is small), which is every mesh
+    whose faces follow its vertices (grids, subdivisions, scans in scan order, most
+    exporters; the Stanford bunny's scan order: 4 %; trimesh's icospheres: 5-20 %, where
+    sorting measured no faster). "Jumps about": the median step between consecutive
+    faces' lowest indices is over 25 % of the vertex count, on an even sample of 65,536
+    steps (faces in random order: 1 - 1/sqrt(2), about 29 %). Faces in random order cost
+    up to 2x in the passes over them (the gathers of the face pass and the normals, the
+    closedness sorts, lavapipe's vertex fetch and binning; bench/README.md "Scale"), and
+    one stable argsort restores the order the vertices have. Only the drawing order
+    changes: the same triangles."""
+    t = triangles
+    if len(t) < COHERENT_MIN_TRIANGLES:
+        return None
+    lowest = np.minimum(np.minimum(t[:, 0], t[:, 1]), t[:, 2])
+    step = np.abs(np.diff(lowest))
+    # the median of an even sample of the steps (numpy's selection on millions of steps
+    # that are mostly equal takes ~1 s; on 65,536 of them, ~1 ms)
+    if float(np.median(step[::max(1, len(step) // 65536)])) <= 0.25 * n_vertices:
+        return None
+    return np.argsort(lowest, kind="stable")
+
+
 def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
     """Validate, orient outward (as :func:`orient_outward`), centre and normalise a mesh
     (:func:`normalise`; ``where`` names it in errors). Normals supplied by the mesh are
@@ -478,8 +507,11 @@ def prepare_mesh(mesh: Mesh, where=None) -> PreparedMesh:
                                 f"({mesh.n_vertices}, {width})", where)
     if mesh.n_vertices >= 2**32:
         raise BadInputError("too many vertices for uint32 indices", where)
-    nm = normalise(mesh, where)
     tris = mesh.triangles
+    order = coherent_order(tris, mesh.n_vertices)
+    if order is not None:
+        tris = tris[order]
+    nm = normalise(mesh, where, tris)
     det_sum = nm.det.sum()
     nm.det = None
     flip = float(det_sum / 6.0) < 0            # signed_volume(nm.q, tris) < 0
