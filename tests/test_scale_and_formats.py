@@ -319,6 +319,23 @@ def test_renderer_keeps_no_prepared_copy_after_upload(renderer):
     assert img.shape[:2] == (32, 32)
 
 
+def test_a_big_mesh_is_uploaded_in_its_own_submit(renderer, monkeypatch):
+    from wgpu_tex.api import make_object
+    from wgpu_tex.gpu import renderer as gpu_renderer
+    from wgpu_tex.scene.objects import Scene
+    flushed = []
+    real = type(renderer).flush_uploads
+    monkeypatch.setattr(type(renderer), "flush_uploads",
+                        lambda self: (flushed.append(1), real(self))[1])
+    for n, flushes in ((40, 0), (420, 1)):          # 3,200 and 352,800 faces
+        mesh = _torus_grid_mesh(n)
+        nbytes = 12 * (mesh.n_vertices * 2 + mesh.n_triangles)   # positions, normals, indices
+        assert (nbytes >= gpu_renderer.FLUSH_UPLOAD_BYTES) == bool(flushes)
+        renderer.render(Scene(objects=[make_object("carve", mesh)], size=(32, 32)))
+        assert len(flushed) == flushes
+        flushed.clear()
+
+
 # -- closed by position: vertices split at seams welded before the edges are judged -------
 
 def _seam_split(verts, faces, rng, share=0.5):
