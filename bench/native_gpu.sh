@@ -14,7 +14,8 @@
 # pygfx side by side on the first adapter device.py picks, a native GPU first); the cold
 # start (bench/cold_start.py: 2 warm runs, 1 cold, a 40-frame rotation); the window path
 # (bench/window_fps.py) when an X server can be started (Xvfb on PATH); selective shading's
-# frame times (bench/selective.py, built-in scenes at 128 and 256 px). Each step has its
+# frame times and whether they follow the marked share (bench/selective.py, built-in
+# scenes at 128 and 256 px). Each step has its
 # own time limit; a failing step is recorded in its log and the next one runs. About 4
 # minutes on lavapipe; a device call should allow 600 s.
 set -u
@@ -78,6 +79,8 @@ run() {
     # supersampling, where the GPU's stencil can reject the unmarked pixels early
     step selective 150 "$PY" bench/selective.py --sizes 128,256 --views 1 \
         --cases carve,mirror,torus,uv --out "$OUT/selective_timing.json"
+    step selective_extremes 90 "$PY" bench/selective.py --extremes --sizes 128,256 \
+        --cases carve,mirror,torus,uv --extremes-out "$OUT/selective_extremes.json"
     if command -v Xvfb >/dev/null; then
         Xvfb :77 -screen 0 800x600x24 -nolisten tcp >/dev/null 2>&1 &
         local xvfb=$!

@@ -172,7 +172,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-timing", action="store_true")
     ap.add_argument("--extremes", action="store_true",
                     help="time selective 2x2 with no pixel, the default and every pixel "
-                         "marked (first view; rows into bench/selective_extremes.json)")
+                         "marked (first view; rows added to --extremes-out)")
+    ap.add_argument("--extremes-out", default=str(REPO / "bench" / "selective_extremes.json"))
     ap.add_argument("--out", default=str(REPO / "bench" / "selective.json"))
     ap.add_argument("--figure", action="store_true",
                     help="write selective_marks.png (fast, its error, the marks, selective)")
@@ -191,7 +192,7 @@ def main(argv=None) -> int:
     from wgpu_tex.gpu.renderer import Renderer
     r = Renderer()
     if args.extremes:
-        out = REPO / "bench" / "selective_extremes.json"
+        out = Path(args.extremes_out)
         rows = _load(out)[1]
         for case in args.cases.split(","):
             tech, model = model_of(case)
