@@ -73,7 +73,7 @@ from wgpu_tex.apps.cli import run
 run()
 """
 
-IMPORT = """
+IMPORT = _HWM + """
 import json
 import trimesh
 print('SCALE ' + json.dumps({'rss_mib': _hwm()}), flush=True)
@@ -195,7 +195,7 @@ def have_pyvista() -> bool:
 # rasterizer threads), which bounds what its binning holds at the cost of its threads
 ONE_SHOT_RUNS = {"render": (RENDER, None), "load": (LOAD, None), "pyvista": (PYVISTA, None),
                  "inline": (RENDER, {"LP_NUM_THREADS": "0"}), "device": (DEVICE, None),
-                 "floor": (FLOOR, None), "import": (_HWM + IMPORT, None)}
+                 "floor": (FLOOR, None), "import": (IMPORT, None)}
 ONE_SHOT_FLOORS = ("inline", "device", "floor", "import")
 
 

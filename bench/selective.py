@@ -116,16 +116,22 @@ def measure(r, tech, model, rotate, size, timing=True) -> dict:
             img = downsample(r.render(s), k)
         row["rms"][m] = compare(img, ref.rgb, ref.coverage)["rms"]
     if timing:
-        times = {m: [] for m in todo}
-        for _ in range(ROUNDS):
-            for m, (s, k) in todo.items():
-                r.render(s)
-                for _ in range(FRAMES):
-                    t = time.perf_counter()
-                    r.render(s)
-                    times[m].append(time.perf_counter() - t)
-        row["ms"] = {m: float(np.median(v) * 1e3) for m, v in times.items()}
+        row["ms"] = frame_ms(r, {m: s for m, (s, k) in todo.items()})
     return row
+
+
+def frame_ms(r, scenes: dict) -> dict:
+    """{name: median frame time in ms} of each scene, interleaved: ROUNDS rounds, each a
+    warm frame and FRAMES timed frames of every scene in turn."""
+    times = {m: [] for m in scenes}
+    for _ in range(ROUNDS):
+        for m, sc in scenes.items():
+            r.render(sc)
+            for _ in range(FRAMES):
+                t = time.perf_counter()
+                r.render(sc)
+                times[m].append(time.perf_counter() - t)
+    return {m: float(np.median(v) * 1e3) for m, v in times.items()}
 
 
 # selective 2x2 with its marks forced: none (thresholds above any level), the default
@@ -152,16 +158,8 @@ def extremes(r, tech, model, rotate, size) -> dict:
         todo[m] = sc
     marked = {m: float((r.render_outputs(sc, ("color", "marks"))["marks"][..., 0] > 127).mean())
               for m, sc in todo.items() if m.startswith("sel")}
-    times = {m: [] for m in todo}
-    for _ in range(ROUNDS):
-        for m, sc in todo.items():
-            r.render(sc)
-            for _ in range(FRAMES):
-                t = time.perf_counter()
-                r.render(sc)
-                times[m].append(time.perf_counter() - t)
     return {"technique": tech, "rotate": list(rotate), "size": size, "marked": marked,
-            "ms": {m: float(np.median(v) * 1e3) for m, v in times.items()}}
+            "ms": frame_ms(r, todo)}
 
 
 def main(argv=None) -> int:
