@@ -743,6 +743,12 @@ def run() -> None:
     """The ``wgpu-tex`` command (and ``python -m wgpu_tex``): :func:`main`, then
     :func:`quick_exit` with its status."""
     _guard_standard_streams()
+    from wgpu_tex.apps import heap
+    try:
+        heap.map_big_blocks()      # this process is the command's own (apps/heap.py)
+    except ValueError as exc:
+        print(f"wgpu-tex: error: {exc}", file=sys.stderr)
+        quick_exit(2)
     try:
         code = main()
     except SystemExit as exc:    # --help, --version: argparse's own exit

@@ -23,6 +23,10 @@ from wgpu_tex.gpu.targets import TIMESTAMP_BYTES, read_image, start_map
 from wgpu_tex.scene import geometry
 
 DRAW_SLOT, COMPUTE_SLOT = 0, 1    # PassTimer slots
+# a draw cut into pieces (Renderer.draw_chunk) is cut into at most this many: each piece's
+# submit costs a render pass and a wait, and past about this many the binned triangles of
+# two pieces in flight are a small share of what the mesh's own arrays hold
+MAX_DRAW_PIECES = 16
 AUX_ATTRIBUTES = ("position", "normal")   # what wgsl/aux.wgsl takes
 RENDER_KINDS = ("draw", "draw-aux", "clear")  # recorded into the open render pass
 QUEUE_KINDS = ("make-texture", "upload-texture", "upload-mesh", "frame-uniforms")
@@ -52,6 +56,8 @@ class FrameRun:
         self.mappings: list = []             # each readback's map promise, after the submit
         self.host: list[tuple] = []          # (index, pass) of the host passes, run by collect
         self.outputs: dict[str, object] = {}
+        self.in_flight = None                # the last piece of a cut draw submitted
+        self.pieces_submitted = 0
 
     def view_of(self, attachment):
         if attachment.name in self.external:
@@ -62,6 +68,23 @@ class FrameRun:
         if self.render_pass is not None:
             self.render_pass.end()
             self.render_pass = self.pass_writes = None
+
+    def split(self, p, index, last: bool):
+        """End the open render pass and submit what is recorded; wait for the submit
+        before it (so that at most two pieces of a draw are in flight, and the device
+        draws one while the next is recorded and set up); open a render pass of ``p``'s
+        attachments in a new encoder, which loads what the last one stored (an indexed
+        draw cut into pieces: ``indexed_draws``), and resolves its samples only if it
+        draws the ``last`` piece (a later draw into it resolves them again anyway)."""
+        self.end_render_pass()
+        submitted = self.r.submit_for_index([self.encoder.finish()])
+        if self.pieces_submitted:
+            self.r.wait_for(self.in_flight)
+        self.in_flight = submitted
+        self.pieces_submitted += 1
+        self.encoder = self.r.device.create_command_encoder()
+        self.r.counters["draw_submits"] += 1
+        return _render_pass(self, p, index, resolve=last)
 
 
 STEPS = {}
@@ -201,15 +224,20 @@ def _compute(run, p, index):
         run.timed.append(slot)
 
 
-def _render_pass(run, p, index):
+def _render_pass(run, p, index, resolve: bool = True):
     """The render pass ``p`` records into: the open one if it has ``p``'s attachments,
-    else a new one (clearing what this frame has not drawn into yet)."""
+    else a new one (clearing what this frame has not drawn into yet), which resolves its
+    colour where the plan has a resolve pass of it, unless ``resolve`` is False."""
     if run.render_pass is not None and run.pass_writes == p.writes:
         return run.render_pass
     run.end_render_pass()
     color, depth = p.writes
-    resolve = next((q for q in run.plan.find("resolve") if q.reads[0] == color), None)
-    keep_depth = any(depth in q.reads for q in _after_render_pass(run.plan.order, index))
+    resolve = (next((q for q in run.plan.find("resolve") if q.reads[0] == color), None)
+               if resolve else None)
+    # a renderer that cuts big draws into submits keeps the depth for the next piece (on
+    # the software adapters it cuts on, the depth is in host memory either way)
+    keep_depth = (run.r.draw_chunk is not None or
+                  any(depth in q.reads for q in _after_render_pass(run.plan.order, index)))
     attach = {"view": run.view_of(color),
               "resolve_target": run.view_of(resolve.writes[0]) if resolve else None,
               "clear_value": color.clear,
@@ -261,17 +289,44 @@ def _draw_object(run, p, index, pipeline, group1, attributes, lacks: str):
                                                       scene.light, (ov.rotation, ov.offset, ov.scale),
                                                       st.box, st.plan),
                     "object")
-    rp.set_pipeline(pipeline)
-    rp.set_bind_group(0, r.frame_uniforms.bind_group)
-    rp.set_bind_group(1, group1)
-    rp.set_bind_group(2, st.uniform.bind_group)
-    for loc, attr in enumerate(attributes):
+    for attr in attributes:
         if attr not in st.buffers:
             raise BadInputError(f"{lacks} per-vertex {attr}s, which object {p.subject} "
                                 f"({tech.name}) lacks")
-        rp.set_vertex_buffer(loc, st.buffers[attr])
+    indexed_draws(run, p, index, rp, pipeline, (r.frame_uniforms.bind_group, group1,
+                                                st.uniform.bind_group),
+                  [st.buffers[attr] for attr in attributes], st)
+
+
+def _bind(rp, pipeline, groups, vertex_buffers, st):
+    rp.set_pipeline(pipeline)
+    for k, group in enumerate(groups):
+        rp.set_bind_group(k, group)
+    for loc, buf in enumerate(vertex_buffers):
+        rp.set_vertex_buffer(loc, buf)
     rp.set_index_buffer(st.buffers["index"], "uint32")
-    rp.draw_indexed(st.index_count)
+
+
+def indexed_draws(run, p, index, rp, pipeline, groups, vertex_buffers, st, first_instance=0):
+    """Bind and draw ``st``'s triangles in render pass ``rp`` of pass ``p``: one draw, or,
+    when the renderer cuts draws (``Renderer.draw_chunk``) and this one is bigger, pieces
+    of ``draw_chunk`` triangles (more where that would make over ``MAX_DRAW_PIECES``),
+    each submitted (at most two in flight: :meth:`FrameRun.split`) before the next is
+    recorded into a render pass that loads what the last one stored. The pieces draw the
+    triangles in their order, with the same depth test and blending: the same pixels."""
+    chunk = run.r.draw_chunk
+    count = st.index_count
+    if chunk is None or run.timestamps:
+        step = count
+    else:       # pieces of draw_chunk triangles, or more where that would make too many
+        step = 3 * max(chunk, -(-count // (3 * MAX_DRAW_PIECES)))
+    for first in range(0, count, step):
+        if first:
+            rp = run.split(p, index, last=first + step >= count)
+        _bind(rp, pipeline, groups, vertex_buffers, st)
+        rp.draw_indexed(min(step, count - first), 1, first, 0, first_instance)
+    if count > step:
+        run.r.counters["draw_chunks"] += -(-count // step)
 
 
 def _culls(run, p) -> bool:
@@ -397,17 +452,14 @@ def _draw_ids(run, p, index):
         pipeline = r.ids_pipeline(p.writes[0].format, _culls(run, p), tech, own, constants)
     else:
         pipeline = r.ids_pipeline(p.writes[0].format, _culls(run, p))
-    rp.set_pipeline(pipeline)
-    rp.set_bind_group(0, r.frame_uniforms.bind_group)
-    rp.set_bind_group(1, r.empty_bind_group)
-    rp.set_bind_group(2, st.uniform.bind_group)
-    for loc, attr in enumerate(AUX_ATTRIBUTES if own else ("position",)):
+    attributes = AUX_ATTRIBUTES if own else ("position",)
+    for attr in attributes:
         if attr not in st.buffers:
             raise BadInputError(f"object ids need per-vertex {attr}s, which object "
                                 f"{p.subject} ({tech.name}) lacks")
-        rp.set_vertex_buffer(loc, st.buffers[attr])
-    rp.set_index_buffer(st.buffers["index"], "uint32")
-    rp.draw_indexed(st.index_count, 1, 0, 0, p.subject + 1)
+    indexed_draws(run, p, index, rp, pipeline, (r.frame_uniforms.bind_group, r.empty_bind_group,
+                                                st.uniform.bind_group),
+                  [st.buffers[attr] for attr in attributes], st, first_instance=p.subject + 1)
     r.counters["draws.ids"] += 1
 
 
