@@ -57,6 +57,20 @@ def test_draw_chunk_follows_the_adapter_and_refuses_nonsense(gpu):
             gpu_renderer.Renderer(gpu, draw_chunk=bad)
 
 
+def test_the_draw_chunk_variable_overrides_auto(gpu, monkeypatch):
+    from wgpu_tex.errors import BadInputError
+    from wgpu_tex.gpu import renderer as gpu_renderer
+    monkeypatch.setenv(gpu_renderer.DRAW_CHUNK_ENV, "5000")
+    assert gpu_renderer.Renderer(gpu).draw_chunk == 5000
+    assert gpu_renderer.Renderer(gpu, draw_chunk=7).draw_chunk == 7     # an argument wins
+    monkeypatch.setenv(gpu_renderer.DRAW_CHUNK_ENV, "0")
+    assert gpu_renderer.Renderer(gpu).draw_chunk is None               # never cut
+    for bad, says in (("lots", "a number of triangles"), ("-2", "0 or more")):
+        monkeypatch.setenv(gpu_renderer.DRAW_CHUNK_ENV, bad)
+        with pytest.raises(BadInputError, match=says):
+            gpu_renderer.Renderer(gpu)
+
+
 def test_a_draw_is_cut_into_at_most_max_draw_pieces(gpu):
     from wgpu_tex.gpu import executor
     from wgpu_tex.gpu.renderer import Renderer
@@ -107,7 +121,7 @@ def test_the_heap_policy_gives_a_freed_block_back():
         return int(set_to), float(grew), float(kept)
     from wgpu_tex.apps import heap
     set_to, grew, kept = probe("policy")
-    assert set_to == heap.MAP_THRESHOLD and grew > 7.5 and kept < 1.0
+    assert set_to == heap.LOADING_THRESHOLD and grew > 7.5 and kept < 1.0
     # turned off: nothing set. (glibc's own policy then serves the 8 MiB block from the
     # heap, which keeps it: 7.9 MiB kept here, but the kernel may reclaim idle pages of a
     # process, so that is not asserted)
@@ -123,3 +137,30 @@ def test_a_bad_threshold_is_one_line_and_status_2():
     assert out.stderr.strip().splitlines() == [
         "wgpu-tex: error: WGPU_TEX_MAP_THRESHOLD must be a number of bytes (0: glibc's own "
         "policy), not 'lots'"]
+
+
+PHASES = """
+from wgpu_tex.apps import heap
+print(heap.models_loaded(), heap.map_big_blocks(), heap.models_loaded(), heap.models_loaded(),
+      heap.map_big_blocks(), heap.many_jobs(), heap.models_loaded())
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's malloc")
+def test_the_threshold_rises_once_the_models_are_loaded():
+    from wgpu_tex.apps import heap
+    out = subprocess.run([sys.executable, "-c", PHASES], capture_output=True, text=True,
+                         check=True).stdout.split()
+    # nothing set before the policy; the loading threshold; the drawing one, once; a
+    # batch's settled policy, which later loads leave alone
+    L, D = heap.LOADING_THRESHOLD, heap.DRAWING_THRESHOLD
+    assert list(map(int, out)) == [0, L, D, 0, L, D, 0]
+
+
+def test_the_command_line_calls_models_loaded_after_loading(monkeypatch):
+    from wgpu_tex.apps import cli, heap, options
+    calls = []
+    monkeypatch.setattr(heap, "models_loaded", lambda: calls.append("loaded") or 0)
+    args = cli.build_parser().parse_args(["render", "carve", "-o", "x.png"])
+    objs = options.objects_from_args(args, "carve")
+    assert objs and calls == ["loaded"]

@@ -1342,7 +1342,8 @@ def summary(counts: dict, total: int, seconds: float, failures: list[Result]) ->
 
 def cmd_batch(args):
     from tqdm import tqdm
-    from wgpu_tex.apps import options
+    from wgpu_tex.apps import heap, options
+    heap.many_jobs()                  # job after job: glibc's settled policy (apps/heap.py)
     check_jobs(args.jobs)             # every refusal before any job runs
     check_adapter(args.adapter)
     if check_resources(args.resources) and args.executor != "dask":

@@ -318,6 +318,8 @@ def objects_from_args(args, technique, model_if_drawn: bool = False) -> list:
                             **technique_options(args, technique))
     for w in caught:
         print(f"wgpu-tex: warning: {w.message}", file=sys.stderr)
+    from wgpu_tex.apps import heap
+    heap.models_loaded()       # the draw's blocks may come from the heap now (apps/heap.py)
     return objs
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import collections
 import functools
+import os
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -184,7 +185,7 @@ class Renderer:
         self.skip_unchanged = bool(skip_unchanged)
         self.cull_back_faces = bool(cull_back_faces)
         if draw_chunk == "auto":
-            draw_chunk = SOFTWARE_DRAW_CHUNK if self.gpu.adapter_type.upper() == "CPU" else None
+            draw_chunk = _auto_draw_chunk(self.gpu)
         if draw_chunk is not None and int(draw_chunk) < 1:
             raise ValueError(f"draw_chunk must be a positive number of triangles or None, "
                              f"not {draw_chunk!r}")
@@ -660,6 +661,25 @@ class Renderer:
 
 
 _default_renderer: Renderer | None = None
+
+
+DRAW_CHUNK_ENV = "WGPU_TEX_DRAW_CHUNK"    # triangles; 0: never cut (overrides "auto")
+
+
+def _auto_draw_chunk(gpu) -> int | None:
+    """``draw_chunk="auto"``: ``WGPU_TEX_DRAW_CHUNK`` if set (0: none), else
+    ``SOFTWARE_DRAW_CHUNK`` on a CPU adapter and none on a GPU."""
+    raw = os.environ.get(DRAW_CHUNK_ENV, "").strip()
+    if raw:
+        try:
+            value = int(raw)
+        except ValueError:
+            raise BadInputError(f"{DRAW_CHUNK_ENV} must be a number of triangles (0: draws "
+                                f"are never cut), not {raw!r}") from None
+        if value < 0:
+            raise BadInputError(f"{DRAW_CHUNK_ENV} must be 0 or more, not {value}")
+        return value or None
+    return SOFTWARE_DRAW_CHUNK if gpu.adapter_type.upper() == "CPU" else None
 
 
 def _native():
