@@ -192,11 +192,15 @@ def have_pyvista() -> bool:
 
 # kind -> (child code, extra environment); "inline": the same render with lavapipe
 # rasterizing on the thread that submits (LP_NUM_THREADS=0: no scenes queued for its
-# rasterizer threads), which bounds what its binning holds at the cost of its threads
+# rasterizer threads), which bounds what its binning holds at the cost of its threads;
+# "uncut": the draw not cut into pieces (WGPU_TEX_DRAW_CHUNK=0); "glibc": glibc's own heap
+# policy (WGPU_TEX_MAP_THRESHOLD=0): what each of the two measures does, in the same runs
 ONE_SHOT_RUNS = {"render": (RENDER, None), "load": (LOAD, None), "pyvista": (PYVISTA, None),
                  "inline": (RENDER, {"LP_NUM_THREADS": "0"}), "device": (DEVICE, None),
-                 "floor": (FLOOR, None), "import": (IMPORT, None)}
-ONE_SHOT_FLOORS = ("inline", "device", "floor", "import")
+                 "floor": (FLOOR, None), "import": (IMPORT, None),
+                 "uncut": (RENDER, {"WGPU_TEX_DRAW_CHUNK": "0"}),
+                 "glibc": (RENDER, {"WGPU_TEX_MAP_THRESHOLD": "0"})}
+ONE_SHOT_FLOORS = ("inline", "device", "floor", "import", "uncut", "glibc")
 
 
 def one_shot(sizes, repeats, tmp: Path, peers: bool) -> list:
@@ -384,6 +388,28 @@ def _bounds_table(rows) -> list:
     return out + [""]
 
 
+def _measures_table(rows) -> list:
+    """The render against itself with each memory measure turned off, in the same runs."""
+    out = ["What the two memory measures do, in the same runs: *uncut* = the same render "
+           "with its draw in one piece (`WGPU_TEX_DRAW_CHUNK=0`; by default a CPU adapter's "
+           "draw of over 65,536 triangles is cut into up to 16 submits, two in flight); "
+           "*glibc* = with glibc's own heap policy (`WGPU_TEX_MAP_THRESHOLD=0`; by default "
+           "the command maps blocks of 4 MiB or more on their own while the model loads, "
+           "wgpu_tex/apps/heap.py).", "",
+           "| triangles | render MiB | uncut MiB | glibc MiB | render MiB / load | uncut / "
+           "load | glibc / load | render s | uncut s | glibc s | render s / load | uncut s / "
+           "load | glibc s / load |", "|" + "---:|" * 13]
+    for r in rows:
+        ld = r["load"]
+        runs = [r["render"], r["uncut"], r["glibc"]]
+        out.append(f"| {r['triangles']:,} | " +
+                   " | ".join(f"{x['rss_mib']:.0f}" for x in runs) + " | " +
+                   " | ".join(f"{x['rss_mib'] / ld['rss_mib']:.2f}" for x in runs) + " | " +
+                   " | ".join(f"{x['wall_s']:.2f}" for x in runs) + " | " +
+                   " | ".join(f"{x['wall_s'] / ld['wall_s']:.2f}" for x in runs) + " |")
+    return out + [""]
+
+
 def markdown(results, args) -> str:
     # the frame count the per-frame part ran with (its own argv: it may have been skipped now)
     fargv = results.get("argv_frames", args.argv)
@@ -424,6 +450,8 @@ def markdown(results, args) -> str:
         lines.append("")
         if all("floor" in r for r in rows):
             lines += _bounds_table(rows)
+        if all("uncut" in r and "glibc" in r for r in rows):
+            lines += _measures_table(rows)
         if all("load_avg_1min" in r for r in rows):
             lines += ["The machine's 1-minute load average after each size's runs: " +
                       ", ".join(f"{r['load_avg_1min']:.1f}" for r in rows) +

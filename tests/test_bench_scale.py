@@ -76,3 +76,17 @@ def test_the_bounds_table_gives_the_floor_and_the_floor_plus_the_parse():
     assert cells[1:8] == ["110", "180", "0.90", "50", "330", "1.65", "1.50"]
     assert cells[8:] == ["250", "1.25", "0.60", "3.00", "3.00"]   # inline MiB, / load, s
     assert "| 1,000 | 110" not in scale.markdown(RESULTS, argparse.Namespace(argv=[], frames=4))
+
+
+def test_the_measures_table_gives_each_measure_turned_off_against_the_load():
+    scale = _scale()
+    row = {**RESULTS["one_shot"][0],
+           "uncut": {"wall_s": 1.5, "rss_mib": 400.0}, "glibc": {"wall_s": 2.5, "rss_mib": 350.0}}
+    text = scale.markdown({**RESULTS, "one_shot": [row]},
+                          argparse.Namespace(argv=["--sizes", "1"], frames=4))
+    line = next(ln for ln in text.splitlines() if ln.startswith("| 1,000 | 300 | 400"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    # MiB: render 300, uncut 400, glibc 350, each / load 200; s: 2.0, 1.5, 2.5, each / 1.0
+    assert cells[1:] == ["300", "400", "350", "1.50", "2.00", "1.75",
+                         "2.00", "1.50", "2.50", "2.00", "1.50", "2.50"]
+    assert "| 1,000 | 300 | 400" not in scale.markdown(RESULTS, argparse.Namespace(argv=[], frames=4))
