@@ -164,3 +164,25 @@ def test_the_command_line_calls_models_loaded_after_loading(monkeypatch):
     args = cli.build_parser().parse_args(["render", "carve", "-o", "x.png"])
     objs = options.objects_from_args(args, "carve")
     assert objs and calls == ["loaded"]
+
+
+def test_only_an_objects_first_frame_is_cut(gpu):
+    from wgpu_tex.gpu.renderer import Renderer
+    scene = _scene("carve", 4)
+    whole = Renderer(gpu, draw_chunk=None).render(scene)
+    r = Renderer(gpu, draw_chunk=1000)
+    first = r.render(scene)
+    cut = r.counters["draw_chunks"]
+    assert cut == 8
+    scene.objects[0].rotation = (35.0, 50.0, 0.0)
+    again = r.render(scene)                                      # drawn whole
+    assert r.counters["draw_chunks"] == cut
+    assert first.tobytes() == whole.tobytes()
+    other = Renderer(gpu, draw_chunk=None).render(scene)
+    assert again.tobytes() == other.tobytes()
+    # a new object (the same mesh) has a first frame of its own
+    from wgpu_tex.api import make_object
+    from wgpu_tex.scene.objects import Scene
+    obj = make_object("carve", scene.objects[0].mesh)
+    r.render(Scene(objects=[obj], size=scene.size, msaa=4))
+    assert r.counters["draw_chunks"] == 2 * cut

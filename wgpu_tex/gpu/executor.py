@@ -58,6 +58,8 @@ class FrameRun:
         self.outputs: dict[str, object] = {}
         self.in_flight = None                # the last piece of a cut draw submitted
         self.pieces_submitted = 0
+        renderer.counters["frame_runs"] += 1
+        self.serial = renderer.counters["frame_runs"]
 
     def view_of(self, attachment):
         if attachment.name in self.external:
@@ -309,14 +311,17 @@ def _bind(rp, pipeline, groups, vertex_buffers, st):
 
 def indexed_draws(run, p, index, rp, pipeline, groups, vertex_buffers, st, first_instance=0):
     """Bind and draw ``st``'s triangles in render pass ``rp`` of pass ``p``: one draw, or,
-    when the renderer cuts draws (``Renderer.draw_chunk``) and this one is bigger, pieces
+    in the object's first frame when the renderer cuts draws (``Renderer.draw_chunk``;
+    renderer.SOFTWARE_DRAW_CHUNK says why the first only) and this one is bigger, pieces
     of ``draw_chunk`` triangles (more where that would make over ``MAX_DRAW_PIECES``),
     each submitted (at most two in flight: :meth:`FrameRun.split`) before the next is
     recorded into a render pass that loads what the last one stored. The pieces draw the
     triangles in their order, with the same depth test and blending: the same pixels."""
     chunk = run.r.draw_chunk
     count = st.index_count
-    if chunk is None or run.timestamps:
+    if st.cut_frame is None:
+        st.cut_frame = run.serial          # the object's first frame (all its draws in it)
+    if chunk is None or run.timestamps or st.cut_frame != run.serial:
         step = count
     else:       # pieces of draw_chunk triangles, or more where that would make too many
         step = 3 * max(chunk, -(-count // (3 * MAX_DRAW_PIECES)))

@@ -58,11 +58,13 @@ PLAN_CACHE_SIZE = 64
 AUX_SHADER = "aux.wgsl"       # the engine's normal/depth shader
 IDS_SHADER = "ids.wgsl"       # the engine's object-id shader
 FLUSH_UPLOAD_BYTES = 8 << 20   # a mesh this big is uploaded in its own submit (flush_uploads)
-# on a software adapter, a draw of more triangles than this is cut into submits of this
-# many (or more: executor.MAX_DRAW_PIECES), at most two in flight (executor.indexed_draws):
-# the adapter's rasterizer then holds the binned triangles of two pieces, not of the whole
-# draw (lavapipe queues them all for its threads otherwise: +130 MiB at 1 M triangles
-# drawn at 512x512; bench/scale.md)
+# on a software adapter, an object's first frame cuts a draw of more triangles than this
+# into submits of this many (or more: executor.MAX_DRAW_PIECES), at most two in flight
+# (executor.indexed_draws): the adapter's rasterizer then holds the binned triangles of
+# two pieces, not of the whole draw (lavapipe queues them all for its threads otherwise:
+# +100 MiB at 1 M triangles drawn at 512x512; bench/scale.md). Its later frames draw
+# whole: lavapipe drains its queue at each cut (6-9 ms a piece at 512x512), which a
+# one-shot render's single frame can spare and a loop's frames cannot.
 SOFTWARE_DRAW_CHUNK = 1 << 16
 
 
@@ -86,6 +88,7 @@ class ObjectState:
     box: tuple | None = None    # the uploaded mesh's (lo, hi), model units; None: generated
     plan: object = None         # the compute stage's plan of generated geometry; None: uploaded
     uniform: UniformSlot = field(default_factory=UniformSlot)   # common.wgsl's Object
+    cut_frame: int | None = None   # the frame run whose draws of it were cut (its first)
 
 
 @dataclass
@@ -157,8 +160,9 @@ class Renderer:
     ``timestamps``: time the GPU passes of ``render()`` (when the device has the
     timestamp-query feature); ``skip_unchanged=False``: redo all per-frame work;
     ``cull_back_faces=False``: draw both sides of every surface; ``draw_chunk``: how many
-    triangles a piece of a bigger draw has (it is cut into submits, at most two in flight:
-    bounded memory on a software rasterizer, the same pixels); ``"auto"``:
+    triangles a piece of a bigger draw has in an object's first frame (it is cut into
+    submits, at most two in flight: bounded memory on a software rasterizer, the same
+    pixels; later frames draw whole, for speed); ``"auto"``:
     ``SOFTWARE_DRAW_CHUNK`` on a CPU adapter, none (one submit per frame) on a GPU."""
 
     def __init__(self, gpu=None, *, timestamps: bool = False, skip_unchanged: bool = True,
