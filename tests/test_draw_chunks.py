@@ -129,14 +129,15 @@ def test_the_heap_policy_gives_a_freed_block_back():
     assert set_to == 0
 
 
-def test_a_bad_threshold_is_one_line_and_status_2():
-    env = {**os.environ, "WGPU_TEX_MAP_THRESHOLD": "lots"}
+@pytest.mark.parametrize("bad", ["lots", "-5"])
+def test_a_bad_threshold_is_one_line_and_status_2(bad):
+    env = {**os.environ, "WGPU_TEX_MAP_THRESHOLD": bad}
     out = subprocess.run([sys.executable, "-m", "wgpu_tex", "info"], capture_output=True,
                          text=True, env=env)
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
         "wgpu-tex: error: WGPU_TEX_MAP_THRESHOLD must be a number of bytes (0: glibc's own "
-        "policy), not 'lots'"]
+        f"policy), not '{bad}'"]
 
 
 PHASES = """

@@ -59,8 +59,10 @@ def map_big_blocks(threshold: int | None = None) -> int:
         try:
             threshold = int(raw) if raw else LOADING_THRESHOLD
         except ValueError:
+            threshold = -1
+        if threshold < 0:
             raise ValueError(f"{THRESHOLD_ENV} must be a number of bytes (0: glibc's own "
-                             f"policy), not {raw!r}") from None
+                             f"policy), not {raw!r}")
     _active = threshold > 0 and _set_threshold(threshold)
     return threshold if _active else 0
 
