@@ -69,18 +69,29 @@ def browser():
     pw.stop()
 
 
-def _open(browser, path, init_script: str | None = None, viewport=None):
+# headless Chromium's GPU process now and then gives a page no adapter (seen once in a
+# CI run beside another test run, on a loaded machine): the page then says so, and is
+# opened again, at most twice
+NO_ADAPTER = "no GPU adapter is available"
+
+
+def _open(browser, path, init_script: str | None = None, viewport=None, tries: int = 3):
     """The page at ``path`` once it says it is ready ("1") or failed ("error"), and the
     URLs it asked for."""
-    page = browser.new_page(viewport=viewport) if viewport else browser.new_page()
-    asked = []
-    page.on("request", lambda req: asked.append(req.url))
-    if init_script:
-        page.add_init_script(init_script)
-    page.goto(Path(path).resolve().as_uri())
-    page.wait_for_function("document.documentElement.dataset.ready !== undefined",
-                           timeout=120_000)
-    return page, asked
+    for attempt in range(tries):
+        page = browser.new_page(viewport=viewport) if viewport else browser.new_page()
+        asked = []
+        page.on("request", lambda req: asked.append(req.url))
+        if init_script:
+            page.add_init_script(init_script)
+        page.goto(Path(path).resolve().as_uri())
+        page.wait_for_function("document.documentElement.dataset.ready !== undefined",
+                               timeout=120_000)
+        error = page.evaluate("typeof wgpuTex === 'undefined' ? null : wgpuTex.error")
+        if attempt + 1 < tries and NO_ADAPTER in str(error):
+            page.close()
+            continue
+        return page, asked
 
 
 def _frame(page, call: str = "wgpuTex.firstFrame()") -> np.ndarray:
