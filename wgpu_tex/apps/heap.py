@@ -70,11 +70,7 @@ def map_big_blocks(threshold: int | None = None) -> int:
 def models_loaded() -> int:
     """The command's models are loaded: where :func:`map_big_blocks` set a threshold,
     fix it at :data:`DRAWING_THRESHOLD` (returned; 0 where nothing was set)."""
-    global _active
-    if not _active:
-        return 0
-    _active = False
-    return DRAWING_THRESHOLD if _set_threshold(DRAWING_THRESHOLD) else 0
+    return _settle(trim_at_ceiling=False)
 
 
 def many_jobs() -> int:
@@ -82,11 +78,18 @@ def many_jobs() -> int:
     block was freed (blocks of :data:`DRAWING_THRESHOLD` or more mapped, a heap trimmed
     when twice that is free at its top), where :func:`map_big_blocks` set a threshold.
     The fixed threshold alone trims at 128 KiB, and every job then faults its pages in
-    again: measured 18.9 s against 11.0 s for the scale benchmark's 200-job batch, 481
-    against 478 MiB peak. Returns the threshold set (0: none)."""
+    again: the scale benchmark's 200-job batch took 11.0 s with this instead of 18.9 s,
+    at a peak of 481 instead of 478 MiB. Returns the threshold set (0: none)."""
+    return _settle(trim_at_ceiling=True)
+
+
+def _settle(trim_at_ceiling: bool) -> int:
+    """Fix the threshold at :data:`DRAWING_THRESHOLD` once, where the policy is on; with
+    ``trim_at_ceiling``, trim a heap only when twice that is free at its top."""
     global _active
     if not _active:
         return 0
     _active = False
-    _set_threshold(2 * DRAWING_THRESHOLD, _M_TRIM_THRESHOLD)
+    if trim_at_ceiling:
+        _set_threshold(2 * DRAWING_THRESHOLD, _M_TRIM_THRESHOLD)
     return DRAWING_THRESHOLD if _set_threshold(DRAWING_THRESHOLD) else 0
